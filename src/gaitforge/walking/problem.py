@@ -1,0 +1,185 @@
+"""The minimum-energy walking problem of Hardt et al. (seed ``003``, sections 3.5–3.7, 4, 6).
+
+:class:`WalkingBounds` holds every bound the paper leaves open (it states only that ankle torque
+bounds are half of the hip/knee ones); :class:`GaitProblem` is one gait to solve: an average
+speed, a free or fixed step length, the liftoff impulse and ankle torques on or off, the mesh,
+the formulation. Both validate on construction and raise :class:`~gaitforge.errors.InputError`
+with one line naming the offending field. The reasons for each default are in ``docs/walking.md``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+from ..errors import InputError
+
+LEG_LENGTH = 1.0
+"""Thigh + shank length of the Table 1 model (0.50 m + 0.50 m)."""
+
+
+@dataclass(frozen=True)
+class WalkingBounds:
+    """Bounds of the walking problem (SI units, angles in rad).
+
+    Attributes
+    ----------
+    hip_torque, knee_torque : float
+        Symmetric torque bounds |u| <= value at hips and knees (N·m). The paper gives none;
+        200 N·m is about 1.2 x body weight x leg length / 2, never active at slow speeds.
+    ankle_torque : float or None
+        Ankle torque bound; ``None`` means half the hip bound, as the paper states (3.5).
+    knee_max : float
+        Upper knee bound; 0 means "the knee may not bend backwards" (k <= 0).
+    knee_min : float
+        Lower knee bound (deepest flexion).
+    hip_min, hip_max : float
+        Range of the thigh angle relative to the torso.
+    torso_min, torso_max : float
+        Range of the torso angle from vertical.
+    r_max, r_min : float
+        Polar box on the distance stance foot -> hip (section 3.5). ``r_max`` below the leg
+        length forces a bent stance knee; it is the modelling choice the energy curve's shape
+        depends on (see ``findings.sensitivity``).
+    theta_max : float
+        Polar angle of the hip about the stance foot, |theta| <= theta_max (from vertical).
+    friction : float
+        Coulomb friction coefficient: |f_t| <= friction * f_n at every stance foot.
+    impulse_max : float
+        Bound on the liftoff impulse magnitude p2 (N·s).
+    step_time_min, step_time_max : float
+        Bounds on the step time T (s).
+    step_length_min, step_length_max : float
+        Bounds on the step length p1 (m).
+    single_support_fraction : float
+        Share of the step spent in single support (the paper fixes 85 %).
+    """
+
+    hip_torque: float = 200.0
+    knee_torque: float = 200.0
+    ankle_torque: float | None = None
+    knee_max: float = 0.0
+    knee_min: float = -2.5
+    hip_min: float = -1.6
+    hip_max: float = 1.6
+    torso_min: float = -0.8
+    torso_max: float = 0.8
+    r_max: float = 0.99
+    r_min: float = 0.55
+    theta_max: float = 0.9
+    friction: float = 0.8
+    impulse_max: float = 40.0
+    step_time_min: float = 0.15
+    step_time_max: float = 4.0
+    step_length_min: float = 0.02
+    step_length_max: float = 1.2
+    single_support_fraction: float = 0.85
+
+    def __post_init__(self):
+        for name in ("hip_torque", "knee_torque", "friction", "impulse_max", "step_time_min",
+                     "step_length_min", "r_min"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise InputError(f"bounds.{name} must be a positive finite number, got {v}")
+        if self.ankle_torque is not None and not (math.isfinite(self.ankle_torque) and self.ankle_torque > 0):
+            raise InputError(f"bounds.ankle_torque must be positive, got {self.ankle_torque}")
+        for lo, hi in (("knee_min", "knee_max"), ("hip_min", "hip_max"), ("torso_min", "torso_max"),
+                       ("r_min", "r_max"), ("step_time_min", "step_time_max"),
+                       ("step_length_min", "step_length_max")):
+            if getattr(self, lo) >= getattr(self, hi):
+                raise InputError(f"bounds.{lo} ({getattr(self, lo)}) must be below bounds.{hi} "
+                                 f"({getattr(self, hi)})")
+        if self.r_max > LEG_LENGTH:
+            raise InputError(f"bounds.r_max ({self.r_max}) exceeds the leg length {LEG_LENGTH} m")
+        if not 0.0 < self.theta_max < math.pi / 2:
+            raise InputError(f"bounds.theta_max must lie in (0, pi/2), got {self.theta_max}")
+        if not 0.0 < self.single_support_fraction < 1.0:
+            raise InputError("bounds.single_support_fraction must lie in (0, 1), got "
+                             f"{self.single_support_fraction}")
+        if self.knee_max > 0.0:
+            raise InputError(f"bounds.knee_max must be <= 0 (knees do not bend backwards), got {self.knee_max}")
+
+    @property
+    def ankle(self) -> float:
+        """The ankle torque bound actually used (half the hip bound unless set)."""
+        return 0.5 * self.hip_torque if self.ankle_torque is None else self.ankle_torque
+
+    @property
+    def knee_for_r_max(self) -> float:
+        """The knee angle at which |hip - foot| = r_max (two 0.5 m links; law of cosines, eq. 14)."""
+        d = (self.r_max**2 - 0.5) / 0.5
+        return -math.acos(min(1.0, max(-1.0, d)))
+
+
+@dataclass(frozen=True)
+class GaitProblem:
+    """One gait: average speed (m/min), step length (``None`` = free), cases and mesh.
+
+    Attributes
+    ----------
+    speed : float
+        Average forward speed p4 in m/min (the paper's unit).
+    step_length : float or None
+        Fixed step length p1 (m), or ``None`` to optimise it.
+    liftoff : bool
+        Allow the instantaneous liftoff impulse p2 along the rear leg (section 3.4).
+    ankle : bool
+        Allow ankle torques (bounded at half the hip bound).
+    nodes : tuple of int
+        Intervals in single and double support (the paper's 13 grid points are (7, 4)
+        intervals; our default is finer because Hermite–Simpson costs settle there).
+    formulation : {"full", "reduced"}
+        Full coordinates with contact constraints, or the paper's reduced polar dynamics.
+    impulse_weight : float
+        Weight of p2**2 in the cost (eq. 5 uses 1 in SI units).
+    bounds : WalkingBounds
+    """
+
+    speed: float = 12.0
+    step_length: float | None = None
+    liftoff: bool = True
+    ankle: bool = False
+    nodes: tuple[int, int] = (10, 4)
+    formulation: str = "full"
+    impulse_weight: float = 1.0
+    bounds: WalkingBounds = field(default_factory=WalkingBounds)
+
+    def __post_init__(self):
+        b = self.bounds
+        if not (math.isfinite(self.speed) and self.speed > 0):
+            raise InputError(f"speed must be a positive number of m/min, got {self.speed}")
+        if self.formulation not in ("full", "reduced"):
+            raise InputError(f"formulation must be 'full' or 'reduced', got {self.formulation!r}")
+        if len(self.nodes) != 2 or min(self.nodes) < 1:
+            raise InputError(f"nodes must be two positive interval counts, got {self.nodes}")
+        if not (math.isfinite(self.impulse_weight) and self.impulse_weight >= 0):
+            raise InputError(f"impulse_weight must be >= 0, got {self.impulse_weight}")
+        v = self.speed / 60.0
+        if self.step_length is not None:
+            p1 = self.step_length
+            if not (b.step_length_min <= p1 <= b.step_length_max):
+                raise InputError(f"step_length {p1} m outside [{b.step_length_min}, {b.step_length_max}] m")
+            T = p1 / v
+            if not (b.step_time_min <= T <= b.step_time_max):
+                raise InputError(f"speed {self.speed} m/min with step {p1} m needs step time {T:.3g} s, "
+                                 f"outside [{b.step_time_min}, {b.step_time_max}] s")
+        else:
+            lo = b.step_length_min / b.step_time_max * 60.0
+            hi = b.step_length_max / b.step_time_min * 60.0
+            if not lo <= self.speed <= hi:
+                raise InputError(f"speed {self.speed} m/min is infeasible with the step bounds "
+                                 f"(reachable {lo:.3g}-{hi:.3g} m/min)")
+
+    @property
+    def speed_si(self) -> float:
+        """Average speed in m/s."""
+        return self.speed / 60.0
+
+    def with_(self, **changes) -> "GaitProblem":
+        """A copy with fields changed (and validated)."""
+        return replace(self, **changes)
+
+    @property
+    def case(self) -> str:
+        """The section-6 case label, e.g. ``"liftoff+ankle"``."""
+        return ("liftoff" if self.liftoff else "no-liftoff") + ("+ankle" if self.ankle else "")

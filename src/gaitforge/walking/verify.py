@@ -1,0 +1,76 @@
+"""Independent checks of a collocated solution: re-integration interval by interval.
+
+The collocation defects only say that Simpson's rule is satisfied; they do not say that the
+cubic is close to the true solution. Here every collocation interval is re-integrated with
+SciPy's ``solve_ivp`` (tight tolerances) from its collocated start state under the optimised
+(linear) control, and the end state is compared with the next knot. A whole single-support
+phase cannot be checked this way in one piece: it is open-loop unstable (the torso balances
+like an inverted pendulum, ``../shared/NOTES.md``), so small errors grow by e^(t/0.2 s).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+
+@dataclass(frozen=True)
+class ResimReport:
+    """Largest end-of-interval deviation, absolute (state units), per phase and overall."""
+
+    max_error: float
+    per_phase: tuple[float, ...]
+    worst_phase: int
+    worst_interval: int
+
+
+def reintegrate_intervals(f: Callable[[np.ndarray, np.ndarray], np.ndarray], times: np.ndarray,
+                          x: np.ndarray, u: np.ndarray, rtol: float = 1e-10,
+                          atol: float = 1e-10) -> np.ndarray:
+    """Re-integrate each interval ``[t_k, t_{k+1}]`` from ``x[k]`` with ``u`` linear in time.
+
+    Returns the max-norm deviation of the integrated end state from ``x[k + 1]`` per interval.
+
+    >>> import numpy as np
+    >>> t = np.linspace(0, 1, 5)
+    >>> x = np.column_stack([3*t**2 - 2*t**3, 6*t - 6*t**2])   # exact double-integrator optimum
+    >>> u = (6 - 12*t)[:, None]
+    >>> err = reintegrate_intervals(lambda x, u: np.array([x[1], u[0]]), t, x, u)
+    >>> bool(err.max() < 1e-9)
+    True
+    """
+    times = np.asarray(times, float)
+    x = np.asarray(x, float)
+    u = np.asarray(u, float)
+    out = np.empty(len(times) - 1)
+    for k in range(len(times) - 1):
+        t0, t1 = times[k], times[k + 1]
+        u0, u1 = u[k], u[k + 1]
+        span = t1 - t0
+
+        def rhs(t, y, t0=t0, u0=u0, u1=u1, span=span):
+            a = (t - t0) / span if span > 0 else 0.0
+            return np.asarray(f(y, (1 - a) * u0 + a * u1), float).reshape(-1)
+
+        sol = solve_ivp(rhs, (t0, t1), x[k], method="DOP853", rtol=rtol, atol=atol)
+        if not sol.success:
+            out[k] = np.inf
+            continue
+        out[k] = float(np.max(np.abs(sol.y[:, -1] - x[k + 1])))
+    return out
+
+
+def resimulate(fs: Sequence[Callable], times: Sequence[np.ndarray], xs: Sequence[np.ndarray],
+               us: Sequence[np.ndarray], rtol: float = 1e-10, atol: float = 1e-10) -> ResimReport:
+    """Interval-by-interval re-integration of every phase (see module docstring)."""
+    per, worst = [], (0, 0, -1.0)
+    for i, (f, t, x, u) in enumerate(zip(fs, times, xs, us)):
+        err = reintegrate_intervals(f, t, x, u, rtol, atol)
+        per.append(float(err.max()) if err.size else 0.0)
+        k = int(np.argmax(err)) if err.size else 0
+        if err.size and err[k] > worst[2]:
+            worst = (i, k, float(err[k]))
+    return ResimReport(max(per) if per else 0.0, tuple(per), worst[0], worst[1])
