@@ -1,0 +1,73 @@
+"""``gaitforge reproduce``: both papers' tables, figures and animations, and ``report.html``.
+
+Exit 0 only if every stage succeeded; 1 if a stage (or a pipeline's import) failed — the
+other stages still run and the error is in the report; 2 on bad input; 130 on Ctrl-C (what was
+complete stays on disk and the next run resumes from it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+
+from ..errors import InputError
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "reproduce",
+        help="reproduce both papers' results and write an HTML report",
+        description="Run the Khan & Chen and Hardt et al. pipelines and write every figure "
+        "(PNG, SVG), table (CSV, Markdown), animation (GIF), the raw results (JSON) and a "
+        "self-contained report.html. Stages complete on disk are skipped.",
+    )
+    p.add_argument("--out", default="results", metavar="DIR", help="output directory (default: results)")
+    p.add_argument("--quick", action="store_true", help="coarse grids: the whole run in about a minute")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.add_argument("--force", action="store_true", help="recompute stages that are complete on disk")
+    p.add_argument("--only", choices=["khan_chen", "hardt"], help="run one paper's pipeline only")
+    p.set_defaults(func=run_command)
+
+
+def _terminate(signum, frame):  # SIGTERM -> the same clean unwinding as Ctrl-C
+    raise KeyboardInterrupt
+
+
+def run_command(args: argparse.Namespace) -> int:
+    from ..reproduce.progress import Progress
+    from ..reproduce.runner import load_pipelines, run
+
+    pipelines = load_pipelines()
+    if args.only and args.only in pipelines.missing:
+        raise InputError(f"--only {args.only}: pipeline gaitforge.reproduce.{args.only} is not available")
+    previous = signal.signal(signal.SIGTERM, _terminate)
+    try:
+        summary = run(
+            pipelines.stages,
+            args.out,
+            quick=args.quick,
+            force=args.force,
+            only=[args.only] if args.only else None,
+            progress=Progress(enabled=not args.quiet),
+            missing=pipelines.missing,
+            pipeline_errors=[e for e in pipelines.errors if not args.only or e.paper == args.only],
+        )
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+    counts: dict[str, int] = {}
+    for r in summary.results:
+        counts[r.status] = counts.get(r.status, 0) + 1
+    if not args.quiet:
+        print(
+            f"gaitforge reproduce: {len(summary.results)} stage(s)"
+            + (": " + ", ".join(f"{n} {s}" for s, n in counts.items()) if counts else "")
+        )
+        for paper in summary.missing:
+            print(f"  pipeline {paper}: not available (gaitforge.reproduce.{paper} missing)")
+        print(f"  report: {summary.report}")
+    for r in summary.results:
+        if r.status == "failed":
+            print(f"gaitforge reproduce: stage {r.key} failed: {r.error}", file=sys.stderr)
+    return 0 if summary.ok else 1

@@ -1,0 +1,496 @@
+"""``report.html``: one self-contained page with both papers' reproduced results.
+
+Everything the page shows is read back from the stage directories (their manifests, tables and
+images), so a resumed run gives the same report as a fresh one. Images and GIF animations are
+embedded as base64 ``data:`` URIs and the CSS and the small table-sorting script are inline:
+the page needs no network and no other file. Stage text is Markdown, rendered by
+:func:`markdown_to_html`, a deliberately small subset (headings, paragraphs, lists, pipe tables,
+code, emphasis, links) that escapes every HTML character first, so no stage text can inject
+markup.
+"""
+
+from __future__ import annotations
+
+import base64
+import csv
+import datetime as _dt
+import html
+import re
+from pathlib import Path
+from typing import Iterable
+
+from .. import __version__
+from ..io import write_text
+from .stage import Comparison
+
+PAPER_INFO = {
+    "khan_chen": (
+        "Khan & Chen — Natural Oscillation and Optimal Gaits for Humanoid Biped Models",
+        "Describing-function analysis of two- and four-link bipeds: natural oscillation "
+        "frequencies and amplitudes, and the optimal sinusoidal (jogging) gaits.",
+    ),
+    "hardt": (
+        "Hardt, Kreutz-Delgado, Helton & von Stryk — Obtaining Minimum Energy Biped Walking "
+        "Gaits with Symbolic Models and Numerical Optimal Control",
+        "A five-link planar biped: recursive multibody dynamics, two-phase periodic walking "
+        "gaits by direct collocation, minimum-energy gaits over a range of speeds.",
+    ),
+}
+
+
+# --------------------------------------------------------------------------- Markdown
+_E = html.escape
+
+
+def _safe_url(url: str) -> str | None:
+    """The URL escaped for an attribute, or None if it has a scheme other than http(s)."""
+    url = html.unescape(url).strip()
+    scheme = re.match(r"^([A-Za-z][A-Za-z0-9+.-]*):", url)
+    if scheme and scheme.group(1).lower() not in ("http", "https"):
+        return None
+    return _E(url)
+
+
+def _inline(text: str) -> str:
+    """Escape ``text`` and apply inline code, bold, italic and links.
+
+    >>> _inline("a <b> & `x<y` **bold** *it* [t](https://e.org) k_o_1")
+    'a &lt;b&gt; &amp; <code>x&lt;y</code> <strong>bold</strong> <em>it</em> <a href="https://e.org">t</a> k_o_1'
+    >>> _inline("[x](javascript:alert(1))")
+    '[x](javascript:alert(1))'
+    """
+    codes: list[str] = []
+
+    def keep(m: re.Match) -> str:
+        codes.append(f"<code>{_E(m.group(1))}</code>")
+        return f"\x00{len(codes) - 1}\x00"
+
+    text = re.sub(r"`([^`]+)`", keep, text)
+    text = _E(text, quote=False)
+    text = re.sub(r"\*\*(.+?)\*\*", r"<strong>\1</strong>", text)
+    text = re.sub(r"(?<![\w*])\*(?!\s)(.+?)(?<!\s)\*(?![\w*])", r"<em>\1</em>", text)
+    text = re.sub(r"(?<![\w])_(?!\s)(.+?)(?<!\s)_(?![\w])", r"<em>\1</em>", text)
+
+    def link(m: re.Match) -> str:
+        url = _safe_url(m.group(2))
+        return m.group(0) if url is None else f'<a href="{url}">{m.group(1)}</a>'
+
+    text = re.sub(r"\[([^\]]+)\]\(([^)\s]+)\)", link, text)
+    return re.sub("\x00(\\d+)\x00", lambda m: codes[int(m.group(1))], text)
+
+
+def _split_row(line: str) -> list[str]:
+    line = line.strip().removeprefix("|").removesuffix("|")
+    return [c.strip().replace("\\|", "|") for c in re.split(r"(?<!\\)\|", line)]
+
+
+def markdown_to_html(text: str, heading_offset: int = 3) -> str:
+    """Render a small, safe Markdown subset to HTML.
+
+    ``#`` becomes ``<h{1+heading_offset}>`` (capped at h6) so that stage text nests under the
+    stage's own heading.
+
+    >>> print(markdown_to_html("# T\\n\\nSome *text*.\\n\\n- a\\n- b <i>\\n\\n| x | y |\\n|---|--:|\\n| 1 | 2 |"))
+    <h4>T</h4>
+    <p>Some <em>text</em>.</p>
+    <ul><li>a</li><li>b &lt;i&gt;</li></ul>
+    <table class="md"><thead><tr><th>x</th><th>y</th></tr></thead><tbody><tr><td>1</td><td>2</td></tr></tbody></table>
+    """
+    lines = text.replace("\r\n", "\n").split("\n")
+    out: list[str] = []
+    para: list[str] = []
+    i = 0
+
+    def flush() -> None:
+        if para:
+            out.append("<p>" + _inline(" ".join(p.strip() for p in para)) + "</p>")
+            para.clear()
+
+    while i < len(lines):
+        line = lines[i]
+        stripped = line.strip()
+        if stripped.startswith("```"):
+            flush()
+            j = i + 1
+            while j < len(lines) and not lines[j].strip().startswith("```"):
+                j += 1
+            out.append("<pre><code>" + _E("\n".join(lines[i + 1 : j])) + "</code></pre>")
+            i = j + 1
+            continue
+        if not stripped:
+            flush()
+            i += 1
+            continue
+        m = re.match(r"^(#{1,6})\s+(.*)$", stripped)
+        if m:
+            flush()
+            level = min(6, len(m.group(1)) + heading_offset)
+            out.append(f"<h{level}>{_inline(m.group(2).strip())}</h{level}>")
+            i += 1
+            continue
+        if (
+            stripped.startswith("|")
+            and i + 1 < len(lines)
+            and re.match(r"^\|?\s*:?-+:?\s*(\|\s*:?-+:?\s*)*\|?\s*$", lines[i + 1].strip())
+        ):
+            flush()
+            head = _split_row(stripped)
+            rows = []
+            i += 2
+            while i < len(lines) and lines[i].strip().startswith("|"):
+                rows.append(_split_row(lines[i]))
+                i += 1
+            th = "".join(f"<th>{_inline(c)}</th>" for c in head)
+            body = "".join(
+                "<tr>" + "".join(f"<td>{_inline(c)}</td>" for c in r) + "</tr>" for r in rows
+            )
+            out.append(f'<table class="md"><thead><tr>{th}</tr></thead><tbody>{body}</tbody></table>')
+            continue
+        m = re.match(r"^([-*+]|\d+[.)])\s+(.*)$", stripped)
+        if m:
+            flush()
+            ordered = m.group(1)[0].isdigit()
+            items: list[str] = []
+            while i < len(lines):
+                cur = lines[i]
+                mm = re.match(r"^\s*([-*+]|\d+[.)])\s+(.*)$", cur)
+                if mm and (mm.group(1)[0].isdigit()) == ordered:
+                    items.append(mm.group(2).strip())
+                elif cur.strip() and cur.startswith((" ", "\t")) and items:
+                    items[-1] += " " + cur.strip()
+                else:
+                    break
+                i += 1
+            tag = "ol" if ordered else "ul"
+            out.append(f"<{tag}>" + "".join(f"<li>{_inline(t)}</li>" for t in items) + f"</{tag}>")
+            continue
+        if stripped.startswith(">"):
+            flush()
+            quote = []
+            while i < len(lines) and lines[i].strip().startswith(">"):
+                quote.append(lines[i].strip()[1:].strip())
+                i += 1
+            out.append("<blockquote>" + _inline(" ".join(quote)) + "</blockquote>")
+            continue
+        para.append(line)
+        i += 1
+    flush()
+    return "\n".join(out)
+
+
+# --------------------------------------------------------------------------- numbers
+def fmt_number(value) -> str:
+    """Numbers to 5 significant digits, other values as text.
+
+    >>> fmt_number(3.14159265), fmt_number(12), fmt_number(None), fmt_number("n/a")
+    ('3.1416', '12', '—', 'n/a')
+    """
+    if value is None:
+        return "—"
+    if isinstance(value, bool):
+        return str(value)
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return f"{value:.5g}"
+    return str(value)
+
+
+def fmt_relative(rel: float | None) -> str:
+    """A relative difference as a signed percentage.
+
+    >>> fmt_relative(0.01234), fmt_relative(-0.5), fmt_relative(2e-7), fmt_relative(None)
+    ('+1.23 %', '-50.0 %', '+2.0e-05 %', '—')
+    """
+    if rel is None:
+        return "—"
+    pct = 100 * rel
+    if pct == 0:
+        return "0 %"
+    if abs(pct) < 0.01:
+        return f"{pct:+.1e} %"
+    return f"{pct:+.{2 if abs(pct) < 10 else 1 if abs(pct) < 100 else 0}f} %"
+
+
+def _sort_value(value) -> str:
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return f' data-v="{float(value)!r}"'
+    return ""
+
+
+def comparison_rows(comparisons: Iterable[Comparison], stage_cell: str | None = None) -> str:
+    rows = []
+    for c in comparisons:
+        rel = c.relative_difference
+        verdict = ""
+        cls = ""
+        if rel is not None and c.tolerance is not None:
+            within = abs(rel) <= c.tolerance
+            verdict = f" ({'within' if within else 'outside'} ±{100 * c.tolerance:.3g} %)"
+            cls = ' class="ok"' if within else ' class="bad"'
+        kind = (
+            '<span class="tag fitted" title="the calibration was fitted to this number">fitted</span>'
+            if c.fitted
+            else '<span class="tag pred" title="computed, not fitted">prediction</span>'
+        )
+        cells = [stage_cell] if stage_cell is not None else []
+        cells += [
+            f"<td>{_inline(c.quantity)}</td>",
+            f"<td{_sort_value(c.paper)}>{_E(fmt_number(c.paper))}</td>",
+            f"<td{_sort_value(c.ours)}>{_E(fmt_number(c.ours))}</td>",
+            f"<td>{_E(c.unit)}</td>",
+            f"<td{_sort_value(abs(rel) if rel is not None else None)}{cls}>"
+            f"{fmt_relative(rel)}{_E(verdict)}</td>",
+            f"<td>{kind}</td>",
+            f"<td>{_inline(c.remark)}</td>",
+        ]
+        rows.append("<tr>" + "".join(cells) + "</tr>")
+    return "".join(rows)
+
+
+_CMP_HEAD = (
+    "<th>quantity</th><th>paper</th><th>gaitforge</th><th>unit</th>"
+    "<th>relative difference</th><th>kind</th><th>remark</th>"
+)
+
+
+def comparison_table(comparisons: list[Comparison], stage_cells: list[str] | None = None) -> str:
+    head = ("<th>stage</th>" if stage_cells is not None else "") + _CMP_HEAD
+    if stage_cells is None:
+        body = comparison_rows(comparisons)
+    else:
+        body = "".join(comparison_rows([c], s) for c, s in zip(comparisons, stage_cells))
+    return (
+        f'<table class="cmp sortable"><thead><tr>{head}</tr></thead>'
+        f"<tbody>{body}</tbody></table>"
+    )
+
+
+def _csv_table(path: Path) -> str:
+    with open(path, newline="", encoding="utf-8") as fh:
+        rows = list(csv.reader(fh))
+    if not rows:
+        return ""
+    head = "".join(f"<th>{_E(c)}</th>" for c in rows[0])
+    body = []
+    for row in rows[1:]:
+        cells = []
+        for cell in row:
+            try:
+                v = float(cell)
+                shown = fmt_number(int(v) if re.fullmatch(r"-?\d+", cell) else v)
+                cells.append(f'<td data-v="{v!r}" title="{_E(cell)}">{_E(shown)}</td>')
+            except ValueError:
+                cells.append(f"<td>{_E(cell)}</td>")
+        body.append("<tr>" + "".join(cells) + "</tr>")
+    return f'<table class="data sortable"><thead><tr>{head}</tr></thead><tbody>{"".join(body)}</tbody></table>'
+
+
+def _data_uri(path: Path, mime: str) -> str:
+    return f"data:{mime};base64," + base64.b64encode(path.read_bytes()).decode("ascii")
+
+
+# --------------------------------------------------------------------------- page
+_CSS = """
+body{font:15px/1.5 system-ui,-apple-system,"Segoe UI",Roboto,sans-serif;margin:0;color:#1d232a;background:#fafbfc}
+main{max-width:1150px;margin:0 auto;padding:1rem 1.5rem 4rem}
+header{background:#1f3a5f;color:#fff;padding:1.2rem 1.5rem}header h1{margin:0;font-size:1.6rem}
+header p{margin:.3rem 0 0;opacity:.9}
+h2{border-bottom:2px solid #1f3a5f;padding-bottom:.2rem;margin-top:2.5rem}
+h3{margin-top:2rem;border-left:4px solid #6b8fbf;padding-left:.5rem}
+section.stage{background:#fff;border:1px solid #e1e5ea;border-radius:6px;padding:.2rem 1rem 1rem;margin:1rem 0}
+table{border-collapse:collapse;margin:.6rem 0;font-size:.9rem}
+th,td{border:1px solid #d5dbe2;padding:.25rem .5rem;text-align:left;vertical-align:top}
+th{background:#eef2f6}table.sortable th{cursor:pointer;user-select:none}
+table.sortable th.asc::after{content:" \\25B2"}table.sortable th.desc::after{content:" \\25BC"}
+td[data-v]{text-align:right;font-variant-numeric:tabular-nums}
+td.ok{background:#e5f5e8}td.bad{background:#fbe7e5}
+.tag{display:inline-block;border-radius:3px;padding:0 .35rem;font-size:.8rem;white-space:nowrap}
+.fitted{background:#fff0c2}.pred{background:#dcecff}
+.badge{font-size:.8rem;padding:.05rem .45rem;border-radius:9px;margin-left:.5rem;vertical-align:middle;font-weight:normal}
+.done,.resumed{background:#d9f2de}.kept{background:#e6eefb}.failed{background:#f9d6d2}.notrun{background:#eee}
+.quick{background:#fff0c2}
+.error{background:#fdecea;border:1px solid #f2b8b0;padding:.5rem .8rem;border-radius:4px}
+.notice{background:#fff8e1;border:1px solid #f0d68a;padding:.5rem .8rem;border-radius:4px}
+pre{background:#f3f5f7;padding:.5rem;overflow:auto;font-size:.8rem}
+figure{margin:1rem 0;display:inline-block;max-width:100%}figure img{max-width:100%;height:auto;border:1px solid #e1e5ea}
+figcaption{font-size:.85rem;color:#555}
+.files a{margin-right:.6rem;font-size:.85rem}
+nav ul{columns:2}caption{text-align:left;font-weight:600;padding:.2rem 0}
+"""
+
+_JS = """
+(function () {
+  function key(cell) {
+    var v = cell.getAttribute('data-v');
+    return v === null ? null : parseFloat(v);
+  }
+  document.querySelectorAll('table.sortable').forEach(function (table) {
+    var heads = table.tHead ? table.tHead.rows[0].cells : [];
+    Array.prototype.forEach.call(heads, function (th, col) {
+      th.title = 'click to sort';
+      th.addEventListener('click', function () {
+        var body = table.tBodies[0];
+        var rows = Array.prototype.slice.call(body.rows);
+        var asc = !th.classList.contains('asc');
+        Array.prototype.forEach.call(heads, function (h) { h.classList.remove('asc', 'desc'); });
+        th.classList.add(asc ? 'asc' : 'desc');
+        rows.sort(function (a, b) {
+          var ca = a.cells[col], cb = b.cells[col];
+          if (!ca || !cb) { return 0; }
+          var ka = key(ca), kb = key(cb), r;
+          if (ka !== null && kb !== null) { r = ka - kb; }
+          else if (ka !== null) { r = -1; } else if (kb !== null) { r = 1; }
+          else { r = ca.textContent.localeCompare(cb.textContent); }
+          return asc ? r : -r;
+        });
+        rows.forEach(function (r) { body.appendChild(r); });
+      });
+    });
+  });
+})();
+"""
+
+_STATUS_TEXT = {
+    "done": "computed in this run",
+    "resumed": "complete on disk (resumed)",
+    "kept": "from an earlier run (not selected)",
+    "not run": "not run",
+    "failed": "FAILED",
+}
+
+
+def _anchor(key: str) -> str:
+    return "stage-" + re.sub(r"[^A-Za-z0-9_-]", "-", key)
+
+
+def _stage_html(r, out_dir: Path) -> str:
+    m = r.manifest or {}
+    badge_cls = r.status.replace(" ", "")
+    parts = [
+        f'<section class="stage" id="{_anchor(r.key)}">',
+        f"<h3>{_E(r.title)} <span class=\"badge {badge_cls}\">{_E(_STATUS_TEXT.get(r.status, r.status))}</span>"
+        + ('<span class="badge quick">quick mode</span>' if m.get("quick") else "")
+        + "</h3>",
+        f"<p class=\"files\"><code>{_E(r.key)}</code>"
+        + (f" · {m['elapsed_s']:.1f} s" if "elapsed_s" in m else "")
+        + (f" · made {_E(m['created_utc'])}" if "created_utc" in m else "")
+        + "</p>",
+    ]
+    if r.status == "failed":
+        parts.append(f'<div class="error"><strong>Error:</strong> {_E(r.error)}'
+                     f"<details><summary>traceback</summary><pre>{_E(r.traceback)}</pre></details></div>")
+    if r.status == "not run":
+        parts.append('<p class="notice">Not selected in this run (<code>--only</code>) and no '
+                     "complete result on disk.</p>")
+    if not m:
+        parts.append("</section>")
+        return "\n".join(parts)
+    d = r.directory
+    rel = d.relative_to(out_dir).as_posix() if d.is_relative_to(out_dir) else d.as_posix()
+    if m.get("text"):
+        parts.append(markdown_to_html(m["text"]))
+    comps = [Comparison(**c) for c in m.get("comparisons", [])]
+    if comps:
+        parts.append("<h4>Paper versus gaitforge</h4>" + comparison_table(comps))
+    for t in m.get("tables", []):
+        parts.append(f"<h4>{_E(t['title'])}</h4>")
+        parts.append(_csv_table(d / f"{t['name']}.csv"))
+        if t.get("note"):
+            parts.append(markdown_to_html(t["note"]))
+        parts.append(f'<p class="files"><a href="{_E(rel)}/{_E(t["name"])}.csv">CSV</a>'
+                     f'<a href="{_E(rel)}/{_E(t["name"])}.md">Markdown</a></p>')
+    for name in m.get("figures", []):
+        parts.append(
+            f'<figure><img alt="{_E(name)}" src="{_data_uri(d / f"{name}.png", "image/png")}">'
+            f'<figcaption>{_E(name)} · <a href="{_E(rel)}/{_E(name)}.png">PNG</a> '
+            f'<a href="{_E(rel)}/{_E(name)}.svg">SVG</a></figcaption></figure>'
+        )
+    for name in m.get("animations", []):
+        parts.append(
+            f'<figure><img class="anim" alt="{_E(name)} (animation)" '
+            f'src="{_data_uri(d / f"{name}.gif", "image/gif")}">'
+            f'<figcaption>animation {_E(name)} · <a href="{_E(rel)}/{_E(name)}.gif">GIF</a>'
+            "</figcaption></figure>"
+        )
+    parts.append(f'<p class="files">raw results: <a href="{_E(rel)}/{_E(m.get("raw", ""))}">'
+                 f"{_E(m.get('raw', ''))}</a></p></section>")
+    return "\n".join(parts)
+
+
+def build_report(summary) -> str:
+    """The whole page as a string, from a :class:`~gaitforge.reproduce.runner.RunSummary`."""
+    out_dir = Path(summary.out_dir)
+    by_paper: dict[str, list] = {}
+    for r in summary.results:
+        by_paper.setdefault(r.paper, []).append(r)
+    papers = [p for p in PAPER_INFO] + sorted(set(by_paper) - set(PAPER_INFO))
+    n_failed = sum(r.status == "failed" for r in summary.results)
+    n_ok = sum(r.status in ("done", "resumed", "kept") for r in summary.results)
+    now = _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat()
+
+    body = [
+        "<header><h1>gaitforge reproduce — report</h1>",
+        f"<p>gaitforge {_E(__version__)} · {'quick (coarse) run' if summary.quick else 'full run'}"
+        f" · built {_E(now)} · {n_ok} stage(s) with results, {n_failed} failed</p></header><main>",
+    ]
+    if summary.missing:
+        body.append('<p class="notice">Pipeline(s) not available in this installation: '
+                    + ", ".join(f"<code>gaitforge.reproduce.{_E(p)}</code>" for p in summary.missing)
+                    + ". Their results are absent from this report.</p>")
+    if n_failed:
+        body.append(f'<p class="error">{n_failed} stage(s) failed; their errors are shown below.</p>')
+
+    toc = ["<nav><h2>Contents</h2><ul>", '<li><a href="#overview">Overview: paper versus gaitforge</a></li>']
+    for p in papers:
+        if p in by_paper or p in summary.missing:
+            toc.append(f'<li><a href="#paper-{_E(p)}">{_E(PAPER_INFO.get(p, (p,))[0])}</a><ul>')
+            for r in by_paper.get(p, []):
+                toc.append(f'<li><a href="#{_anchor(r.key)}">{_E(r.title)}</a></li>')
+            toc.append("</ul></li>")
+    toc.append("</ul></nav>")
+    body += toc
+
+    all_comps, stage_cells = [], []
+    for p in papers:
+        for r in by_paper.get(p, []):
+            for c in (r.manifest or {}).get("comparisons", []):
+                all_comps.append(Comparison(**c))
+                stage_cells.append(f'<td><a href="#{_anchor(r.key)}">{_E(r.title)}</a></td>')
+    body.append('<section id="overview"><h2>Overview: paper versus gaitforge</h2>')
+    body.append(
+        "<p>Every number the papers state and gaitforge recomputed. <em>Relative difference</em>"
+        " is (gaitforge − paper)/|paper|. <span class=\"tag fitted\">fitted</span> marks numbers "
+        "a calibration was fitted to (agreement there is by construction); "
+        "<span class=\"tag pred\">prediction</span> marks numbers computed without using them. "
+        "Green/red: within/outside the tolerance a test asserts. Click a column head to sort.</p>"
+    )
+    body.append(comparison_table(all_comps, stage_cells) if all_comps else "<p>No comparisons yet.</p>")
+    body.append("</section>")
+
+    for p in papers:
+        if p not in by_paper and p not in summary.missing:
+            continue
+        title, what = PAPER_INFO.get(p, (p, ""))
+        body.append(f'<section id="paper-{_E(p)}"><h2>{_E(title)}</h2><p>{_E(what)}</p>')
+        if p in summary.missing:
+            body.append(f'<p class="notice">The pipeline <code>gaitforge.reproduce.{_E(p)}</code> '
+                        "is not available in this installation; nothing was computed for this paper.</p>")
+        for r in by_paper.get(p, []):
+            body.append(_stage_html(r, out_dir))
+        body.append("</section>")
+    body.append("</main>")
+    return (
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+        "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">"
+        # A blank favicon: otherwise a browser asks the (absent) server for /favicon.ico.
+        "<link rel=\"icon\" href=\"data:,\">"
+        "<title>gaitforge reproduce — report</title>"
+        f"<style>{_CSS}</style></head><body>\n" + "\n".join(body)
+        + f"\n<script>{_JS}</script>\n</body></html>\n"
+    )
+
+
+def write_report(summary) -> Path:
+    """Write ``report.html`` into the run's output directory (atomically); return its path."""
+    return write_text(Path(summary.out_dir) / "report.html", build_report(summary))
