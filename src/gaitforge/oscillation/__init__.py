@@ -1,0 +1,1 @@
+"""Khan & Chen natural oscillation and optimal sinusoidal gaits (see docs/khan_chen.md)."""

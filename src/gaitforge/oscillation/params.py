@@ -1,0 +1,170 @@
+"""Parameters of the two- and four-link biped models (Khan & Chen, Table I).
+
+Field names follow the paper's symbols (``m``, ``m1``, ``m2``, ``l``, ``eps``, ``gamma``,
+``mu``, ``F_n``, ``k_o``, ``g_o``, ``alpha``); ``b`` is the hip-to-thigh-mass distance of
+Table IV. Values the extracted text lost (``m``, ``m1``, ``l``, ``eps`` and the two-link
+``alpha``) default to the result of :mod:`gaitforge.oscillation.calibration`, a least-squares
+fit to the paper's own numbers; pass them explicitly to override.
+
+Geometry (where the paper is silent, see ``docs/khan_chen.md``): hip fixed; every ``q_i`` an
+absolute link angle from the downward vertical, positive with the foot ahead of the hip;
+gravity ``g = 2 g_o``. ``mass_layout="point"`` (default) puts the two-link leg mass at ``l/2``,
+the four-link thigh mass at ``b`` below the hip and the shank mass at the foot; ``"rod"`` makes
+every link a uniform rod. ``spring_layout="relative"`` (default) springs the relative joint
+angles (``K_o = k_o DᵀD``); ``"grounded"`` springs every absolute angle (``K_o = k_o I``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+from ..errors import InputError
+
+MASS_LAYOUTS = ("point", "rod")
+SPRING_LAYOUTS = ("relative", "grounded")
+
+_LOST_TWO = ("m", "l", "eps", "alpha")
+_LOST_FOUR = ("m1", "l", "eps")
+
+_POSITIVE = {"m", "m1", "m2", "l", "b", "eps", "gamma", "k_o", "g_o", "alpha", "F_n"}
+_NONNEGATIVE = {"mu"}
+
+
+def _calibrated(name: str) -> float:
+    from .calibration import calibrated_values  # lazy: the fit itself builds parameter objects
+
+    return float(calibrated_values()[name])
+
+
+def _validate(p: Any) -> None:
+    for f in dataclasses.fields(p):
+        v = getattr(p, f.name)
+        if f.name == "mass_layout":
+            if v not in MASS_LAYOUTS:
+                raise InputError(f"mass_layout must be one of {MASS_LAYOUTS}, got {v!r}")
+            continue
+        if f.name == "spring_layout":
+            if v not in SPRING_LAYOUTS:
+                raise InputError(f"spring_layout must be one of {SPRING_LAYOUTS}, got {v!r}")
+            continue
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise InputError(f"parameter {f.name} must be a number, got {v!r}")
+        if not math.isfinite(v):
+            raise InputError(f"parameter {f.name} must be finite, got {v!r}")
+        if f.name in _POSITIVE and v <= 0:
+            raise InputError(f"parameter {f.name} must be positive, got {v!r}")
+        if f.name in _NONNEGATIVE and v < 0:
+            raise InputError(f"parameter {f.name} must be non-negative, got {v!r}")
+    if p.eps >= 1:
+        raise InputError(f"parameter eps must be below 1 (spring compression eps*l < l), got {p.eps!r}")
+
+
+@dataclass(frozen=True)
+class TwoLinkParams:
+    """Two-link (compass) biped, eq. 2. ``None`` means "take the calibrated value".
+
+    >>> p = TwoLinkParams(m=5.0, l=1.0, eps=0.05, alpha=0.7)
+    >>> p.k_o, p.gamma, p.g_o
+    (50.0, 5000.0, 4.9)
+    >>> TwoLinkParams(m=-1.0, l=1.0, eps=0.05, alpha=0.7)
+    Traceback (most recent call last):
+    ...
+    gaitforge.errors.InputError: parameter m must be positive, got -1.0
+    """
+
+    m: float | None = None
+    l: float | None = None
+    eps: float | None = None
+    gamma: float = 5000.0
+    mu: float = 0.5
+    k_o: float = 50.0
+    g_o: float = 4.9
+    alpha: float | None = None
+    mass_layout: str = "point"
+    spring_layout: str = "relative"
+
+    def __post_init__(self) -> None:
+        for name in _LOST_TWO:
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, _calibrated({"alpha": "alpha_two"}.get(name, name)))
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, int) and not isinstance(v, bool):
+                object.__setattr__(self, f.name, float(v))
+        _validate(self)
+
+    name = "two-link"
+    n = 2
+
+
+@dataclass(frozen=True)
+class FourLinkParams:
+    """Four-link biped with knees, eq. 3; ``q = (shank L, thigh L, thigh R, shank R)``.
+
+    >>> p = FourLinkParams(m1=1.36, l=1.0, eps=0.05)
+    >>> p.m2, p.b, p.alpha, p.F_n, p.k_o
+    (20.0, 0.25, 0.789, 800.0, 250.0)
+    """
+
+    m1: float | None = None
+    m2: float = 20.0
+    l: float | None = None
+    b: float = 0.25
+    eps: float | None = None
+    gamma: float = 5000.0
+    mu: float = 0.5
+    F_n: float = 800.0
+    k_o: float = 250.0
+    g_o: float = 4.9
+    alpha: float = 0.789
+    mass_layout: str = "point"
+    spring_layout: str = "relative"
+
+    def __post_init__(self) -> None:
+        for name in _LOST_FOUR:
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, _calibrated(name))
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, int) and not isinstance(v, bool):
+                object.__setattr__(self, f.name, float(v))
+        _validate(self)
+        if self.mass_layout == "point" and self.b > self.l / 2:
+            raise InputError(f"parameter b={self.b!r} must not exceed the thigh length l/2={self.l / 2!r}")
+
+    name = "four-link"
+    n = 4
+
+
+Params = TwoLinkParams | FourLinkParams
+
+MODELS = {"two-link": TwoLinkParams, "four-link": FourLinkParams}
+
+
+def make_params(model: str, overrides: Mapping[str, Any] | None = None) -> Params:
+    """Build the nominal parameters of ``model`` (``"two-link"``/``"four-link"``) with overrides.
+
+    >>> make_params("two-link", {"k_o": 100}).k_o
+    100.0
+    >>> make_params("three-link")
+    Traceback (most recent call last):
+    ...
+    gaitforge.errors.InputError: unknown model 'three-link' (choose two-link or four-link)
+    """
+    cls = MODELS.get(model)
+    if cls is None:
+        raise InputError(f"unknown model {model!r} (choose two-link or four-link)")
+    overrides = dict(overrides or {})
+    names = {f.name for f in dataclasses.fields(cls)}
+    for key in overrides:
+        if key not in names:
+            raise InputError(f"unknown parameter {key!r} for {model} (known: {', '.join(sorted(names))})")
+    return cls(**overrides)
+
+
+def as_dict(p: Params) -> dict[str, Any]:
+    """All fields of ``p`` plus the model name."""
+    return {"model": p.name, **dataclasses.asdict(p)}
