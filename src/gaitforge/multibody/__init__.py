@@ -1,0 +1,53 @@
+"""Planar multibody dynamics for tree-structured bipeds (Hardt et al., seed 003, section 3).
+
+Model description (:mod:`.model`), recursive kinematics (:mod:`.kinematics`), recursive
+Newton–Euler, composite rigid body and articulated body algorithms (:mod:`.dynamics`), the
+Contact Algorithm (eq. 7–10, :mod:`.contact`), the Collision Algorithm (eq. 11,
+:mod:`.collision`), the Reduced Dynamics Algorithm (Appendices 2–3, :mod:`.reduced`) and
+optional C code generation (:mod:`.codegen`).
+
+Every function accepts NumPy arrays (and returns NumPy arrays) or CasADi ``SX``/``MX``
+vectors (and returns CasADi expressions). Equations of motion:
+``M(q) qdd + h(q, v) = S u + J_c(q)^T f_c`` with gravity along -y.
+"""
+
+from gaitforge.multibody._backend import casadi_function
+from gaitforge.multibody.collision import (
+    impact_map,
+    impulse_velocity_jump,
+    leg_axis,
+    liftoff_velocity_jump,
+)
+from gaitforge.multibody.contact import constrained_dynamics, contact_forces
+from gaitforge.multibody.dynamics import (
+    aba,
+    angular_momentum,
+    bias_forces,
+    crba,
+    forward_dynamics,
+    gravity_forces,
+    kinetic_energy,
+    mass_matrix,
+    potential_energy,
+    rnea,
+)
+from gaitforge.multibody.kinematics import (
+    body_angle,
+    body_angle_jacobian,
+    body_poses,
+    centre_of_mass,
+    contact_bias,
+    contact_jacobian,
+    contact_points,
+    contact_velocities,
+)
+from gaitforge.multibody.model import Body, ContactPoint, Joint, Model, ModelBuilder, ellipsoid_inertia
+
+__all__ = [
+    "Body", "ContactPoint", "Joint", "Model", "ModelBuilder", "ellipsoid_inertia",
+    "aba", "angular_momentum", "bias_forces", "body_angle", "body_angle_jacobian", "body_poses",
+    "casadi_function", "centre_of_mass", "constrained_dynamics", "contact_bias", "contact_forces",
+    "contact_jacobian", "contact_points", "contact_velocities", "crba", "forward_dynamics",
+    "gravity_forces", "impact_map", "impulse_velocity_jump", "kinetic_energy", "leg_axis",
+    "liftoff_velocity_jump", "mass_matrix", "potential_energy", "rnea",
+]

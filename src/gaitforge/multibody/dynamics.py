@@ -1,0 +1,297 @@
+"""Inverse and forward dynamics of a planar tree: recursive Newton–Euler (RNEA), composite rigid
+body mass matrix (CRBA), articulated-body forward dynamics (ABA), energies and momentum.
+
+Hardt et al. (seed 003) write the equations of motion as eq. (1),
+``qdd = M^{-1}(u + J_c^T f_c - C - G)``; gaitforge writes them as
+
+    M(q) qdd + h(q, v) = tau + J_c(q)^T f_c,      h = C + G,
+
+with gravity ``model.gravity`` along -y. ``h`` is the RNEA with zero accelerations; M is built
+by the composite-rigid-body recursion (both O(n) passes over the tree, section 3.2 of the seed).
+"""
+
+from __future__ import annotations
+
+from gaitforge.multibody._backend import evaluate, generalized_forces, register
+from gaitforge.multibody.kinematics import (
+    add3,
+    cross_force,
+    forward_pass,
+    inertia_times,
+    world_point,
+    x_motion,
+    xt_force,
+)
+
+
+def _nq(model, *s):
+    return (model.nq,)
+
+
+def _nq2(model, *s):
+    return (model.nq, model.nq)
+
+
+def _nq3(model, *s):
+    return (model.nq, model.nq, model.nq)
+
+
+def rnea_list(B, model, q, v, a, gravity=True):
+    """Recursive Newton–Euler on scalar lists: generalised forces that produce ``a``."""
+    g = model.gravity if gravity else 0.0
+    fk = forward_pass(B, model, q, v, a, g)
+    n = len(model.bodies)
+    f = [None] * n
+    for i, body in enumerate(model.bodies):
+        vi = fk["vel"][i]
+        f[i] = add3(inertia_times(body, fk["acc"][i]), cross_force(vi, inertia_times(body, vi)))
+    tau = [0.0] * model.nq
+    for i in range(n - 1, -1, -1):
+        for k, col in zip(model.q_index[i], fk["S"][i]):
+            tau[k] = col[0] * f[i][0] + col[1] * f[i][1] + col[2] * f[i][2]
+        p = model.parent_index[i]
+        if p >= 0:
+            f[p] = add3(f[p], xt_force(fk["X"][i], f[i]))
+    return tau
+
+
+def _congruence(X, I):
+    """X^T I X for a 3x3 (nested tuple) inertia I and a transform (c, s, rx, ry)."""
+    c, s, rx, ry = X
+    A = ((1.0, 0.0, 0.0), (s * rx - c * ry, c, s), (c * rx + s * ry, -s, c))
+    IX = [[sum(I[r][k] * A[k][col] for k in range(3)) for col in range(3)] for r in range(3)]
+    return tuple(tuple(sum(A[k][r] * IX[k][col] for k in range(3)) for col in range(3)) for r in range(3))
+
+
+def _spatial_inertia(body):
+    m, (cx, cy), ic = body.mass, body.com, body.inertia
+    return ((ic + m * (cx * cx + cy * cy), -m * cy, m * cx), (-m * cy, m, 0.0), (m * cx, 0.0, m))
+
+
+def _mat3_vec(I, v):
+    return tuple(I[r][0] * v[0] + I[r][1] * v[1] + I[r][2] * v[2] for r in range(3))
+
+
+def crba_list(B, model, q):
+    """Composite rigid body algorithm on scalar lists: the mass matrix as nested lists."""
+    fk = forward_pass(B, model, q)
+    n = len(model.bodies)
+    Ic = [_spatial_inertia(b) for b in model.bodies]
+    for i in range(n - 1, -1, -1):
+        p = model.parent_index[i]
+        if p >= 0:
+            T = _congruence(fk["X"][i], Ic[i])
+            Ic[p] = tuple(tuple(Ic[p][r][c] + T[r][c] for c in range(3)) for r in range(3))
+    M = [[0.0] * model.nq for _ in range(model.nq)]
+    for i in range(n):
+        for ki, col in zip(model.q_index[i], fk["S"][i]):
+            F = _mat3_vec(Ic[i], col)
+            j = i
+            while j >= 0:
+                for kj, colj in zip(model.q_index[j], fk["S"][j]):
+                    val = colj[0] * F[0] + colj[1] * F[1] + colj[2] * F[2]
+                    M[ki][kj] = val
+                    M[kj][ki] = val
+                p = model.parent_index[j]
+                if p >= 0:
+                    F = xt_force(fk["X"][j], F)
+                j = p
+    return M
+
+
+@register("rnea", ("q", "v", "a"), _nq3, ("tau",))
+def _rnea(B, model, q, v, a):
+    return B.vector(rnea_list(B, model, q, v, a))
+
+
+@register("mass_matrix", ("q",), _nq, ("M",))
+def _mass_matrix(B, model, q):
+    return B.matrix(crba_list(B, model, q), model.nq)
+
+
+@register("bias_forces", ("q", "v"), _nq2, ("h",))
+def _bias_forces(B, model, q, v):
+    return B.vector(rnea_list(B, model, q, v, [0.0] * model.nq))
+
+
+@register("gravity_forces", ("q",), _nq, ("g",))
+def _gravity_forces(B, model, q):
+    z = [0.0] * model.nq
+    return B.vector(rnea_list(B, model, q, z, z))
+
+
+@register("forward_dynamics", ("q", "v", "tau"), _nq3, ("qdd",))
+def _forward_dynamics(B, model, q, v, tau):
+    M = B.matrix(crba_list(B, model, q), model.nq)
+    h = rnea_list(B, model, q, v, [0.0] * model.nq)
+    return B.solve(M, B.vector([t - hh for t, hh in zip(tau, h)]))
+
+
+@register("aba", ("q", "v", "tau"), _nq3, ("qdd",))
+def _aba(B, model, q, v, tau):
+    return B.vector(aba_list(B, model, q, v, tau))
+
+
+def aba_list(B, model, q, v, tau):
+    """Articulated-body algorithm (Featherstone) on scalar lists: O(n) forward dynamics.
+
+    Handles joints of up to three coordinates by a small dense solve of the joint's
+    articulated inertia S^T I^A S (1x1 for revolute/prismatic, 3x3 for the floating base).
+    """
+    n = len(model.bodies)
+    z = [0.0] * model.nq
+    fk = forward_pass(B, model, q, v, z, 0.0)  # acc = velocity-product accelerations c_i
+    IA = [_spatial_inertia(b) for b in model.bodies]
+    pA = []
+    for i, body in enumerate(model.bodies):
+        vi = fk["vel"][i]
+        pA.append(cross_force(vi, inertia_times(body, vi)))
+    # bias acceleration of each body relative to its parent: c_i = acc_i - X_i acc_parent
+    cbias = []
+    for i in range(n):
+        p = model.parent_index[i]
+        ap = (0.0, 0.0, 0.0) if p < 0 else fk["acc"][p]
+        xa = x_motion(fk["X"][i], ap)
+        cbias.append(tuple(fk["acc"][i][r] - xa[r] for r in range(3)))
+    U, Dinv, u = [None] * n, [None] * n, [None] * n
+    for i in range(n - 1, -1, -1):
+        S = fk["S"][i]
+        Ui = [_mat3_vec(IA[i], col) for col in S]
+        D = [[sum(S[r][k] * Ui[c][k] for k in range(3)) for c in range(len(S))] for r in range(len(S))]
+        ui = [tau[k] - sum(col[r] * pA[i][r] for r in range(3)) for k, col in zip(model.q_index[i], S)]
+        U[i], u[i] = Ui, ui
+        Dinv[i] = _inverse(B, D)
+        p = model.parent_index[i]
+        if p < 0:
+            continue
+        m = len(S)
+        # Ia = IA - U D^-1 U^T ; pa = pA + Ia c + U D^-1 u
+        UD = [[sum(Ui[k][r] * Dinv[i][k][c] for k in range(m)) for c in range(m)] for r in range(3)]
+        Ia = tuple(tuple(IA[i][r][c] - sum(UD[r][k] * Ui[k][c] for k in range(m)) for c in range(3)) for r in range(3))
+        Iac = _mat3_vec(Ia, cbias[i])
+        pa = tuple(pA[i][r] + Iac[r] + sum(UD[r][k] * ui[k] for k in range(m)) for r in range(3))
+        T = _congruence(fk["X"][i], Ia)
+        IA[p] = tuple(tuple(IA[p][r][c] + T[r][c] for c in range(3)) for r in range(3))
+        pA[p] = add3(pA[p], xt_force(fk["X"][i], pa))
+    qdd = [0.0] * model.nq
+    acc = [None] * n
+    for i in range(n):
+        p = model.parent_index[i]
+        ap = (0.0, 0.0, model.gravity) if p < 0 else acc[p]
+        a0 = add3(x_motion(fk["X"][i], ap), cbias[i])
+        m = len(fk["S"][i])
+        rhs = [u[i][k] - sum(U[i][k][r] * a0[r] for r in range(3)) for k in range(m)]
+        qi = [sum(Dinv[i][r][c] * rhs[c] for c in range(m)) for r in range(m)]
+        for k, val in zip(model.q_index[i], qi):
+            qdd[k] = val
+        acc[i] = a0
+        for col, val in zip(fk["S"][i], qi):
+            acc[i] = add3(acc[i], (col[0] * val, col[1] * val, col[2] * val))
+    return qdd
+
+
+def _inverse(B, D):
+    m = len(D)
+    if m == 0:
+        return []
+    if m == 1:
+        return [[1.0 / D[0][0]]]
+    Dm = B.matrix(D, m)
+    inv = B.solve(Dm, B.matrix([[1.0 if r == c else 0.0 for c in range(m)] for r in range(m)], m))
+    return [[inv[r, c] for c in range(m)] for r in range(m)]
+
+
+@register("kinetic_energy", ("q", "v"), _nq2, ("T",))
+def _kinetic_energy(B, model, q, v):
+    fk = forward_pass(B, model, q, v)
+    T = 0.0
+    for i, body in enumerate(model.bodies):
+        vi = fk["vel"][i]
+        Iv = inertia_times(body, vi)
+        T = T + 0.5 * (vi[0] * Iv[0] + vi[1] * Iv[1] + vi[2] * Iv[2])
+    return B.vector([T])
+
+
+@register("potential_energy", ("q",), _nq, ("V",))
+def _potential_energy(B, model, q):
+    fk = forward_pass(B, model, q)
+    V = 0.0
+    for i, body in enumerate(model.bodies):
+        V = V + body.mass * model.gravity * world_point(fk, i, body.com)[1]
+    return B.vector([V])
+
+
+@register("angular_momentum", ("q", "v", "point"), lambda m, *s: (m.nq, m.nq, 2), ("L",))
+def _angular_momentum(B, model, q, v, point):
+    fk = forward_pass(B, model, q, v)
+    L = 0.0
+    for i, body in enumerate(model.bodies):
+        w, vx, vy = fk["vel"][i]
+        cx, cy = body.com
+        c, s = fk["cs"][i]
+        lx, ly = vx - w * cy, vy + w * cx
+        gx, gy = c * lx - s * ly, s * lx + c * ly
+        px, py = world_point(fk, i, body.com)
+        L = L + body.inertia * w + body.mass * ((px - point[0]) * gy - (py - point[1]) * gx)
+    return B.vector([L])
+
+
+# ---- public API ----------------------------------------------------------------------------
+def rnea(model, q, v, qdd):
+    """Recursive Newton–Euler inverse dynamics: tau = M(q) qdd + h(q, v), shape (nq,)."""
+    return evaluate(model, "rnea", (), q, v, qdd)
+
+
+def crba(model, q):
+    """Composite rigid body algorithm: the joint-space mass matrix M(q), shape (nq, nq)."""
+    return evaluate(model, "mass_matrix", (), q)
+
+
+def mass_matrix(model, q):
+    """The mass-inertia matrix M(q) (nq, nq), symmetric positive definite (by :func:`crba`).
+
+    >>> import numpy as np
+    >>> from gaitforge.models import five_link
+    >>> M = mass_matrix(five_link(), np.zeros(7))
+    >>> round(float(M[1, 1]), 6), bool(np.allclose(M, M.T))
+    (42.0, True)
+    """
+    return crba(model, q)
+
+
+def bias_forces(model, q, v):
+    """h(q, v) (nq,): Coriolis, centrifugal and gravity terms, M qdd + h = tau + J_c^T f_c."""
+    return evaluate(model, "bias_forces", (), q, v)
+
+
+def gravity_forces(model, q):
+    """The gravity part G(q) of h (nq,)."""
+    return evaluate(model, "gravity_forces", (), q)
+
+
+def forward_dynamics(model, q, v, tau):
+    """Unconstrained accelerations qdd = M^{-1}(tau - h) (eq. 1 with f_c = 0), shape (nq,).
+
+    ``tau`` is a generalised force (nq,) or actuator torques (nu,), mapped through S.
+    """
+    return evaluate(model, "forward_dynamics", (), q, v, generalized_forces(model, tau, "forward_dynamics"))
+
+
+def aba(model, q, v, tau):
+    """Forward dynamics by the recursive articulated-body algorithm (no mass matrix formed)."""
+    return evaluate(model, "aba", (), q, v, generalized_forces(model, tau, "aba"))
+
+
+def kinetic_energy(model, q, v):
+    """Kinetic energy (shape (1,)) summed body by body (independent of M)."""
+    return evaluate(model, "kinetic_energy", (), q, v)
+
+
+def potential_energy(model, q):
+    """Gravitational potential energy (shape (1,)), zero at y = 0."""
+    return evaluate(model, "potential_energy", (), q)
+
+
+def angular_momentum(model, q, v, point=(0.0, 0.0)):
+    """Angular momentum (shape (1,)) of the whole system about a fixed world ``point``."""
+    return evaluate(model, "angular_momentum", (), q, v, point)
