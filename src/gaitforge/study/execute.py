@@ -235,7 +235,7 @@ def _on_dask(fn, pending: Sequence[Point], address: str, timeout: float) -> Iter
         n_ahead = _AHEAD * max(1, sum(client.nthreads().values()))
         queue = iter(pending)
         inflight: dict[Any, Point] = {}
-        stream = distributed.as_completed()
+        stream = distributed.as_completed(loop=client.loop)
 
         def submit_next() -> None:
             point = next(queue, None)
