@@ -112,10 +112,10 @@ class Progress:
         if self._tty and transient:
             self.stream.write("\r" + text + "\x1b[K")
             self._open_line = True
+        elif self._open_line:  # a terminal: the line replaces the transient one
+            self.stream.write("\r" + text + "\x1b[K\n")
+            self._open_line = False
         else:
-            if self._open_line:
-                self.stream.write("\n")
-                self._open_line = False
             self.stream.write(text + "\n")
         self.stream.flush()
 

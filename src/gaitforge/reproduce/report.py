@@ -313,7 +313,8 @@ td.ok{background:#e5f5e8}td.bad{background:#fbe7e5}
 .error{background:#fdecea;border:1px solid #f2b8b0;padding:.5rem .8rem;border-radius:4px}
 .notice{background:#fff8e1;border:1px solid #f0d68a;padding:.5rem .8rem;border-radius:4px}
 pre{background:#f3f5f7;padding:.5rem;overflow:auto;font-size:.8rem}
-figure{margin:1rem 0;display:inline-block;max-width:100%}figure img{max-width:100%;height:auto;border:1px solid #e1e5ea}
+.gallery{display:flex;flex-wrap:wrap;gap:1rem;align-items:flex-start}
+figure{margin:.5rem 0;max-width:100%}figure img{max-width:100%;height:auto;border:1px solid #e1e5ea}
 figcaption{font-size:.85rem;color:#555}
 .files a{margin-right:.6rem;font-size:.85rem}
 nav ul{columns:2}caption{text-align:left;font-weight:600;padding:.2rem 0}
@@ -400,19 +401,22 @@ def _stage_html(r, out_dir: Path) -> str:
             parts.append(markdown_to_html(t["note"]))
         parts.append(f'<p class="files"><a href="{_E(rel)}/{_E(t["name"])}.csv">CSV</a>'
                      f'<a href="{_E(rel)}/{_E(t["name"])}.md">Markdown</a></p>')
+    gallery = []
     for name in m.get("figures", []):
-        parts.append(
+        gallery.append(
             f'<figure><img alt="{_E(name)}" src="{_data_uri(d / f"{name}.png", "image/png")}">'
             f'<figcaption>{_E(name)} · <a href="{_E(rel)}/{_E(name)}.png">PNG</a> '
             f'<a href="{_E(rel)}/{_E(name)}.svg">SVG</a></figcaption></figure>'
         )
     for name in m.get("animations", []):
-        parts.append(
+        gallery.append(
             f'<figure><img class="anim" alt="{_E(name)} (animation)" '
             f'src="{_data_uri(d / f"{name}.gif", "image/gif")}">'
             f'<figcaption>animation {_E(name)} · <a href="{_E(rel)}/{_E(name)}.gif">GIF</a>'
             "</figcaption></figure>"
         )
+    if gallery:
+        parts.append('<div class="gallery">' + "".join(gallery) + "</div>")
     parts.append(f'<p class="files">raw results: <a href="{_E(rel)}/{_E(m.get("raw", ""))}">'
                  f"{_E(m.get('raw', ''))}</a></p></section>")
     return "\n".join(parts)

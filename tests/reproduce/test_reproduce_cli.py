@@ -1,0 +1,130 @@
+"""``gaitforge reproduce`` (on synthetic pipelines), progress output and the report's HTML."""
+
+from __future__ import annotations
+
+import io
+import re
+
+import pytest
+
+from gaitforge.cli import main
+from gaitforge.reproduce import runner
+from gaitforge.reproduce.progress import Progress
+from gaitforge.reproduce.report import markdown_to_html
+from gaitforge.reproduce.stage import Comparison
+
+from reproduce_synthetic import make_stages
+
+
+@pytest.fixture
+def pipelines(monkeypatch):
+    """Replace the papers' pipelines by synthetic ones; return a setter for what is found."""
+    state = {"stages": make_stages(), "missing": ()}
+
+    def fake_load(papers=runner.PAPERS):
+        return runner.Pipelines(tuple(state["stages"]), tuple(state["missing"]), ())
+
+    monkeypatch.setattr(runner, "load_pipelines", fake_load)
+    return state
+
+
+def test_cli_success_progress_and_summary(pipelines, tmp_path, capsys):
+    assert main(["reproduce", "--out", str(tmp_path)]) == 0
+    cap = capsys.readouterr()
+    assert "3 stage(s): 3 done" in cap.out and "report.html" in cap.out
+    # One start and one end line per stage, and sweep points with an estimate of time left.
+    assert re.search(r"\[1/3\] syn_osc: Synthetic oscillation table \.\.\.", cap.err)
+    assert re.search(r"syn_osc 5/5 \(100%\) f=3 \| .* elapsed, ETA stage 0\.0 s", cap.err)
+    assert re.search(r"\[3/3\] syn_sweep: done in", cap.err)
+    assert main(["reproduce", "--out", str(tmp_path)]) == 0
+    assert "complete on disk, skipped" in capsys.readouterr().err
+
+
+def test_cli_quiet_prints_nothing(pipelines, tmp_path, capsys):
+    assert main(["reproduce", "--out", str(tmp_path), "--quiet", "--quick"]) == 0
+    cap = capsys.readouterr()
+    assert cap.out == "" and cap.err == ""
+
+
+def test_cli_failed_stage_exits_1_after_running_the_others(pipelines, tmp_path, capsys):
+    pipelines["stages"] = make_stages(fail=True)
+    assert main(["reproduce", "--out", str(tmp_path), "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert "stage syn_boom failed: RuntimeError: synthetic failure" in err
+    assert (tmp_path / "hardt" / "syn_sweep" / "manifest.json").exists()
+
+
+def test_cli_missing_pipeline_is_said_and_only_missing_is_input_error(pipelines, tmp_path, capsys):
+    pipelines["stages"] = [s for s in make_stages() if s.paper == "khan_chen"]
+    pipelines["missing"] = ("hardt",)
+    assert main(["reproduce", "--out", str(tmp_path)]) == 0
+    cap = capsys.readouterr()
+    assert "pipeline hardt: not available" in cap.out
+    html = (tmp_path / "report.html").read_text()
+    assert "gaitforge.reproduce.hardt</code> is not available" in html
+    assert main(["reproduce", "--out", str(tmp_path), "--only", "hardt"]) == 2
+    assert "--only hardt" in capsys.readouterr().err
+    assert main(["reproduce", "--only", "nobody"]) == 2  # argparse choices
+
+
+def test_progress_is_throttled_outside_a_terminal():
+    clock = iter([0.0] + [0.1 * k for k in range(1, 101)] + [10.0])
+    out = io.StringIO()
+    p = Progress(stream=out, clock=lambda: next(clock), log_interval=5.0)
+    p.start_stage(1, 2, "s", "S", expected_left=30.0)
+    for k in range(1, 101):
+        p.update(k, 100, f"point {k}")
+    p.end_stage("done")
+    lines = out.getvalue().splitlines()
+    # 100 points in 10 s, one line per 5 s at most: the first (0.1 s), the one 5 s later
+    # (point 51), and the last, always.
+    points = [line for line in lines if "/100" in line]
+    assert [line.split()[1] for line in points] == ["1/100", "51/100", "100/100"]
+    assert "all 30.0 s" in points[-1]  # ETA of this stage plus the stages after it
+    assert lines[-1].startswith("[1/2] s: done in 10.0 s")
+
+
+def test_progress_on_a_terminal_rewrites_one_line():
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    out = Tty()
+    clock = iter([0.0, 1.0, 2.0, 3.0])
+    p = Progress(stream=out, clock=lambda: next(clock))
+    p.start_stage(1, 1, "s", "S", expected_left=None)
+    p.update(1, 2)
+    p.update(2, 2)
+    p.end_stage("done")
+    text = out.getvalue()
+    assert "\r      s 1/2 (50%)" in text and "\r      s 2/2 (100%)" in text
+    assert text.count("\n") == 3  # start, the rewritten sweep line, end
+
+
+def test_markdown_subset_escapes_html_and_drops_unsafe_links():
+    html = markdown_to_html(
+        "Text <script>alert(1)</script> & [ok](https://a.b/c?x=1&y=2) [bad](javascript:x)\n\n"
+        "```\n<b>code</b>\n```\n\n1. one\n2. two\n   continued\n\n> quote"
+    )
+    assert "<script>" not in html and "&lt;script&gt;" in html
+    assert '<a href="https://a.b/c?x=1&amp;y=2">ok</a>' in html
+    assert "href=\"javascript" not in html
+    assert "<pre><code>&lt;b&gt;code&lt;/b&gt;</code></pre>" in html
+    assert "<ol><li>one</li><li>two continued</li></ol>" in html
+    assert "<blockquote>quote</blockquote>" in html
+
+
+def test_report_shows_comparisons_with_relative_differences_and_flags(tmp_path):
+    summary = runner.run(make_stages(), tmp_path, progress=Progress(enabled=False), code="t")
+    html = (tmp_path / "report.html").read_text()
+    # Relative difference of the 'cost' comparison, computed here independently.
+    rel = (58.3 - 90.11) / 90.11
+    assert f"{100 * rel:+.1f} %" in html and "outside ±5 %" in html
+    assert Comparison("x", 6.28, 6.283185307179586, tolerance=0.01).relative_difference < 0.01
+    assert "within ±1 %" in html
+    assert html.count('class="tag fitted"') >= 2  # the legend and the fitted row
+    assert "the paper states only a shape" in html
+    assert "http://" not in html.replace("http://www.w3.org", "")  # no network resource
+    assert not re.search(r'src="(?!data:)', html)  # every image embedded
+    assert html.count('src="data:image/gif;base64,') == 2
+    assert summary.report == tmp_path / "report.html"
