@@ -9,7 +9,7 @@ import math
 import pytest
 
 from gaitforge.errors import InputError
-from gaitforge.study import SweepStore, collect, parse_grid, read_manifest, run_sweep
+from gaitforge.study import collect, lock_folder, parse_grid, read_manifest, run_sweep
 from gaitforge.study.demo import damped_oscillator, damped_oscillator_exact
 
 GRID = ["omega=1:3:3", "zeta=0:0.2:3"]
@@ -153,8 +153,7 @@ def test_arguments_are_checked(tmp_path):
 
 def test_second_sweep_on_a_locked_folder_is_refused(tmp_path):
     grid = parse_grid(GRID)
-    store = SweepStore.open(tmp_path, grid, "gaitforge.study.demo:damped_oscillator")
-    with store.locked():
+    with lock_folder(tmp_path):
         with pytest.raises(InputError, match="another sweep is running"):
             run_sweep(damped_oscillator, grid, tmp_path, workers=1)
     assert run_sweep(damped_oscillator, grid, tmp_path, workers=1).complete

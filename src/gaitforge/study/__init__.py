@@ -8,9 +8,9 @@ Dask distributed cluster, writing each point's result atomically as it finishes.
 
 from .execute import SweepSummary, collect, evaluate_point, resolve_workers, run_sweep
 from .grid import Axis, Grid, Point, format_value, parse_axis, parse_grid, point_key
-from .store import PointResult, SweepStore, read_manifest
+from .store import PointResult, SweepStore, lock_folder, read_manifest
 
 __all__ = [
     "Axis", "Grid", "Point", "PointResult", "SweepStore", "SweepSummary", "collect", "evaluate_point",
-    "format_value", "parse_axis", "parse_grid", "point_key", "read_manifest", "resolve_workers", "run_sweep",
+    "format_value", "lock_folder", "parse_axis", "parse_grid", "point_key", "read_manifest", "resolve_workers", "run_sweep",
 ]

@@ -21,7 +21,7 @@ from typing import Any, Callable, Iterator, Mapping, Sequence
 
 from ..errors import InputError
 from .grid import Grid, Point
-from .store import PointResult, SweepStore, canonical_json, function_name, read_manifest
+from .store import PointResult, SweepStore, canonical_json, function_name, lock_folder, read_manifest
 
 #: Points submitted ahead per worker: keeps every worker busy without queueing a whole
 #: million-point grid at once (in memory, or on a Dask scheduler).
@@ -137,9 +137,9 @@ def run_sweep(
     if scheduler is not None and workers is not None:
         raise InputError("--workers and --scheduler exclude each other: the cluster decides its workers")
     n_workers = resolve_workers(workers) if scheduler is None else 0
-    store = SweepStore.open(out_dir, grid, function_name(fn), meta)
     total = len(grid)
-    with store.locked():
+    with lock_folder(out_dir):
+        store = SweepStore.open(out_dir, grid, function_name(fn), meta)
         present = store.present_keys()
         pending: list[Point] = []
         for point in grid.points():
@@ -256,8 +256,8 @@ def _on_dask(fn, pending: Sequence[Point], address: str, timeout: float) -> Iter
 
 
 def _outcome(future) -> Outcome:
-    """The worker's outcome; a worker lost mid-point fails only that point (re-tried next run)."""
+    """The worker's outcome; a worker lost or unable to run ``fn`` fails the point (re-tried next run)."""
     try:
         return future.result()
     except Exception as exc:  # noqa: BLE001 - BrokenProcessPool, KilledWorker, unpicklable result
-        return "failed", None, f"worker lost: {_one_line(exc)}"
+        return "failed", None, f"worker error: {_one_line(exc)}"

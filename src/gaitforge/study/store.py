@@ -106,11 +106,10 @@ class SweepStore:
         """Create ``root`` for ``grid`` or reopen it, checking it holds the same sweep.
 
         Raises :class:`InputError` if the folder holds a sweep of another grid, function or
-        metadata, or a ``points/`` folder without a manifest.
+        metadata, or a ``points/`` folder without a manifest. Call it under
+        :func:`lock_folder` when about to write.
         """
         root = Path(root)
-        if root.exists() and not root.is_dir():
-            raise InputError(f"{root}: exists and is not a folder")
         manifest = _manifest(grid, function, meta)
         path = root / MANIFEST
         if path.exists():
@@ -158,28 +157,34 @@ class SweepStore:
         """Store one point's record atomically (replacing a failed attempt, if any)."""
         return write_json(self.path(record.key), record.to_json())
 
-    @contextlib.contextmanager
-    def locked(self) -> Iterator["SweepStore"]:
-        """Hold the folder's lock; remove what a killed run left half-written.
 
-        The lock is an ``flock`` on ``.lock``, released by the kernel even on SIGKILL, so it
-        never needs manual clean-up. Temporary files are removed only once the lock is held:
-        before that they may belong to a running sweep.
-        """
-        if fcntl is None:  # pragma: no cover - Windows
-            clean_partial(self.root)
-            yield self
-            return
-        with open(self.root / LOCK, "a+") as fh:
-            try:
-                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
-                raise InputError(f"{self.root}: another sweep is running in this folder") from None
-            try:
-                clean_partial(self.root)
-                yield self
-            finally:
-                fcntl.flock(fh, fcntl.LOCK_UN)
+@contextlib.contextmanager
+def lock_folder(root: str | os.PathLike) -> Iterator[Path]:
+    """Hold ``root``'s lock (creating the folder); remove what a killed run left half-written.
+
+    The lock is an ``flock`` on ``root/.lock``, released by the kernel even on SIGKILL, so it
+    never needs manual clean-up. It is taken before the manifest is read or written, so two
+    sweeps started together cannot both claim a fresh folder, and temporary files are removed
+    only once it is held: before that they may belong to a running sweep.
+    """
+    root = Path(root)
+    if root.exists() and not root.is_dir():
+        raise InputError(f"{root}: exists and is not a folder")
+    root.mkdir(parents=True, exist_ok=True)
+    if fcntl is None:  # pragma: no cover - Windows
+        clean_partial(root)
+        yield root
+        return
+    with open(root / LOCK, "a+") as fh:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise InputError(f"{root}: another sweep is running in this folder") from None
+        try:
+            clean_partial(root)
+            yield root
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
 
 
 def _manifest(grid: Grid, function: str, meta: Mapping | None) -> dict[str, Any]:
