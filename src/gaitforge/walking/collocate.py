@@ -17,7 +17,9 @@ average speed. The decision vector is ordered as::
           phase 1: x_0, u_0, ..., x_N, u_N,
           ... ]
 
-so its length is ``np + sum_i (N_i + 1)(nx_i + nu_i)``. Every entry is *scaled*: the physical
+so its length is ``np + sum_i (N_i + 1)(nx_i + nu_i)``. A phase with ``nz`` algebraic
+variables (implicit dynamics) stores ``x_k, u_k, z_k`` at each knot and then the ``N``
+midpoint values ``z_m0 .. z_m(N-1)`` after its last knot, adding ``(2 N + 1) nz`` entries. Every entry is *scaled*: the physical
 value is ``scale * w`` with the per-variable scale vectors of :class:`PhaseSpec` and the
 parameter scale, so that IPOPT sees variables of order one. On interval ``k`` of length
 ``h = T_i / N_i`` (``T_i`` the phase duration, a function of the parameters), with
@@ -72,6 +74,11 @@ class PhaseSpec:
     path_lb: Sequence[float] = ()
     path_ub: Sequence[float] = ()
     path_at_midpoints: bool = False
+    nz: int = 0
+    z_lb: Sequence[float] = ()
+    z_ub: Sequence[float] = ()
+    z_scale: Sequence[float] = ()
+    residual: Callable | None = None
 
     def __post_init__(self):
         if self.n_intervals < 1:
@@ -94,6 +101,7 @@ class Trajectory:
     x: list          # N+1 state vectors
     u: list          # N+1 control vectors
     duration: object
+    z: list = None   # N+1 algebraic vectors (None entries when the phase has none)
 
 
 @dataclass(frozen=True)
@@ -123,6 +131,7 @@ class CollocationResult:
     w: np.ndarray = field(repr=False, default=None)
     lam_g: np.ndarray = field(repr=False, default=None)
     lam_x: np.ndarray = field(repr=False, default=None)
+    z: list = None        # per phase: (N+1, nz) algebraic knot values
 
 
 def hermite_simpson_defect(f, xk, xk1, uk, uk1, h):
@@ -164,8 +173,9 @@ class Transcription:
         Added to the integrated running costs before ``cost_transform``.
     cost_transform : callable ``(J, p, s) -> SX``, optional
         Maps the raw cost (e.g. divides by the step length, eq. 4 of Hardt et al.).
-    objective_scale : float
-        IPOPT minimises ``cost / objective_scale`` (scaling decides the iteration count).
+    objective_scale : float or callable ``(p, s) -> SX``
+        IPOPT minimises ``cost / objective_scale`` (scaling decides the iteration count); a
+        callable lets the scale be a static parameter, set per solve from the initial guess.
     solver : {"ipopt", "fatrop"}
     options : dict, optional
         Solver options merged over the defaults.
@@ -182,12 +192,11 @@ class Transcription:
         self.p_ub = np.asarray(p_ub, float).reshape(-1)
         if np.any(self.p_lb > self.p_ub):
             raise InputError("a parameter lower bound exceeds its upper bound")
-        self.objective_scale = float(objective_scale)
         self.solver_name = solver
-        self._build(boundary, terminal_cost, cost_transform, options or {}, expand)
+        self._build(boundary, terminal_cost, cost_transform, objective_scale, options or {}, expand)
 
     # ------------------------------------------------------------------ building
-    def _build(self, boundary, terminal_cost, cost_transform, options, expand):
+    def _build(self, boundary, terminal_cost, cost_transform, objective_scale, options, expand):
         w_parts, lbw, ubw = [], [], []
         s = ca.SX.sym("s", self.n_static)
         pw = ca.SX.sym("p", self.n_params)
@@ -205,47 +214,79 @@ class Transcription:
             us = np.asarray(ph.u_scale, float)
             T = ph.duration(p, s)
             h = T / ph.n_intervals
-            X, U = [], []
+            X, U, Z = [], [], []
             start = offset
+            nz = ph.nz
+            zs = np.asarray(ph.z_scale, float) if nz else np.zeros(0)
             for k in range(ph.n_intervals + 1):
                 xk = ca.SX.sym(f"{ph.name}_x{k}", ph.nx)
                 uk = ca.SX.sym(f"{ph.name}_u{k}", ph.nu)
-                w_parts += [xk, uk]
-                lbw += [np.asarray(ph.x_lb, float) / xs, np.asarray(ph.u_lb, float) / us]
-                ubw += [np.asarray(ph.x_ub, float) / xs, np.asarray(ph.u_ub, float) / us]
+                zk = ca.SX.sym(f"{ph.name}_z{k}", nz)
+                w_parts += [xk, uk, zk]
+                lbw += [np.asarray(ph.x_lb, float) / xs, np.asarray(ph.u_lb, float) / us,
+                        np.asarray(ph.z_lb, float).reshape(-1) / zs if nz else np.zeros(0)]
+                ubw += [np.asarray(ph.x_ub, float) / xs, np.asarray(ph.u_ub, float) / us,
+                        np.asarray(ph.z_ub, float).reshape(-1) / zs if nz else np.zeros(0)]
                 X.append(xk * xs)
                 U.append(uk * us)
-                offset += ph.nx + ph.nu
-            self._slices.append((start, offset, ph.nx, ph.nu, ph.n_intervals))
-            f = lambda x, u, _ph=ph: _ph.dynamics(x, u, p, s)
-            F = [f(X[k], U[k]) for k in range(ph.n_intervals + 1)]
+                Z.append(zk * zs if nz else None)
+                offset += ph.nx + ph.nu + nz
+            ZM = []
+            for k in range(ph.n_intervals if nz else 0):
+                zk = ca.SX.sym(f"{ph.name}_zm{k}", nz)
+                w_parts.append(zk)
+                lbw.append(np.asarray(ph.z_lb, float).reshape(-1) / zs)
+                ubw.append(np.asarray(ph.z_ub, float).reshape(-1) / zs)
+                ZM.append(zk * zs)
+                offset += nz
+            self._slices.append((start, offset, ph.nx, ph.nu, ph.n_intervals, nz))
+            if nz:
+                f = lambda x, u, z, _ph=ph: _ph.dynamics(x, u, p, s, z)
+                pathf = (lambda x, u, z, _ph=ph: _ph.path(x, u, p, s, z)) if ph.path else None
+            else:
+                f = lambda x, u, z, _ph=ph: _ph.dynamics(x, u, p, s)
+                pathf = (lambda x, u, z, _ph=ph: _ph.path(x, u, p, s)) if ph.path else None
+            F = [f(X[k], U[k], Z[k]) for k in range(ph.n_intervals + 1)]
             for k in range(ph.n_intervals):
                 xm = 0.5 * (X[k] + X[k + 1]) + h / 8.0 * (F[k] - F[k + 1])
                 um = 0.5 * (U[k] + U[k + 1])
-                fm = f(xm, um)
+                zm = ZM[k] if nz else None
+                fm = f(xm, um, zm)
                 d = X[k + 1] - X[k] - h / 6.0 * (F[k] + 4.0 * fm + F[k + 1])
                 g.append(d / xs)
                 lbg.append(np.zeros(ph.nx))
                 ubg.append(np.zeros(ph.nx))
                 labels += [f"{ph.name}: defect interval {k}"] * ph.nx
+                if nz:
+                    r = ph.residual(xm, um, zm, p, s)
+                    g.append(r)
+                    lbg.append(np.zeros(r.numel()))
+                    ubg.append(np.zeros(r.numel()))
+                    labels += [f"{ph.name}: algebraic residual at midpoint {k}"] * r.numel()
                 if ph.integrand is not None:
                     cost = cost + h / 6.0 * (ph.integrand(X[k], U[k], p, s)
                                              + 4.0 * ph.integrand(xm, um, p, s)
                                              + ph.integrand(X[k + 1], U[k + 1], p, s))
-                if ph.path is not None and ph.path_at_midpoints:
-                    e = ph.path(xm, um, p, s)
+                if pathf is not None and ph.path_at_midpoints:
+                    e = pathf(xm, um, zm)
                     g.append(e)
                     lbg.append(np.asarray(ph.path_lb, float))
                     ubg.append(np.asarray(ph.path_ub, float))
                     labels += [f"{ph.name}: path at midpoint {k}"] * e.numel()
-            if ph.path is not None:
-                for k in range(ph.n_intervals + 1):
-                    e = ph.path(X[k], U[k], p, s)
+            for k in range(ph.n_intervals + 1):
+                if nz:
+                    r = ph.residual(X[k], U[k], Z[k], p, s)
+                    g.append(r)
+                    lbg.append(np.zeros(r.numel()))
+                    ubg.append(np.zeros(r.numel()))
+                    labels += [f"{ph.name}: algebraic residual at knot {k}"] * r.numel()
+                if pathf is not None:
+                    e = pathf(X[k], U[k], Z[k])
                     g.append(e)
                     lbg.append(np.asarray(ph.path_lb, float))
                     ubg.append(np.asarray(ph.path_ub, float))
                     labels += [f"{ph.name}: path at knot {k}"] * e.numel()
-            trajectories.append(Trajectory(X, U, T))
+            trajectories.append(Trajectory(X, U, T, Z))
         for b in boundary(trajectories, p, s):
             g.append(b.expr)
             lbg.append(np.asarray(b.lb, float).reshape(-1))
@@ -266,7 +307,8 @@ class Transcription:
         self.g_labels = labels
         self._cost_fn = ca.Function("cost", [w, s], [cost])
         self._g_fn = ca.Function("g", [w, s], [G])
-        nlp = {"x": w, "p": s, "f": cost / self.objective_scale, "g": G}
+        scale = objective_scale(p, s) if callable(objective_scale) else objective_scale
+        nlp = {"x": w, "p": s, "f": cost / scale, "g": G}
         if self.solver_name == "ipopt":
             opts = {
                 "ipopt.print_level": 0,
@@ -287,25 +329,45 @@ class Transcription:
         self.solver = ca.nlpsol("collocation", self.solver_name, nlp, opts)
 
     # ------------------------------------------------------------------ packing
-    def pack(self, p, xs, us) -> np.ndarray:
-        """Pack physical ``p`` and per-phase knot arrays ``xs[i] (N+1, nx)``, ``us[i]`` into scaled w."""
+    def pack(self, p, xs, us, zs=None, zms=None) -> np.ndarray:
+        """Pack physical ``p``, per-phase knot arrays ``xs[i] (N+1, nx)``, ``us[i]`` and (phases
+        with algebraic variables) ``zs[i] (N+1, nz)``, ``zms[i] (N, nz)`` into scaled ``w``."""
         w = np.empty(self.n_w)
         w[: self.n_params] = np.asarray(p, float) / self.p_scale
-        for ph, (a, b, nx, nu, n), x, u in zip(self.phases, self._slices, xs, us):
-            x = np.asarray(x, float).reshape(n + 1, nx) / np.asarray(ph.x_scale, float)
-            u = np.asarray(u, float).reshape(n + 1, nu) / np.asarray(ph.u_scale, float)
-            w[a:b] = np.hstack([x, u]).reshape(-1)
+        for i, (ph, (a, b, nx, nu, n, nz)) in enumerate(zip(self.phases, self._slices)):
+            x = np.asarray(xs[i], float).reshape(n + 1, nx) / np.asarray(ph.x_scale, float)
+            u = np.asarray(us[i], float).reshape(n + 1, nu) / np.asarray(ph.u_scale, float)
+            blocks = [x, u]
+            if nz:
+                zsc = np.asarray(ph.z_scale, float)
+                z = np.zeros((n + 1, nz)) if zs is None else np.asarray(zs[i], float).reshape(n + 1, nz)
+                blocks.append(z / zsc)
+                zm = 0.5 * (z[:-1] + z[1:]) if zms is None else np.asarray(zms[i], float).reshape(n, nz)
+            knots = np.hstack(blocks).reshape(-1)
+            w[a:a + knots.size] = knots
+            if nz:
+                w[a + knots.size:b] = (zm / zsc).reshape(-1)
         return w
 
-    def unpack(self, w):
-        """Inverse of :meth:`pack`: physical ``(p, xs, us)``."""
+    def unpack(self, w, with_algebraic=False):
+        """Inverse of :meth:`pack`: physical ``(p, xs, us)`` (and ``zs, zms`` if asked)."""
         w = np.asarray(w, float).reshape(-1)
         p = w[: self.n_params] * self.p_scale
-        xs, us = [], []
-        for ph, (a, b, nx, nu, n) in zip(self.phases, self._slices):
-            blk = w[a:b].reshape(n + 1, nx + nu)
+        xs, us, zs, zms = [], [], [], []
+        for ph, (a, b, nx, nu, n, nz) in zip(self.phases, self._slices):
+            m = (n + 1) * (nx + nu + nz)
+            blk = w[a:a + m].reshape(n + 1, nx + nu + nz)
             xs.append(blk[:, :nx] * np.asarray(ph.x_scale, float))
-            us.append(blk[:, nx:] * np.asarray(ph.u_scale, float))
+            us.append(blk[:, nx:nx + nu] * np.asarray(ph.u_scale, float))
+            if nz:
+                zsc = np.asarray(ph.z_scale, float)
+                zs.append(blk[:, nx + nu:] * zsc)
+                zms.append(w[a + m:b].reshape(n, nz) * zsc)
+            else:
+                zs.append(np.zeros((n + 1, 0)))
+                zms.append(np.zeros((n, 0)))
+        if with_algebraic:
+            return p, xs, us, zs, zms
         return p, xs, us
 
     def violation(self, w, s) -> float:
@@ -356,7 +418,7 @@ class Transcription:
                             np.asarray(sol["lam_g"]).reshape(-1), np.asarray(sol["lam_x"]).reshape(-1))
 
     def _result(self, w, s, success, status, iters, elapsed, lam_g, lam_x):
-        p, xs, us = self.unpack(w)
+        p, xs, us, zs, _ = self.unpack(w, with_algebraic=True)
         s = np.asarray(s, float).reshape(-1)
         times = []
         for ph in self.phases:
@@ -366,7 +428,7 @@ class Transcription:
         viol = self.violation(w, s) if finite else float("inf")
         obj = self.cost(w, s) if finite else float("nan")
         return CollocationResult(success, status, iters, elapsed, obj, p, times, xs, us, viol, w,
-                                 lam_g, lam_x)
+                                 lam_g, lam_x, zs)
 
 
 def interpolate_knots(t_old, values, t_new):

@@ -1,0 +1,191 @@
+"""Solve one minimum-energy periodic gait (Hardt et al., seed ``003``, sections 3.4–5).
+
+One step: liftoff of the rear leg (optionally with the impulse ``p2``), single support for
+85 % of the step time, heel strike at step length ``p1``, double support to the next liftoff;
+periodic with the legs relabelled and x shifted by ``p1``. The cost is eq. (4)–(5),
+``J = (int u^T u dt + w p2^2) / p1`` in SI units (N^2 m^2 s per metre).
+
+:class:`WalkingNLP` builds a transcription once per (formulation, ankle, mesh, bounds) and is
+re-used for every speed, liftoff setting and step-length choice (these change only bounds and
+static parameters). :func:`solve_gait` runs IPOPT, then verifies the result (constraint
+violation including contact drift, interval-by-interval re-integration).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import numpy as np
+
+from .. import multibody as mb
+from ..errors import SolverError
+from .collocate import Transcription
+from .formulation_full import FullFormulation
+from .problem import GaitProblem
+from .verify import resimulate
+
+COST_SCALE_FLOOR = 10.0
+
+
+@dataclass(frozen=True)
+class PhaseData:
+    """Knot values of one phase in full coordinates."""
+
+    t: np.ndarray      # (N+1,) time from the step's start
+    q: np.ndarray      # (N+1, 7)
+    v: np.ndarray      # (N+1, 7)
+    u: np.ndarray      # (N+1, 6): hip1, knee1, hip2, knee2, ankle1, ankle2
+    forces: np.ndarray  # (N+1, 2 * contacts)
+
+
+@dataclass(frozen=True)
+class GaitSolution:
+    """A solved gait with its verification. ``success`` False means: do not report the cost."""
+
+    problem: GaitProblem
+    formulation: str
+    nodes: tuple[int, int]
+    success: bool
+    status: str
+    iterations: int
+    solve_time_s: float
+    cost_per_m: float
+    step_length: float
+    impulse: float
+    step_time: float
+    max_violation: float
+    contact_drift: float
+    resim_error: float
+    phases: tuple[PhaseData, PhaseData]
+    mesh_converged: bool | None = None
+    mesh_history: tuple = ()
+    w: np.ndarray = field(default=None, repr=False)
+
+    def summary(self) -> dict:
+        """The JSON-able summary the CLI prints (keys fixed by the issue)."""
+        return {
+            "status": self.status, "success": self.success, "speed_m_per_min": self.problem.speed,
+            "case": self.problem.case, "formulation": self.formulation, "nodes": list(self.nodes),
+            "iterations": self.iterations, "solve_time_s": self.solve_time_s,
+            "cost_per_m": self.cost_per_m if self.success else None,
+            "step_length": self.step_length, "step_time": self.step_time, "impulse": self.impulse,
+            "max_violation": self.max_violation, "contact_drift": self.contact_drift,
+            "resim_error": self.resim_error, "mesh_converged": self.mesh_converged,
+            "mesh_history": [list(m) for m in self.mesh_history],
+        }
+
+
+@lru_cache(maxsize=32)
+def _model():
+    from ..models import five_link
+
+    return five_link()
+
+
+def formulation_class(name: str):
+    if name == "full":
+        return FullFormulation
+    from .formulation_reduced import ReducedFormulation
+
+    return ReducedFormulation
+
+
+class WalkingNLP:
+    """A transcription of the step for one (formulation, ankle, mesh, bounds), re-usable."""
+
+    def __init__(self, problem: GaitProblem, nodes=None, solver="ipopt", options=None):
+        self.problem = problem
+        self.nodes = tuple(nodes or problem.nodes)
+        self.model = _model()
+        self.form = formulation_class(problem.formulation)(self.model, problem, self.nodes)
+        b = problem.bounds
+        self.tr = Transcription(
+            self.form.phase_specs(), 2, [b.step_length_min, 0.0], [b.step_length_max, b.impulse_max],
+            [0.2, 5.0], 2, self.form.boundary,
+            terminal_cost=lambda p, s: problem.impulse_weight * p[1] ** 2,
+            cost_transform=lambda J, p, s: J / p[0],
+            objective_scale=lambda p, s: s[1], solver=solver, options=options)
+
+    def bounds_for(self, problem: GaitProblem):
+        """Variable bounds with the per-solve parameter boxes (step length, impulse, step time)."""
+        b = problem.bounds
+        lbw, ubw = self.tr.lbw.copy(), self.tr.ubw.copy()
+        v = problem.speed_si
+        lo = max(b.step_length_min, v * b.step_time_min)
+        hi = min(b.step_length_max, v * b.step_time_max)
+        if problem.step_length is not None:
+            lo = hi = problem.step_length
+        lbw[0], ubw[0] = lo / 0.2, hi / 0.2
+        ubw[1] = (b.impulse_max if problem.liftoff else 0.0) / 5.0
+        return lbw, ubw
+
+    def solve(self, problem: GaitProblem, guess_phases, p_guess, verify=True) -> GaitSolution:
+        """Solve from a full-coordinate guess ``[(q, v, u6), (q, v, u6)]`` and ``(p1, p2)``."""
+        p0 = np.array([p_guess[0], p_guess[1] if problem.liftoff else 0.0])
+        xs, us, zs = self.form.from_full(guess_phases, p0)
+        w0 = self.tr.pack(p0, xs, us, zs)
+        v = problem.speed_si
+        J0 = self.tr.cost(w0, [v, 1.0])
+        s = np.array([v, max(COST_SCALE_FLOOR, abs(J0) if np.isfinite(J0) else 1e3)])
+        lbw, ubw = self.bounds_for(problem)
+        self.tr.lbw, saved = lbw, self.tr.lbw
+        self.tr.ubw, saved_u = ubw, self.tr.ubw
+        try:
+            res = self.tr.solve(w0, s)
+        finally:
+            self.tr.lbw, self.tr.ubw = saved, saved_u
+        return self._finish(problem, res, s, verify)
+
+    def _finish(self, problem, res, s, verify):
+        p = res.p
+        xs, us = res.x, res.u
+        full = self.form.to_full(xs, us)
+        forces = self.form.contact_forces(xs, us, p, s, res.z) if np.all(np.isfinite(res.w)) else [
+            np.full((len(x), 2), np.nan) for x in xs]
+        T1 = res.times[0][-1]
+        phases = (PhaseData(res.times[0], *full[0], forces[0]),
+                  PhaseData(res.times[1] + T1, *full[1], forces[1]))
+        drift = contact_drift(self.model, phases, p[0]) if res.success else float("inf")
+        resim = float("inf")
+        if verify and res.success:
+            fns = self.form.numeric_rhs(p, s)
+            resim = resimulate(fns, res.times, xs, us).max_error
+        return GaitSolution(
+            problem=problem, formulation=self.form.name, nodes=self.nodes, success=res.success,
+            status=res.status, iterations=res.iterations, solve_time_s=res.solve_time_s,
+            cost_per_m=res.objective, step_length=float(p[0]), impulse=float(p[1]),
+            step_time=float(p[0] / problem.speed_si), max_violation=max(res.max_violation, drift),
+            contact_drift=drift, resim_error=resim, phases=phases, w=res.w)
+
+
+def contact_drift(model, phases, step_length) -> float:
+    """Largest distance of a stance foot from its nominal ground point over all knots."""
+    worst = 0.0
+    for i, ph in enumerate(phases):
+        for q in ph.q:
+            pts = mb.contact_points(model, q)
+            worst = max(worst, float(np.hypot(*pts[0])))
+            if i == 1:
+                worst = max(worst, float(np.hypot(pts[1, 0] - step_length, pts[1, 1])))
+    return worst
+
+
+_NLP_CACHE: dict = {}
+
+
+def nlp_for(problem: GaitProblem, nodes=None, solver="ipopt") -> WalkingNLP:
+    """A cached :class:`WalkingNLP` for the problem's structure (speed/liftoff/step are per solve)."""
+    nodes = tuple(nodes or problem.nodes)
+    key = (problem.formulation, problem.ankle, nodes, problem.bounds, problem.impulse_weight, solver)
+    if key not in _NLP_CACHE:
+        _NLP_CACHE[key] = WalkingNLP(problem, nodes, solver)
+    return _NLP_CACHE[key]
+
+
+def require_success(sol: GaitSolution) -> GaitSolution:
+    """Raise :class:`SolverError` with IPOPT's status unless ``sol`` succeeded."""
+    if not sol.success:
+        raise SolverError(f"no gait at {sol.problem.speed} m/min ({sol.problem.case})", status=sol.status,
+                          result=sol)
+    return sol
