@@ -2,7 +2,7 @@
 
 They exercise every kind of output a real pipeline returns, in milliseconds, so the runner,
 report and browser tests do not depend on the papers' pipelines. Run as a script
-(``python reproduce_synthetic.py OUT [--slow-gif MARKER]``) it is the child process the kill test kills.
+(``python reproduce_synthetic.py OUT [--slow-gif MARKER] [--cli]``) it is the child process the\ninterrupt tests kill.
 """
 
 from __future__ import annotations
@@ -131,11 +131,16 @@ def make_stages(*, fail: bool = False, delay: float = 0.0, marker: Path | None =
 
 
 if __name__ == "__main__":
+    from gaitforge.reproduce import runner
     from gaitforge.reproduce.progress import Progress
-    from gaitforge.reproduce.runner import run
 
     out = Path(sys.argv[1])
     marker = Path(sys.argv[sys.argv.index("--slow-gif") + 1]) if "--slow-gif" in sys.argv else None
-    summary = run(make_stages(delay=60.0 if marker else 0.0, marker=marker), out, code="synthetic",
-                  progress=Progress(enabled=False))
+    stages = make_stages(delay=60.0 if marker else 0.0, marker=marker)
+    if "--cli" in sys.argv:  # through `gaitforge reproduce`, with these stages as its pipelines
+        from gaitforge.cli import main
+
+        runner.load_pipelines = lambda papers=runner.PAPERS: runner.Pipelines(tuple(stages))
+        sys.exit(main(["reproduce", "--out", str(out), "--quiet"]))
+    summary = runner.run(stages, out, code="synthetic", progress=Progress(enabled=False))
     sys.exit(0 if summary.ok else 1)

@@ -20,7 +20,7 @@ from gaitforge.reproduce.progress import Progress
 from gaitforge.reproduce.runner import MANIFEST, read_manifest, run
 from gaitforge.reproduce.stage import Stage, StageOutput, Table
 
-from reproduce_synthetic import gif_writer, make_stages
+from reproduce_synthetic import gif_writer, make_stages, tiny_figure
 
 HERE = Path(__file__).resolve().parent
 QUIET = Progress(enabled=False)
@@ -120,6 +120,8 @@ def test_failed_stage_is_reported_and_the_others_still_run(tmp_path):
         (StageOutput(tables=[Table("t", "T", ["a", "b"], [[1]])]), "a row has 1 cells"),
         (StageOutput(animations={"a": lambda p: None}), "wrote nothing"),
         ("not an output", "not StageOutput"),
+        (StageOutput(figures={"a-frame": tiny_figure(1)}, animations={"a": gif_writer()}),
+         "share the file name(s) a-frame.png"),
     ],
 )
 def test_malformed_stage_output_fails_that_stage_only(tmp_path, output, message):
@@ -164,17 +166,24 @@ def test_keyboard_interrupt_mid_write_leaves_no_partial_file(tmp_path):
     assert read_manifest(tmp_path / "khan_chen" / "syn_osc") is not None
 
 
+def _child(out: Path, *extra: str) -> list[str]:
+    return [sys.executable, str(HERE / "reproduce_synthetic.py"), str(out), *extra]
+
+
+def _wait_for(marker: Path, proc: subprocess.Popen) -> None:
+    deadline = time.monotonic() + 30
+    while not marker.exists():
+        assert proc.poll() is None, "the child ended before it reached the slow GIF"
+        assert time.monotonic() < deadline, "the child never reached the slow GIF"
+        time.sleep(0.02)
+
+
 def test_sigkill_mid_write_then_rerun_resumes(tmp_path):
     out, marker = tmp_path / "out", tmp_path / "writing"
-    script = HERE / "reproduce_synthetic.py"
     env = dict(os.environ, PYTHONPATH=str(HERE) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    proc = subprocess.Popen([sys.executable, str(script), str(out), "--slow-gif", str(marker)], env=env)
+    proc = subprocess.Popen(_child(out, "--slow-gif", str(marker)), env=env)
     try:
-        deadline = time.monotonic() + 30
-        while not marker.exists():
-            assert proc.poll() is None, "the child ended before it reached the slow GIF"
-            assert time.monotonic() < deadline, "the child never reached the slow GIF"
-            time.sleep(0.02)
+        _wait_for(marker, proc)
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(10)
     finally:
@@ -198,7 +207,7 @@ def test_sigkill_mid_write_then_rerun_resumes(tmp_path):
 
     # The rerun (no slow writer now) cleans the temporary file, keeps what was complete and
     # finishes the rest.
-    rerun = subprocess.run([sys.executable, str(script), str(out)], env=env, timeout=60)
+    rerun = subprocess.run(_child(out), env=env, timeout=60)
     assert rerun.returncode == 0
     assert _no_tmp(out) == []
     assert {p: p.stat().st_mtime_ns for p in (out / "khan_chen").rglob("*")} == mtimes
@@ -206,6 +215,26 @@ def test_sigkill_mid_write_then_rerun_resumes(tmp_path):
     assert {s["key"]: s["status"] for s in summary["stages"]} == {
         "syn_osc": "resumed", "syn_anim": "resumed", "syn_sweep": "done"}
     assert read_manifest(sweep) is not None
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_cli_interrupted_mid_write_exits_130_and_removes_its_temporary_file(tmp_path, sig):
+    out, marker = tmp_path / "out", tmp_path / "writing"
+    env = dict(os.environ, PYTHONPATH=str(HERE) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = subprocess.Popen(_child(out, "--slow-gif", str(marker), "--cli"), env=env,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        _wait_for(marker, proc)
+        assert _no_tmp(out)  # the GIF is half-written under its temporary name ...
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130 and "interrupted" in err
+    assert _no_tmp(out) == []  # ... and the unwinding removed it
+    assert not (out / "hardt" / "syn_sweep" / "syn_walk_slow.gif").exists()
+    assert {p.parent.name for p in out.rglob(MANIFEST)} == {"syn_osc", "syn_anim"}
 
 
 def _numbers(out: Path) -> dict[str, object]:

@@ -351,6 +351,14 @@ def write_stage(stage: Stage, output: StageOutput, directory: Path, *, quick: bo
         if len(set(names)) != len(names):
             raise InputError(f"stage {stage.key}: two {kind}s share a name")
 
+    names = [f"{n}.{e}" for n in figures for e in ("png", "svg")]
+    names += [f"{n}{e}" for n in animations for e in (".gif", "-frame.png")]
+    names += [f"{n}.{e}" for n in tables for e in ("csv", "md")]
+    names += [f"{stage.key}.json", MANIFEST, "error.txt"]
+    clash = sorted({n for n in names if names.count(n) > 1})
+    if clash:
+        raise InputError(f"stage {stage.key}: outputs would share the file name(s) {', '.join(clash)}")
+
     for name, fig in output.figures.items():
         for ext in ("png", "svg"):
             _save_figure(fig, directory / f"{name}.{ext}")
