@@ -120,6 +120,15 @@ def test_synthetic_report_renders_in_chromium(browser, tmp_path):
         assert desc == sorted(nums, reverse=True)
         assert "asc" not in (head.get_attribute("class") or "") and "desc" in head.get_attribute("class")
 
+        # A click enlarges a figure, a second one shrinks it back.
+        img = page.locator("figure img").first
+        width = img.bounding_box()["width"]
+        img.click()
+        assert img.bounding_box()["width"] > 2 * width
+        img.click()
+        assert img.bounding_box()["width"] == pytest.approx(width)
+        assert page.locator("#about tbody tr").count() == 4
+
         keep = _screenshot(page, tmp_path, "report-synthetic.png")
         print(f"screenshot: {keep}")
         assert problems == [], problems

@@ -38,6 +38,11 @@ def test_cli_success_progress_and_summary(pipelines, tmp_path, capsys):
     assert re.search(r"\[3/3\] syn_sweep: done in", cap.err)
     assert main(["reproduce", "--out", str(tmp_path)]) == 0
     assert "complete on disk, skipped" in capsys.readouterr().err
+    # Redone, the run knows every stage's previous duration: an ETA for all that is left.
+    assert main(["reproduce", "--out", str(tmp_path), "--force"]) == 0
+    err = capsys.readouterr().err
+    assert re.search(r"syn_osc 5/5 .* ETA stage 0\.0 s, all \d", err)
+    assert re.search(r"\[1/3\] syn_osc: done in .* \(about .* left\)", err)
 
 
 def test_cli_quiet_prints_nothing(pipelines, tmp_path, capsys):

@@ -316,6 +316,7 @@ pre{background:#f3f5f7;padding:.5rem;overflow:auto;font-size:.8rem}
 .gallery{display:flex;flex-wrap:wrap;gap:1rem;align-items:flex-start}
 figure{margin:.5rem 0;max-width:100%}figure img{max-width:100%;height:auto;border:1px solid #e1e5ea}
 figcaption{font-size:.85rem;color:#555}
+figure img{cursor:zoom-in}figure.zoom{flex-basis:100%}figure.zoom img{width:100%;cursor:zoom-out}
 .files a{margin-right:.6rem;font-size:.85rem}
 nav ul{columns:2}caption{text-align:left;font-weight:600;padding:.2rem 0}
 """
@@ -326,6 +327,10 @@ _JS = """
     var v = cell.getAttribute('data-v');
     return v === null ? null : parseFloat(v);
   }
+  document.querySelectorAll('figure img').forEach(function (img) {
+    img.title = 'click to enlarge';
+    img.addEventListener('click', function () { img.parentNode.classList.toggle('zoom'); });
+  });
   document.querySelectorAll('table.sortable').forEach(function (table) {
     var heads = table.tHead ? table.tHead.rows[0].cells : [];
     Array.prototype.forEach.call(heads, function (th, col) {
@@ -422,6 +427,38 @@ def _stage_html(r, out_dir: Path) -> str:
     return "\n".join(parts)
 
 
+def _about_html(summary, papers, by_paper) -> str:
+    """How the results were made: per stage status, mode, time, versions; and the layout."""
+    rows = []
+    versions: dict[str, str] = {}
+    for p in papers:
+        for r in by_paper.get(p, []):
+            m = r.manifest or {}
+            versions.update(m.get("versions", {}))
+            mode = "" if not m else ("quick" if m.get("quick") else "full")
+            secs = m.get("elapsed_s", r.elapsed if r.status == "failed" else None)
+            rows.append(
+                f"<tr><td>{_E(p)}</td><td><a href=\"#{_anchor(r.key)}\">{_E(r.title)}</a></td>"
+                f"<td><code>{_E(r.key)}</code></td><td>{_E(r.status)}</td><td>{mode}</td>"
+                f"<td{_sort_value(secs)}>{'' if secs is None else f'{secs:.1f}'}</td>"
+                f"<td>{_E(m.get('created_utc', ''))}</td></tr>"
+            )
+    vers = ", ".join(f"{_E(k)} {_E(v)}" for k, v in sorted(versions.items()))
+    return (
+        '<section id="about"><h2>About this run</h2>'
+        '<table class="sortable"><thead><tr><th>paper</th><th>stage</th><th>key</th>'
+        "<th>status</th><th>mode</th><th>time (s)</th><th>made (UTC)</th></tr></thead>"
+        f"<tbody>{''.join(rows)}</tbody></table>"
+        + (f"<p>Software: {vers}.</p>" if vers else "")
+        + "<p>Files: every stage writes into <code>&lt;paper&gt;/&lt;stage key&gt;/</code> next to "
+        "this page: figures as PNG and SVG, tables as CSV and Markdown, animations as GIF (with a "
+        "still <code>-frame.png</code>), the raw results with parameters, solver settings, "
+        "versions and creation time as <code>&lt;stage key&gt;.json</code>, and "
+        "<code>manifest.json</code> (sha256 of each file; a stage whose files no longer match is "
+        "recomputed by the next <code>gaitforge reproduce</code>).</p></section>"
+    )
+
+
 def build_report(summary) -> str:
     """The whole page as a string, from a :class:`~gaitforge.reproduce.runner.RunSummary`."""
     out_dir = Path(summary.out_dir)
@@ -452,7 +489,7 @@ def build_report(summary) -> str:
             for r in by_paper.get(p, []):
                 toc.append(f'<li><a href="#{_anchor(r.key)}">{_E(r.title)}</a></li>')
             toc.append("</ul></li>")
-    toc.append("</ul></nav>")
+    toc.append('<li><a href="#about">About this run</a></li></ul></nav>')
     body += toc
 
     all_comps, stage_cells = [], []
@@ -483,6 +520,7 @@ def build_report(summary) -> str:
         for r in by_paper.get(p, []):
             body.append(_stage_html(r, out_dir))
         body.append("</section>")
+    body.append(_about_html(summary, papers, by_paper))
     body.append("</main>")
     return (
         "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"

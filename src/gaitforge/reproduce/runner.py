@@ -390,6 +390,7 @@ def write_stage(stage: Stage, output: StageOutput, directory: Path, *, quick: bo
         "quick": quick,
         "code": code,
         "gaitforge_version": __version__,
+        "versions": meta["versions"],
         "created_utc": created,
         "elapsed_s": round(elapsed, 3),
         "figures": figures,
