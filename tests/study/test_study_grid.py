@@ -116,3 +116,25 @@ def test_keys_of_an_axis_are_distinct_and_sorted_by_value(start, stop, count):
     assert len({format_value(v) for v in values}) == count
     diffs = [b - a for a, b in zip(values, values[1:])]
     assert all(d > 0 for d in diffs) or all(d < 0 for d in diffs)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.one_of(
+    st.text(max_size=30),
+    st.builds(lambda n, a, b, c: f"{n}={a}:{b}:{c}",
+              st.sampled_from(["k_o", "m2", "x", "", "1a", "k o"]),
+              st.one_of(st.floats(), st.integers(-5, 5), st.text(max_size=4)),
+              st.one_of(st.floats(), st.integers(-5, 5), st.text(max_size=4)),
+              st.one_of(st.integers(-3, 200), st.text(max_size=4))),
+), max_size=4))
+def test_any_text_either_parses_or_gives_one_line_input_error(specs):
+    # What the CLI relies on for its "never a traceback" property test (issue 6).
+    try:
+        grid = parse_grid(specs)
+    except InputError as exc:
+        assert "\n" not in str(exc) and str(exc)
+        return
+    assert len(grid) >= 1
+    if len(grid) <= 5000:  # big grids are legal but too slow to enumerate here
+        keys = [p.key for p in grid.points()]
+        assert len(keys) == len(set(keys)) == len(grid)

@@ -26,11 +26,17 @@ SCRIPT = Path(__file__).with_name("_sweep_script.py")
 sys.path.insert(0, str(SCRIPT.parent))
 from _sweep_script import SPECS  # noqa: E402
 
-GRID = ["omega=1:3:4", "zeta=0:0.3:3"]
+# zeta = -0.1 is refused by the model: failed records must also be identical across back-ends.
+GRID = ["omega=1:3:4", "zeta=-0.1:0.3:5"]
 
 
 def _files(out: Path) -> dict[str, bytes]:
     return {p.name: p.read_bytes() for p in sorted((out / "points").iterdir())}
+
+
+def _finished(out: Path) -> list[str]:
+    folder = out / "points"
+    return [p.name for p in folder.glob("*.json") if not p.name.startswith(".tmp-")] if folder.is_dir() else []
 
 
 @pytest.fixture(scope="module")
@@ -39,30 +45,32 @@ def reference(tmp_path_factory) -> dict[str, dict[str, bytes]]:
     out = {}
     for name, specs in (("grid", GRID), ("script", SPECS)):
         folder = tmp_path_factory.mktemp(name)
-        assert run_sweep(damped_oscillator, parse_grid(specs), folder, workers=1).complete
+        run_sweep(damped_oscillator, parse_grid(specs), folder, workers=1)
         out[name] = _files(folder)
     return out
 
 
 def test_two_local_workers_match_one(tmp_path, reference):
     summary = run_sweep(damped_oscillator, parse_grid(GRID), tmp_path, workers=2)
-    assert summary.complete and summary.computed == 12
+    assert (summary.computed, summary.failed) == (16, 4)
     assert _files(tmp_path) == reference["grid"]
-    assert [r.index for r in collect(tmp_path)] == list(range(12))
+    assert [r.index for r in collect(tmp_path)] == list(range(20))
 
 
 def test_dask_cluster_matches_local(tmp_path, reference):
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1,
                                   dashboard_address=None, silence_logs=logging.ERROR) as cluster:
-        summary = run_sweep(damped_oscillator, parse_grid(GRID), tmp_path, scheduler=cluster.scheduler_address)
-    assert summary.complete and summary.computed == 12
+        address = cluster.scheduler_address
+        summary = run_sweep(damped_oscillator, parse_grid(GRID), tmp_path, scheduler=address)
+    assert (summary.computed, summary.failed) == (16, 4)
     assert _files(tmp_path) == reference["grid"]
 
 
 def test_unreachable_scheduler_is_an_input_error(tmp_path):
     with pytest.raises(InputError, match=r"--scheduler tcp://127.0.0.1:9: cannot connect") as info:
-        run_sweep(damped_oscillator, parse_grid(GRID), tmp_path, scheduler="tcp://127.0.0.1:9", connect_timeout=1.0)
+        run_sweep(damped_oscillator, parse_grid(GRID), tmp_path, scheduler="tcp://127.0.0.1:9",
+                  connect_timeout=1.0)
     assert "\n" not in str(info.value)
 
 
@@ -76,7 +84,7 @@ def test_sigkilled_sweep_resumes_losing_and_duplicating_nothing(tmp_path, refere
         assert proc.poll() is None, proc.stderr.read().decode()
         assert time.monotonic() < deadline, "the sweep did not start"
         time.sleep(0.02)
-        done = [p for p in (out / "points").glob("*.json") if not p.name.startswith(".tmp-")] if (out / "points").is_dir() else []
+        done = _finished(out)
     workers = psutil.Process(proc.pid).children(recursive=True)
     assert workers, "no worker processes to orphan"
     os.kill(proc.pid, signal.SIGKILL)
@@ -85,7 +93,7 @@ def test_sigkilled_sweep_resumes_losing_and_duplicating_nothing(tmp_path, refere
     # Orphaned pool workers notice their parent is gone and exit on their own.
     _, alive = psutil.wait_procs(workers, timeout=10)
     assert not alive, f"orphaned workers still running: {alive}"
-    survived = {p.name for p in (out / "points").glob("*.json") if not p.name.startswith(".tmp-")}
+    survived = set(_finished(out))
     assert 8 <= len(survived) < 40
 
     rerun = subprocess.run(command, capture_output=True, text=True, timeout=120)

@@ -34,7 +34,8 @@ def test_demo_function_matches_the_closed_form():
 def test_fresh_run_then_rerun_skips_everything(tmp_path):
     grid = parse_grid(GRID)
     seen = []
-    summary = run_sweep(damped_oscillator, grid, tmp_path, workers=1, progress=lambda r, d, t: seen.append((r.key, d, t)))
+    summary = run_sweep(damped_oscillator, grid, tmp_path, workers=1,
+                        progress=lambda r, d, t: seen.append((r.key, d, t)))
     assert (summary.total, summary.skipped, summary.computed, summary.failed) == (9, 0, 9, 0)
     assert summary.complete
     assert [d for _, d, _ in seen] == list(range(1, 10)) and {t for *_, t in seen} == {9}
@@ -42,7 +43,8 @@ def test_fresh_run_then_rerun_skips_everything(tmp_path):
     assert files == sorted(f"{p.key}.json" for p in grid.points())
     before = {f: (tmp_path / "points" / f).read_bytes() for f in files}
 
-    again = run_sweep(damped_oscillator, grid, tmp_path, workers=1, progress=lambda *a: pytest.fail("re-evaluated"))
+    again = run_sweep(damped_oscillator, grid, tmp_path, workers=1,
+                      progress=lambda *a: pytest.fail("re-evaluated"))
     assert (again.skipped, again.computed, again.failed) == (9, 0, 0)
     assert {f: (tmp_path / "points" / f).read_bytes() for f in files} == before
 
@@ -65,7 +67,8 @@ def test_partial_folder_is_completed_without_recomputing(tmp_path):
     (tmp_path / "points" / ".tmp-abc123.json").write_text('{"half": ')  # a killed write
     assert [r.status for r in collect(tmp_path)].count("pending") == len(removed)
     computed = []
-    summary = run_sweep(damped_oscillator, grid, tmp_path, workers=1, progress=lambda r, d, t: computed.append(r.key))
+    summary = run_sweep(damped_oscillator, grid, tmp_path, workers=1,
+                        progress=lambda r, d, t: computed.append(r.key))
     assert sorted(f"{k}.json" for k in computed) == sorted(p.name for p in removed)
     assert summary.skipped == 9 - len(removed) and summary.complete
     assert not list(tmp_path.rglob(".tmp-*"))

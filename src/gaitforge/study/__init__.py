@@ -11,6 +11,7 @@ from .grid import Axis, Grid, Point, format_value, parse_axis, parse_grid, point
 from .store import PointResult, SweepStore, lock_folder, read_manifest
 
 __all__ = [
-    "Axis", "Grid", "Point", "PointResult", "SweepStore", "SweepSummary", "collect", "evaluate_point",
-    "format_value", "lock_folder", "parse_axis", "parse_grid", "point_key", "read_manifest", "resolve_workers", "run_sweep",
+    "Axis", "Grid", "Point", "PointResult", "SweepStore", "SweepSummary",
+    "collect", "evaluate_point", "format_value", "lock_folder", "parse_axis", "parse_grid",
+    "point_key", "read_manifest", "resolve_workers", "run_sweep",
 ]

@@ -45,7 +45,8 @@ def damped_oscillator(point: dict[str, float], t_end: float = 10.0, rtol: float 
     """
     unknown = sorted(set(point) - set(PARAMETERS))
     if unknown:
-        raise InputError(f"damped_oscillator: unknown parameter {unknown[0]!r} (known: {', '.join(PARAMETERS)})")
+        known = ", ".join(PARAMETERS)
+        raise InputError(f"damped_oscillator: unknown parameter {unknown[0]!r} (known: {known})")
     omega, zeta = float(point.get("omega", 1.0)), float(point.get("zeta", 0.1))
     if not omega > 0:
         raise InputError(f"damped_oscillator: omega must be > 0, got {omega}")

@@ -226,7 +226,8 @@ def _on_dask(fn, pending: Sequence[Point], address: str, timeout: float) -> Iter
     try:
         import distributed
     except ImportError:  # pragma: no cover - a declared dependency
-        raise InputError("--scheduler needs the 'distributed' package: pip install 'dask[distributed]'") from None
+        raise InputError("--scheduler needs the 'distributed' package: "
+                         "pip install 'dask[distributed]'") from None
     try:
         client = distributed.Client(address, timeout=timeout, set_as_default=False)
     except Exception as exc:  # noqa: BLE001 - OSError, TimeoutError, ValueError for a bad address

@@ -131,7 +131,10 @@ class Grid:
     def from_json(cls, data: list[dict]) -> "Grid":
         """Rebuild a grid from :meth:`to_json` output (re-validated like user input)."""
         try:
-            axes = tuple(_checked_axis(str(d["name"]), float(d["start"]), float(d["stop"]), int(d["count"]), "manifest") for d in data)
+            axes = tuple(
+                _checked_axis(str(d["name"]), float(d["start"]), float(d["stop"]), int(d["count"]), "manifest")
+                for d in data
+            )
         except (KeyError, TypeError, ValueError) as exc:
             raise InputError(f"sweep manifest: malformed axis list ({exc})") from None
         return _checked_grid(axes)
@@ -167,7 +170,8 @@ def parse_axis(spec: str) -> Axis:
     ...
     gaitforge.errors.InputError: --vary m2=20:10:0: COUNT must be an integer >= 1, got '0'
     """
-    where = f"--vary {spec.strip()}"
+    shown = spec.strip()
+    where = f"--vary {shown if shown.isprintable() else repr(shown)}"  # keep the message one line
     name, sep, rest = spec.partition("=")
     name = name.strip()
     parts = rest.split(":")
@@ -207,7 +211,9 @@ def _checked_axis(name: str, start: float, stop: float, count: int, where: str) 
     axis = Axis(name, start + 0.0, stop + 0.0, count)
     values = axis.values
     if len(set(values)) != count:
-        raise InputError(f"{where}: values too close together to tell apart at {_INTERIOR_DIGITS} significant digits")
+        raise InputError(
+            f"{where}: values too close together to tell apart at {_INTERIOR_DIGITS} significant digits"
+        )
     return axis
 
 
@@ -221,11 +227,14 @@ def _checked_grid(axes: tuple[Axis, ...]) -> Grid:
         seen.add(a.name)
     size = math.prod(a.count for a in axes)
     if size > MAX_POINTS:
-        raise InputError(f"the grid {' x '.join(a.spec for a in axes)} has {size} points, more than the limit of {MAX_POINTS}")
+        grid = " x ".join(a.spec for a in axes)
+        raise InputError(f"the grid {grid} has {size} points, more than the limit of {MAX_POINTS}")
     # The longest key takes the longest formatted value on every axis.
-    longest = sum(len(a.name) + 1 + max(len(format_value(v)) for v in a.values) for a in axes) + len(_SEP) * (len(axes) - 1)
+    widths = [len(a.name) + 1 + max(len(format_value(v)) for v in a.values) for a in axes]
+    longest = sum(widths) + len(_SEP) * (len(axes) - 1)
     if longest > MAX_KEY_LENGTH:
-        raise InputError(f"point keys would be {longest} characters, more than the {MAX_KEY_LENGTH} a file name allows; use shorter names or fewer axes")
+        raise InputError(f"point keys would be {longest} characters, more than the {MAX_KEY_LENGTH} "
+                         "a file name allows; use shorter names or fewer axes")
     return Grid(axes)
 
 

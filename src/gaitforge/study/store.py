@@ -102,7 +102,8 @@ class SweepStore:
     grid: Grid
 
     @classmethod
-    def open(cls, root: str | os.PathLike, grid: Grid, function: str, meta: Mapping | None = None) -> "SweepStore":
+    def open(cls, root: str | os.PathLike, grid: Grid, function: str,
+             meta: Mapping | None = None) -> "SweepStore":
         """Create ``root`` for ``grid`` or reopen it, checking it holds the same sweep.
 
         Raises :class:`InputError` if the folder holds a sweep of another grid, function or
@@ -118,7 +119,8 @@ class SweepStore:
                 raise InputError(f"{root}: holds a different sweep ({_describe(old)}), not "
                                  f"{_describe(manifest)}; use another folder or the same command")
         elif (root / POINTS).exists():
-            raise InputError(f"{root}: has a {POINTS}/ folder but no {MANIFEST}; not a gaitforge sweep folder")
+            raise InputError(f"{root}: has a {POINTS}/ folder but no {MANIFEST}; "
+                             "not a gaitforge sweep folder")
         else:
             write_json(path, manifest)
         (root / POINTS).mkdir(parents=True, exist_ok=True)
