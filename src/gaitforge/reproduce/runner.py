@@ -45,7 +45,7 @@ from .. import __version__
 from ..errors import InputError
 from ..io import atomic_path, clean_partial, to_jsonable, write_json, write_text
 from .progress import Progress
-from .stage import Comparison, Context, Stage, StageOutput, Table
+from .stage import Context, Stage, StageOutput, Table
 
 PAPERS = ("khan_chen", "hardt")
 """Pipeline modules of :mod:`gaitforge.reproduce`, in report order."""
@@ -406,11 +406,6 @@ def write_stage(stage: Stage, output: StageOutput, directory: Path, *, quick: bo
     }
     write_json(directory / MANIFEST, manifest)
     return manifest
-
-
-def comparisons_of(manifest: dict) -> list[Comparison]:
-    """Rebuild the :class:`Comparison` objects a manifest recorded."""
-    return [Comparison(**c) for c in manifest.get("comparisons", [])]
 
 
 # --------------------------------------------------------------------------- running
