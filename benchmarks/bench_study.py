@@ -1,7 +1,7 @@
 """Speed-up of a sweep on two local worker processes over one (issue 6: ``--workers 2`` vs 1).
 
 The evaluation function is CPU-bound: the toy damped oscillator of :mod:`gaitforge.study.demo`
-solved with SciPy's DOP853 over a long horizon (about 0.2 s per point), 16 points. Each timing
+solved with SciPy's DOP853 over a long horizon (about 0.15 s per point), 16 points. Each timing
 is a whole fresh sweep into an empty folder, so the workers=2 time includes starting the two
 spawned processes, as a user pays it. The ideal ratio on an idle two-core machine is 2; a
 machine shared with other jobs gives less.

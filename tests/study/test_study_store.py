@@ -160,3 +160,12 @@ def test_second_sweep_on_a_locked_folder_is_refused(tmp_path):
         with pytest.raises(InputError, match="another sweep is running"):
             run_sweep(damped_oscillator, grid, tmp_path, workers=1)
     assert run_sweep(damped_oscillator, grid, tmp_path, workers=1).complete
+
+
+def test_only_the_sweeps_own_temporary_files_are_removed(tmp_path):
+    other = tmp_path / "figures" / ".tmp-fig123.png"  # someone else's write in progress
+    other.parent.mkdir()
+    other.write_bytes(b"png")
+    (tmp_path / ".tmp-man456.json").write_text("{")  # a manifest write the kill interrupted
+    run_sweep(damped_oscillator, parse_grid(GRID), tmp_path, workers=1)
+    assert other.exists() and not (tmp_path / ".tmp-man456.json").exists()

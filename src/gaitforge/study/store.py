@@ -30,6 +30,9 @@ MANIFEST = "sweep.json"
 POINTS = "points"
 LOCK = ".lock"
 FORMAT = "gaitforge-sweep/1"
+#: What :func:`gaitforge.io.atomic_path` names a temporary manifest (prefix + random + suffix).
+TMP_PREFIX = ".tmp-"
+MANIFEST_TMP_SUFFIX = "*.json"
 
 try:  # POSIX only; elsewhere the folder is simply not locked.
     import fcntl
@@ -174,7 +177,7 @@ def lock_folder(root: str | os.PathLike) -> Iterator[Path]:
         raise InputError(f"{root}: exists and is not a folder")
     root.mkdir(parents=True, exist_ok=True)
     if fcntl is None:  # pragma: no cover - Windows
-        clean_partial(root)
+        _clean(root)
         yield root
         return
     with open(root / LOCK, "a+") as fh:
@@ -183,10 +186,19 @@ def lock_folder(root: str | os.PathLike) -> Iterator[Path]:
         except BlockingIOError:
             raise InputError(f"{root}: another sweep is running in this folder") from None
         try:
-            clean_partial(root)
+            _clean(root)
             yield root
         finally:
             fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+def _clean(root: Path) -> None:
+    # Only the sweep's own files: OUT may be shared with other output (figures, a report)
+    # whose temporary files belong to other writers.
+    if (root / POINTS).is_dir():
+        clean_partial(root / POINTS)
+    for tmp in root.glob(f"{TMP_PREFIX}{MANIFEST_TMP_SUFFIX}"):
+        tmp.unlink(missing_ok=True)
 
 
 def _manifest(grid: Grid, function: str, meta: Mapping | None) -> dict[str, Any]:
