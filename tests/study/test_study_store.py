@@ -169,3 +169,9 @@ def test_only_the_sweeps_own_temporary_files_are_removed(tmp_path):
     (tmp_path / ".tmp-man456.json").write_text("{")  # a manifest write the kill interrupted
     run_sweep(damped_oscillator, parse_grid(GRID), tmp_path, workers=1)
     assert other.exists() and not (tmp_path / ".tmp-man456.json").exists()
+
+
+def test_bound_arguments_without_a_stable_repr_are_refused(tmp_path):
+    fn = functools.partial(flaky, marker=object())  # repr shows a memory address
+    with pytest.raises(TypeError, match="no stable repr"):
+        run_sweep(fn, parse_grid(["x=1:3:3"]), tmp_path, workers=1)

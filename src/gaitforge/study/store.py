@@ -87,12 +87,22 @@ def canonical_json(obj: Any) -> Any:
 def function_name(fn) -> str:
     """Stable identity of an evaluation function for the manifest (``module:qualname``).
 
-    A :func:`functools.partial` includes its bound arguments, which change what it computes.
+    A :func:`functools.partial` includes its bound arguments, which change what it computes;
+    their ``repr`` must be the same in every run (plain values, frozen dataclasses), else a
+    resumed sweep could not be recognised, so an object shown by its address is refused.
+
+    >>> import functools, math
+    >>> function_name(functools.partial(math.pow, 2.0))
+    'math:pow(2.0)'
     """
     import functools
 
     if isinstance(fn, functools.partial):
         bound = [repr(a) for a in fn.args] + [f"{k}={v!r}" for k, v in sorted(fn.keywords.items())]
+        unstable = [b for b in bound if " at 0x" in b]
+        if unstable:
+            raise TypeError(f"sweep function argument {unstable[0]} has no stable repr; "
+                            "bind plain values or dataclasses, and describe the rest in meta")
         return f"{function_name(fn.func)}({', '.join(bound)})"
     return f"{getattr(fn, '__module__', '?')}:{getattr(fn, '__qualname__', type(fn).__qualname__)}"
 
