@@ -56,6 +56,26 @@ def gif_writer(n_frames: int = 4, delay: float = 0.0, marker: Path | None = None
     return write
 
 
+def matplotlib_gif_writer(n_frames: int = 4):
+    """The way the pipelines write animations: a FuncAnimation saved by PillowWriter."""
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    def write(path: Path) -> None:
+        fig = Figure(figsize=(1.5, 1.2), dpi=50)
+        ax = fig.add_subplot()
+        ax.set_xlim(0, n_frames)
+        ax.set_ylim(-1, 1)
+        (line,) = ax.plot([], [], "o-")
+
+        def frame(k):
+            line.set_data([0, k], [0, (-1) ** k * 0.5])
+            return (line,)
+
+        FuncAnimation(fig, frame, frames=n_frames).save(path, writer=PillowWriter(fps=5))
+
+    return write
+
+
 def _oscillation(ctx: Context) -> StageOutput:
     freqs = [1.0, 2.0, 3.0] if ctx.quick else [1.0, 1.5, 2.0, 2.5, 3.0]
     rows = []
@@ -89,7 +109,7 @@ def _oscillation(ctx: Context) -> StageOutput:
 
 def _animation(ctx: Context) -> StageOutput:
     return StageOutput(
-        animations={"syn_walk": gif_writer()},
+        animations={"syn_walk": matplotlib_gif_writer()},
         figures={"syn_fig2": tiny_figure(0.5)},
         raw={"frames": 4},
         text="An animation of a square.",
