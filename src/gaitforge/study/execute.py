@@ -147,7 +147,9 @@ def run_sweep(
             if rec is None or rec.status != "ok":
                 pending.append(point)
         skipped = total - len(pending)
-        if scheduler is not None:
+        if not pending:
+            outcomes = iter(())
+        elif scheduler is not None:
             outcomes = _on_dask(fn, pending, scheduler, connect_timeout)
         elif n_workers == 1 or len(pending) <= 1:
             outcomes = ((p, evaluate_point(fn, p.as_dict())) for p in pending)
