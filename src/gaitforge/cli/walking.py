@@ -1,0 +1,165 @@
+"""``gaitforge walk`` and ``gaitforge sweep``: minimum-energy walking gaits (Hardt et al.).
+
+Thin layer over :mod:`gaitforge.walking`: parse, build a :class:`GaitProblem`, solve, print.
+Bounds are overridden with ``--set NAME=VALUE`` (any :class:`WalkingBounds` field, e.g.
+``--set r_max=0.998 --set hip_torque=150``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+
+from ..errors import InputError
+from ..io import write_json
+from ._common import add_output_flags, add_set_flag, emit, parse_overrides
+
+
+def _bounds(overrides):
+    from ..walking.problem import WalkingBounds
+
+    names = {f.name for f in dataclasses.fields(WalkingBounds)}
+    bad = sorted(set(overrides) - names)
+    if bad:
+        raise InputError(f"unknown bound {bad[0]!r} (known: {', '.join(sorted(names))})")
+    return WalkingBounds(**overrides)
+
+
+def _nodes(n):
+    if n is None:
+        return None
+    if n < 2:
+        raise InputError(f"--nodes must be at least 2, got {n}")
+    return (n, max(2, round(n * 0.4)))
+
+
+def _step_length(text):
+    if text in (None, "auto"):
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        raise InputError(f"--step-length must be 'auto' or metres, got {text!r}") from None
+
+
+def _render_walk(d):
+    if not d["success"]:
+        return f"FAILED: {d['status']} after {d['iterations']} iterations ({d['solve_time_s']:.2f} s)"
+    lines = [
+        f"gait at {d['speed_m_per_min']:g} m/min ({d['case']}, {d['formulation']} coordinates)",
+        f"  status            {d['status']} ({d['iterations']} iterations, {d['solve_time_s']:.3f} s)",
+        f"  cost per metre    {d['cost_per_m']:.6g} N^2 m s  (mesh {d['nodes']}, "
+        f"{'mesh-converged' if d['mesh_converged'] else 'NOT mesh-converged'})",
+        f"  step length       {d['step_length']:.4f} m",
+        f"  step time         {d['step_time']:.4f} s",
+        f"  liftoff impulse   {d['impulse']:.4f} N s",
+        f"  max violation     {d['max_violation']:.2e} (contact drift {d['contact_drift']:.2e} m)",
+        f"  re-simulation     {d['resim_error']:.2e} (largest interval end-state error)",
+    ]
+    return "\n".join(lines)
+
+
+def cmd_walk(args) -> int:
+    from ..walking.continuation import solve_gait
+    from ..walking.problem import GaitProblem
+
+    kw = {}
+    if args.nodes is not None:
+        kw["nodes"] = _nodes(args.nodes)
+    problem = GaitProblem(speed=args.speed, step_length=_step_length(args.step_length), liftoff=args.liftoff,
+                          ankle=args.ankle, formulation=args.formulation,
+                          bounds=_bounds(parse_overrides(args.overrides)), **kw)
+    sol = solve_gait(problem, mesh_tol=None if args.no_mesh_refine else args.mesh_tol)
+    payload = sol.summary()
+    if args.save and sol.success:
+        write_json(args.save, {**payload, "phases": [dataclasses.asdict(p) for p in sol.phases]})
+    emit(payload, args.json, _render_walk)
+    if not sol.success:
+        print(f"gaitforge walk: error: no gait found (status: {sol.status})", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _parse_speeds(text):
+    try:
+        if ":" in text:
+            a, b, n = text.split(":")
+            import numpy as np
+
+            return tuple(float(v) for v in np.linspace(float(a), float(b), int(n)).round(3))
+        return tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise InputError(f"--speeds expects START:STOP:COUNT or a comma list, got {text!r}") from None
+
+
+def _render_sweep(d):
+    lines = [f"{'case':<18}{'speed':>7}{'cost/m':>12}{'step':>8}{'impulse':>9}{'viol':>10}{'resim':>10}  mesh"]
+    for r in d["rows"]:
+        if r.get("cost_per_m") is None:
+            lines.append(f"{r['case']:<18}{r['speed_m_per_min']:>7g}  FAILED: {r['status']}")
+            continue
+        lines.append(f"{r['case']:<18}{r['speed_m_per_min']:>7g}{r['cost_per_m']:>12.1f}{r['step_length']:>8.3f}"
+                     f"{r['impulse']:>9.2f}{r['max_violation']:>10.1e}{r['resim_error']:>10.1e}  "
+                     f"{'conv' if r['mesh_converged'] else 'NOT conv'}")
+    lines.append(f"total {d['total_time_s']:.1f} s, {d['solves']} solves")
+    return "\n".join(lines)
+
+
+def cmd_sweep(args) -> int:
+    from ..walking.problem import GaitProblem
+    from ..walking.sweep import CASES, sweep
+
+    kw = {}
+    if args.nodes is not None:
+        kw["nodes"] = _nodes(args.nodes)
+    base = GaitProblem(formulation=args.formulation, bounds=_bounds(parse_overrides(args.overrides)), **kw)
+    cases = CASES if args.cases == "all" else tuple(
+        c for c in CASES if (("liftoff" if c[0] else "no-liftoff") + ("+ankle" if c[1] else "")) in args.cases.split(","))
+    if not cases:
+        raise InputError(f"--cases: none of {args.cases!r} is a case (no-liftoff, no-liftoff+ankle, liftoff, liftoff+ankle)")
+    res = sweep(base, _parse_speeds(args.speeds), cases)
+    payload = {"rows": res.table(), "total_time_s": res.total_time_s, "solves": res.solves}
+    if args.save:
+        write_json(args.save, payload)
+    if args.figures:
+        from ..io import save_figure
+        from ..plotting.walking import figure_energy, figure_step_length
+
+        save_figure(figure_energy(res), f"{args.figures}/fig3_energy.png")
+        save_figure(figure_step_length(res), f"{args.figures}/fig4_step_length.png")
+    emit(payload, args.json, _render_sweep)
+    failed = [r for r in payload["rows"] if r.get("cost_per_m") is None]
+    if len(failed) == len(payload["rows"]):
+        print("gaitforge sweep: error: no gait found at any speed", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _common(p):
+    p.add_argument("--nodes", type=int, default=None, help="intervals in single support (double: 40%%)")
+    p.add_argument("--formulation", choices=("full", "reduced"), default="full")
+    add_set_flag(p)
+    add_output_flags(p)
+    p.add_argument("--save", metavar="FILE", help="write the result as JSON (atomically)")
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("walk", help="one minimum-energy periodic gait of the five-link biped")
+    p.add_argument("--speed", type=float, default=12.0, help="average speed in m/min (default 12)")
+    p.add_argument("--step-length", default="auto", help="'auto' (optimised) or metres")
+    p.add_argument("--liftoff", action=argparse.BooleanOptionalAction, default=True,
+                   help="allow the liftoff impulse (default on)")
+    p.add_argument("--ankle", action=argparse.BooleanOptionalAction, default=False,
+                   help="allow ankle torques (default off)")
+    p.add_argument("--mesh-tol", type=float, default=0.01, help="relative cost change for mesh convergence")
+    p.add_argument("--no-mesh-refine", action="store_true", help="solve on the given mesh only")
+    _common(p)
+    p.set_defaults(func=cmd_walk)
+
+    s = subparsers.add_parser("sweep", help="energy and step length versus speed, four cases (Figures 3-4)")
+    s.add_argument("--speeds", default="6:60:15", help="START:STOP:COUNT or comma list, m/min")
+    s.add_argument("--cases", default="all", help="'all' or a comma list of case labels")
+    s.add_argument("--figures", metavar="DIR", help="also write Figures 3 and 4 into DIR")
+    _common(s)
+    s.set_defaults(func=cmd_sweep)

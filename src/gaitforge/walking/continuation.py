@@ -1,0 +1,146 @@
+"""Find a gait from nothing: default guesses, multi-start, continuation in speed, mesh refinement.
+
+Hardt et al. (seed ``003``, section 5.1) reached the full problem by an iterated process from
+standing and small steps. Here the default kinematic guess (:mod:`.guess`) at the requested
+speed already converges in most cases; when it does not, :func:`solve_gait` walks in speed from
+an easy gait (slow, short steps) to the target, each solve initialised by the previous one.
+Several starts are tried (step-length guesses, with and without an initial liftoff impulse,
+since the impulse branch is only found from a nonzero impulse, NOTES) and the best kept.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .gait import GaitSolution, nlp_for
+from .guess import interpolate_gait, walking_guess
+from .mesh import finer
+from .problem import GaitProblem
+
+EASY_SPEED = 12.0
+
+
+def default_step_length(problem: GaitProblem) -> float:
+    """Step-length guess (m): grows with speed like the optima (about 0.12 m at 12 m/min)."""
+    if problem.step_length is not None:
+        return problem.step_length
+    b = problem.bounds
+    p1 = 0.07 + 0.0045 * problem.speed
+    lo = max(b.step_length_min, problem.speed_si * b.step_time_min) * 1.02
+    hi = min(b.step_length_max, problem.speed_si * b.step_time_max, 0.9) * 0.98
+    return float(np.clip(p1, lo, hi))
+
+
+def as_guess(sol: GaitSolution, nodes=None):
+    """A solution's knots as a guess ``([(q, v, u6), ...], (p1, p2))`` on ``nodes``."""
+    phases = [(ph.q, ph.v, ph.u) for ph in sol.phases]
+    times = [ph.t for ph in sol.phases]
+    nodes = nodes or sol.nodes
+    return interpolate_gait(phases, times, nodes), (sol.step_length, sol.impulse)
+
+
+def _better(a: GaitSolution | None, b: GaitSolution) -> GaitSolution:
+    if b.success and (a is None or not a.success or b.cost_per_m < a.cost_per_m):
+        return b
+    return a if a is not None else b
+
+
+def starts_for(problem: GaitProblem, nodes, neighbours=()):
+    """Initial guesses to try: neighbouring solutions first, then default guesses."""
+    out = []
+    for sol in neighbours:
+        if sol is not None and sol.success:
+            g, p = as_guess(sol, nodes)
+            p1 = problem.step_length if problem.step_length is not None else p[0]
+            # carry the neighbour's shape at its step length but the target's timing
+            out.append((g, (p1, p[1])))
+    base = default_step_length(problem)
+    factors = (1.0,) if problem.step_length is not None else (1.0, 0.6, 1.5)
+    impulses = (0.0, 3.0) if problem.liftoff else (0.0,)
+    for f in factors:
+        p1 = default_step_length(problem.with_(step_length=None)) * f if problem.step_length is None else base
+        b = problem.bounds
+        p1 = float(np.clip(p1, max(b.step_length_min, problem.speed_si * b.step_time_min) * 1.02,
+                           min(b.step_length_max, problem.speed_si * b.step_time_max) * 0.98))
+        for imp in impulses:
+            try:
+                g = walking_guess(problem.speed_si, p1, nodes, b.r_max, b.single_support_fraction)
+            except Exception:
+                continue
+            out.append((g, (p1, imp)))
+    return out
+
+
+def multistart(problem: GaitProblem, nodes=None, neighbours=(), max_starts=None, stop_on_first=False,
+               verify=True, solver="ipopt") -> GaitSolution:
+    """Solve from every start of :func:`starts_for`; return the best (verified) solution."""
+    nodes = tuple(nodes or problem.nodes)
+    nlp = nlp_for(problem, nodes, solver)
+    best = None
+    starts = starts_for(problem, nodes, neighbours)
+    if max_starts:
+        starts = starts[:max_starts]
+    total_time, total_iter = 0.0, 0
+    for g, p in starts:
+        sol = nlp.solve(problem, g, p, verify=False)
+        total_time += sol.solve_time_s
+        total_iter += sol.iterations
+        best = _better(best, sol)
+        if stop_on_first and best.success:
+            break
+    if best.success and verify:
+        g, p = as_guess(best, nodes)
+        best = nlp.solve(problem, g, p, verify=True)  # polish + verify (a few iterations)
+    return best
+
+
+def continuation(problem: GaitProblem, nodes=None, steps: int = 4) -> GaitSolution:
+    """Reach ``problem.speed`` from an easy gait at 12 m/min in ``steps`` speed increments."""
+    nodes = tuple(nodes or problem.nodes)
+    sol = multistart(problem.with_(speed=EASY_SPEED, step_length=None), nodes, stop_on_first=True,
+                     verify=False)
+    if not sol.success:
+        return sol
+    for v in np.linspace(EASY_SPEED, problem.speed, steps + 1)[1:]:
+        target = problem.with_(speed=float(v))
+        sol = multistart(target, nodes, neighbours=(sol,), max_starts=1, verify=False)
+        if not sol.success:
+            return sol
+    return multistart(problem, nodes, neighbours=(sol,), max_starts=None)
+
+
+def solve_gait(problem: GaitProblem, mesh_tol: float | None = 0.01, max_levels: int = 3,
+               solver="ipopt") -> GaitSolution:
+    """A gait for ``problem`` from the default guesses (falling back on continuation in speed).
+
+    With ``mesh_tol`` the mesh is refined (x1.5 intervals) until the cost changes by less than
+    ``mesh_tol``; the result records its mesh history and whether it converged.
+    """
+    import dataclasses
+
+    sol = multistart(problem, problem.nodes, solver=solver, max_starts=2)
+    if not sol.success:
+        sol = continuation(problem, problem.nodes)
+    if not sol.success or mesh_tol is None:
+        return sol
+    history = [(sol.nodes[0], sol.nodes[1], sol.cost_per_m)]
+    converged = False
+    current = sol
+    for _ in range(max_levels - 1):
+        nodes = finer(current.nodes, 1.5)
+        g, p = as_guess(current, nodes)
+        nxt = nlp_for(problem, nodes, solver).solve(problem, g, p, verify=True)
+        if not nxt.success:
+            break
+        history.append((nodes[0], nodes[1], nxt.cost_per_m))
+        change = abs(nxt.cost_per_m - current.cost_per_m) / abs(nxt.cost_per_m)
+        current = nxt
+        if change < mesh_tol:
+            converged = True
+            break
+    return dataclasses.replace(current, mesh_converged=converged, mesh_history=tuple(history),
+                               solve_time_s=sum_time(sol, current))
+
+
+def sum_time(first: GaitSolution, last: GaitSolution) -> float:
+    return float(last.solve_time_s)
