@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import functools
 import os
+import resource
 import shutil
 import statistics
 import tempfile
@@ -28,34 +29,46 @@ CHEAP = functools.partial(damped_oscillator, t_end=0.1)
 REPEAT = 3
 
 
-def _one_sweep(workers: int, fn=FN, specs=SPECS) -> tuple[float, list]:
+def _cpu_seconds() -> float:
+    """CPU time of this process plus its finished children (pool workers are joined on exit)."""
+    own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+def _one_sweep(workers: int, fn=FN, specs=SPECS) -> tuple[float, float, list]:
     folder = Path(tempfile.mkdtemp(prefix="bench-study-"))
     try:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), _cpu_seconds()
         summary = run_sweep(fn, parse_grid(specs), folder, workers=workers)
-        seconds = time.perf_counter() - t0
+        seconds, cpu = time.perf_counter() - t0, _cpu_seconds() - c0
         assert summary.complete
-        return seconds, [r.result for r in collect(folder)]
+        return seconds, cpu, [r.result for r in collect(folder)]
     finally:
         shutil.rmtree(folder)
 
 
 def main() -> None:
     times: dict[int, list[float]] = {1: [], 2: []}
+    cpus: dict[int, list[float]] = {1: [], 2: []}
     results: dict[int, list] = {}
     for _ in range(REPEAT):  # interleaved, so a burst of load elsewhere hits both alike
         for workers in (1, 2):
-            seconds, results[workers] = _one_sweep(workers)
+            seconds, cpu, results[workers] = _one_sweep(workers)
             times[workers].append(seconds)
+            cpus[workers].append(cpu)
     assert results[1] == results[2], "workers=2 changed the results"
     med = {w: statistics.median(t) for w, t in times.items()}
     n = len(results[1])
     print(f"{n} points, {REPEAT} repeats, {len(os.sched_getaffinity(0))} cores visible, "
           f"load average {os.getloadavg()[0]:.1f}")
+    # cpu_s / median_s = cores the sweep actually obtained; below 2 for workers=2 means the
+    # machine (shared, or virtual CPUs on one physical core) did not give two cores' worth.
     print_table(
         [{"workers": w, "median_s": f"{med[w]:.3f}", "per_point_ms": f"{1e3 * med[w] / n:.1f}",
+          "cpu_s": f"{statistics.median(cpus[w]):.2f}",
+          "cores_obtained": f"{statistics.median(c / t for c, t in zip(cpus[w], times[w])):.2f}",
           "runs_s": " ".join(f"{t:.2f}" for t in times[w])} for w in (1, 2)],
-        ["workers", "median_s", "per_point_ms", "runs_s"],
+        ["workers", "median_s", "per_point_ms", "cpu_s", "cores_obtained", "runs_s"],
     )
     print(f"speed-up workers=2 over workers=1: {med[1] / med[2]:.2f}x (results identical)")
     # The fixed price of a process pool: two spawned workers importing NumPy/SciPy/gaitforge.
