@@ -119,7 +119,9 @@ def solve_gait(problem: GaitProblem, mesh_tol: float | None = 0.01, max_levels: 
     import dataclasses
 
     sol = multistart(problem, problem.nodes, solver=solver, max_starts=2)
-    if not sol.success:
+    # continuation helps a start that wandered off (iteration limit, restoration failure); a
+    # problem IPOPT proved locally infeasible from every start is reported as such at once
+    if not sol.success and "Infeasible" not in sol.status:
         sol = continuation(problem, problem.nodes)
     if not sol.success or mesh_tol is None:
         return sol

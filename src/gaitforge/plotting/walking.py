@@ -1,0 +1,208 @@
+"""Figures 3–8 of Hardt et al. (seed ``003``) from gaitforge results, plus sensitivity and a GIF.
+
+Built on ``matplotlib.figure.Figure`` (no pyplot). Inputs are :class:`SweepResult` and
+:class:`GaitSolution` objects from :mod:`gaitforge.walking`; nothing here computes physics
+except the human reference curve E_m = 32/v + 0.005 v (eq. 3/6, cal/kg/m) and forward
+kinematics for stick figures through :mod:`gaitforge.multibody`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from ..walking.sweep import case_label
+
+STYLES = {(False, True): "-", (False, False): "--", (True, True): "-.", (True, False): ":"}
+"""Line styles as in the paper's Figures 3–4."""
+
+
+def human_energy(v):
+    """Human walking energy per metre, eq. (3)/(6): E_m = 32/v + 0.005 v (cal/kg/m, v in m/min)."""
+    v = np.asarray(v, float)
+    return 32.0 / v + 0.005 * v
+
+
+def figure_energy(res) -> Figure:
+    """Figure 3: cost per metre versus speed for the four cases, human curve on a twin axis."""
+    fig = Figure(figsize=(7, 4.5))
+    ax = fig.add_subplot(111)
+    v = np.array(res.speeds)
+    for c in res.cases:
+        ax.plot(v, res.costs(c), STYLES.get(c, "-"), marker="o", ms=3, label=case_label(*c))
+    ax.set_xlabel("average speed (m/min)")
+    ax.set_ylabel("J = ∫uᵀu dt / step  (N² m s)")
+    ax2 = ax.twinx()
+    vv = np.linspace(max(v.min(), 3), max(v.max(), 100), 200)
+    ax2.plot(vv, human_energy(vv), color="0.6", lw=1, label="human 32/v + 0.005 v")
+    ax2.set_ylabel("human E_m (cal/kg/m)", color="0.4")
+    h1, l1 = ax.get_legend_handles_labels()
+    h2, l2 = ax2.get_legend_handles_labels()
+    ax.legend(h1 + h2, l1 + l2, fontsize=8)
+    ax.set_title("Figure 3: energy per metre versus speed")
+    fig.tight_layout()
+    return fig
+
+
+def figure_step_length(res, fit=None) -> Figure:
+    """Figure 4: optimal step length versus speed, with the linear fit if given."""
+    fig = Figure(figsize=(7, 4.5))
+    ax = fig.add_subplot(111)
+    v = np.array(res.speeds)
+    for c in res.cases:
+        ax.plot(v, res.step_lengths(c), STYLES.get(c, "-"), marker="o", ms=3, label=case_label(*c))
+    if fit is not None:
+        ax.plot(v, fit[0] + fit[1] * v, color="k", lw=0.8, label=f"fit {fit[0]:.3f} + {fit[1]:.4f} v")
+    ax.set_xlabel("average speed (m/min)")
+    ax.set_ylabel("step length (m)")
+    ax.legend(fontsize=8)
+    ax.set_title("Figure 4: optimal step length versus speed")
+    fig.tight_layout()
+    return fig
+
+
+def _series(sol):
+    T = sol.step_time
+    t = np.concatenate([p.t for p in sol.phases]) / T
+    q = np.vstack([p.q for p in sol.phases])
+    v = np.vstack([p.v for p in sol.phases])
+    u = np.vstack([p.u for p in sol.phases])
+    return t, q, v, u, sol.phases[0].t[-1] / T
+
+
+def _knee_heights(model, q):
+    from .. import multibody as mb
+
+    poses = np.array([mb.body_poses(model, qi) for qi in q])
+    return poses
+
+
+def _stick(ax, model, q, x0=0.0, color="k", alpha=1.0):
+    from .. import multibody as mb
+
+    pts = mb.contact_points(model, q)
+    hip = q[1:3]
+    knees = []
+    for i, leg in enumerate((3, 5)):
+        th = q[0] + q[leg]
+        knees.append(hip + 0.5 * np.array([np.sin(th), -np.cos(th)]))
+    top = hip + 0.72 * np.array([-np.sin(q[0]), np.cos(q[0])])
+    for a, b in ((hip, top), (hip, knees[0]), (knees[0], pts[0]), (hip, knees[1]), (knees[1], pts[1])):
+        ax.plot([a[0] + x0, b[0] + x0], [a[1], b[1]], color=color, alpha=alpha, lw=1.2)
+
+
+def _model():
+    from ..models import five_link
+
+    return five_link()
+
+
+def figure_trajectories(sols: dict, kind: str) -> Figure:
+    """Figures 5–8 over normalised step time for labelled gaits ``{label: GaitSolution}``.
+
+    ``kind``: ``"hip"`` (Fig. 5, hip x and forward velocity), ``"heights"`` (Fig. 6, hip and
+    knee heights), ``"torques"`` (Figs. 7–8, joint torques). Stick figures of the first gait
+    head the figure; vertical lines mark heel strike.
+    """
+    model = _model()
+    rows = {"hip": 2, "heights": 2, "torques": 3}[kind]
+    fig = Figure(figsize=(8, 2.2 + 2.3 * rows))
+    gs = fig.add_gridspec(rows + 1, 2 if kind == "torques" else 1, height_ratios=[0.8] + [1] * rows)
+    top = fig.add_subplot(gs[0, :])
+    first = next(iter(sols.values()))
+    t, q, *_ = _series(first)
+    for k in np.linspace(0, len(q) - 1, 7).astype(int):
+        _stick(top, model, q[k], x0=2.2 * t[k] * 0 + 0.6 * k / max(1, len(q) - 1) * 3, alpha=0.8)
+    top.set_aspect("equal")
+    top.axis("off")
+    top.set_title(f"stick figures: {next(iter(sols))}", fontsize=9)
+    axes = []
+    if kind == "torques":
+        names = ["hip 1", "knee 1", "hip 2", "knee 2", "ankle 1", "ankle 2"]
+        for j in range(6):
+            axes.append(fig.add_subplot(gs[1 + j // 2, j % 2]))
+    else:
+        axes = [fig.add_subplot(gs[1 + j, 0]) for j in range(rows)]
+    styles = ["--", "-", ":", "-."]
+    for (label, sol), st in zip(sols.items(), styles):
+        if sol is None or not sol.success:
+            continue
+        t, q, v, u, ts = _series(sol)
+        if kind == "hip":
+            axes[0].plot(t, q[:, 1], st, label=label)
+            axes[1].plot(t, v[:, 1], st, label=label)
+        elif kind == "heights":
+            from .. import multibody as mb
+
+            axes[0].plot(t, q[:, 2], st, label=label)
+            kn = []
+            for qi in q:
+                kn.append([qi[2] - 0.5 * np.cos(qi[0] + qi[3]), qi[2] - 0.5 * np.cos(qi[0] + qi[5])])
+            kn = np.array(kn)
+            axes[1].plot(t, kn[:, 0], st, label=f"{label} knee 1")
+            axes[1].plot(t, kn[:, 1], st, alpha=0.6, label=f"{label} knee 2")
+        else:
+            for j in range(6):
+                axes[j].plot(t, u[:, j], st, label=label)
+        for ax in axes:
+            ax.axvline(ts, color="0.7", lw=0.8)
+    labels = {"hip": ["hip x (m)", "hip forward velocity (m/s)"], "heights": ["hip height (m)", "knee height (m)"]}
+    for j, ax in enumerate(axes):
+        ax.set_xlabel("normalised step time")
+        if kind == "torques":
+            ax.set_ylabel(f"{names[j]} (N·m)", fontsize=8)
+        else:
+            ax.set_ylabel(labels[kind][j])
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def figure_sensitivity(study: dict, parameter: str = "r_max") -> Figure:
+    """Energy per metre versus speed for several values of a modelling choice.
+
+    ``study`` maps a parameter value to ``(speeds, costs)``.
+    """
+    fig = Figure(figsize=(7, 4.5))
+    ax = fig.add_subplot(111)
+    for val, (v, c) in study.items():
+        c = np.asarray(c, float)
+        ax.plot(v, c / np.nanmin(c), marker="o", ms=3, label=f"{parameter} = {val}")
+        if np.any(np.isfinite(c)):
+            i = int(np.nanargmin(c))
+            ax.plot([v[i]], [1.0], "k*", ms=8)
+    ax.set_xlabel("average speed (m/min)")
+    ax.set_ylabel("cost per metre / its minimum")
+    ax.set_title(f"sensitivity of the energy curve to {parameter} (stars: minima)")
+    ax.set_yscale("log")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def write_walk_gif(sol, path, steps: int = 2, fps: int = 20) -> None:
+    """Write an animated GIF of ``steps`` steps of the gait (legs relabelled each step)."""
+    from PIL import Image
+
+    model = _model()
+    t, q, *_ = _series(sol)
+    frames = []
+    n = 24
+    tt = np.linspace(0, 1, n, endpoint=False)
+    for s in range(steps):
+        for ti in tt:
+            qi = np.array([np.interp(ti, t, q[:, j]) for j in range(7)])
+            if s % 2 == 1:
+                qi = qi[[0, 1, 2, 5, 6, 3, 4]]
+            fig = Figure(figsize=(4, 3), dpi=60)
+            ax = fig.add_subplot(111)
+            _stick(ax, model, qi, x0=s * sol.step_length)
+            ax.axhline(0, color="0.5")
+            ax.set_xlim(-0.8, 0.8 + steps * sol.step_length)
+            ax.set_ylim(-0.05, 1.9)
+            ax.set_aspect("equal")
+            ax.set_title(f"{sol.problem.speed:g} m/min, {sol.problem.case}", fontsize=8)
+            fig.canvas.draw()
+            buf = np.asarray(fig.canvas.buffer_rgba())
+            frames.append(Image.fromarray(buf[:, :, :3].copy()))
+    frames[0].save(path, format="GIF", save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0)

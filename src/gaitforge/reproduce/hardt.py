@@ -1,0 +1,202 @@
+"""The Hardt et al. pipeline (seed ``003``, section 6): sweeps, Figures 3–8, findings, sensitivity.
+
+Stages: the four-case speed sweep (Figures 3–4 and the table), the findings compared with the
+paper's statements, the gaits at 12 and 50 m/min (Figures 5–8, stick figures, GIFs), and the
+``r_max`` sensitivity study that locates the modelling choice behind the interior minimum.
+``ctx.quick`` uses a coarse mesh, fewer speeds and no mesh check.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from .stage import Comparison, Context, Stage, StageOutput, Table
+
+PAPER = "hardt"
+
+
+def _speeds(quick: bool):
+    return (6.0, 12.0, 24.0, 40.0, 60.0) if quick else tuple(float(v) for v in np.linspace(6, 60, 15).round(2))
+
+
+def _nodes(quick: bool):
+    return (6, 3) if quick else (10, 4)
+
+
+@functools.lru_cache(maxsize=2)
+def _sweep_cached(quick: bool):
+    from ..walking.problem import GaitProblem
+    from ..walking.sweep import sweep
+
+    return sweep(GaitProblem(nodes=_nodes(quick)), _speeds(quick), nodes=_nodes(quick),
+                 mesh_tol=None if quick else 0.01, progress=_PROGRESS[0])
+
+
+_PROGRESS = [None]
+
+
+def _sweep(ctx: Context):
+    _PROGRESS[0] = ctx.progress
+    return _sweep_cached(ctx.quick)
+
+
+def _run_sweep(ctx: Context) -> StageOutput:
+    from ..plotting.walking import figure_energy, figure_step_length
+    from ..walking.findings import step_length_fit
+
+    res = _sweep(ctx)
+    rows = res.table()
+    cols = ["case", "speed_m_per_min", "status", "cost_per_m", "step_length", "step_time", "impulse",
+            "iterations", "solve_time_s", "max_violation", "resim_error", "mesh_converged"]
+    table = Table("hardt_sweep", "Minimum-energy gaits versus speed, four cases (free step length)", cols,
+                  [[r.get(c) for c in cols] for r in rows],
+                  note="cost_per_m = (int u^T u dt + p2^2)/p1 in N^2 m s; violation includes contact drift (m); "
+                       "resim_error = largest end-of-interval state error of interval-by-interval re-integration.")
+    allv = np.concatenate([np.array(res.speeds)] * len(res.cases))
+    alls = np.concatenate([res.step_lengths(c) for c in res.cases])
+    fit = step_length_fit(allv, alls)
+    ok = [r for r in rows if r.get("cost_per_m") is not None]
+    text = (f"Sweep of {len(res.speeds)} speeds x {len(res.cases)} cases: {len(ok)}/{len(rows)} solved, "
+            f"{res.solves} NLP solves in {res.total_time_s:.1f} s. Largest violation "
+            f"{max((r['max_violation'] for r in ok), default=float('nan')):.1e}, largest re-simulation error "
+            f"{max((r['resim_error'] for r in ok), default=float('nan')):.1e}. The cost is in N^2 m s per metre "
+            "(SI torques), beside the human metabolic curve (cal/kg/m) only for its shape.")
+    return StageOutput(figures={"hardt_fig3_energy": figure_energy(res),
+                                "hardt_fig4_step_length": figure_step_length(res, (fit.intercept, fit.slope))},
+                       tables=[table], raw={"rows": rows, "total_time_s": res.total_time_s}, text=text)
+
+
+def _run_findings(ctx: Context) -> StageOutput:
+    from ..walking.findings import ankle_effect, interior_minimum, liftoff_savings, step_length_fit
+    from ..walking.sweep import case_label
+
+    res = _sweep(ctx)
+    v = np.array(res.speeds)
+    comps, rows = [], []
+    for c in res.cases:
+        m = interior_minimum(v, res.costs(c))
+        step_at = float(np.interp(m.speed, v, res.step_lengths(c))) if np.isfinite(m.speed) else float("nan")
+        comps.append(Comparison(f"speed of least energy per metre, {case_label(*c)}", 12.0, m.speed, "m/min",
+                                remark=("interior minimum" if m.interior else "minimum at the end of the sweep")
+                                + " (paper: about 12 m/min)"))
+        comps.append(Comparison(f"step length at that speed, {case_label(*c)}", 0.1, step_at, "m",
+                                remark="paper: about 0.1 m"))
+        fit = step_length_fit(v, res.step_lengths(c))
+        comps.append(Comparison(f"step length linear in speed (R^2), {case_label(*c)}", "roughly linear",
+                                round(fit.r2, 4), remark=f"step = {fit.intercept:.3f} m + {fit.slope:.5f} m/(m/min) v"))
+        rows.append([case_label(*c), m.interior, m.speed, m.cost, step_at, fit.intercept, fit.slope, fit.r2])
+    for ankle in (False, True):
+        sav = liftoff_savings(res, ankle)
+        pos = [f"{s:g}" for s, x in zip(v, sav) if np.isfinite(x) and x > 0.01]
+        comps.append(Comparison(f"liftoff impulse saves energy ({'with' if ankle else 'no'} ankle): mean saving",
+                                "significant saving", float(np.nanmean(sav)),
+                                remark=f"saves > 1 % at {', '.join(pos) or 'no'} m/min; range "
+                                       f"{np.nanmin(sav):.1%} to {np.nanmax(sav):.1%}"))
+    for liftoff in (False, True):
+        eff = ankle_effect(res, liftoff)
+        comps.append(Comparison(f"ankle torques change energy ({'with' if liftoff else 'no'} liftoff): mean |change|",
+                                "small", float(np.nanmean(np.abs(eff))),
+                                remark=f"range {np.nanmin(eff):.1%} to {np.nanmax(eff):.1%}"))
+    table = Table("hardt_findings", "Findings per case", ["case", "interior minimum", "speed at minimum (m/min)",
+                                                          "cost at minimum", "step at minimum (m)",
+                                                          "step fit intercept (m)", "step fit slope (m per m/min)",
+                                                          "R^2"], rows)
+    text = ("Findings of section 6 computed from the sweep. The minimum's speed is refined by a parabola through "
+            "the three lowest samples. The default leg-length bound r_max (see the sensitivity stage) is the "
+            "modelling choice that produces the interior minimum; with r_max = leg length it disappears.")
+    return StageOutput(tables=[table], comparisons=comps, text=text,
+                       raw={"rows": [[str(x) if isinstance(x, (bool, np.bool_)) else x for x in r] for r in rows]})
+
+
+def _run_gaits(ctx: Context) -> StageOutput:
+    from ..plotting.walking import figure_trajectories, write_walk_gif
+    from ..walking.sweep import CASES, case_label
+
+    res = _sweep(ctx)
+    v = np.array(res.speeds)
+    from ..walking.continuation import multistart
+    from ..walking.problem import GaitProblem
+
+    picked = {}
+    done = 0
+    for speed in (12.0, 50.0):
+        for c in CASES:
+            j = int(np.argmin(np.abs(v - speed)))
+            neighbour = res.gaits[c][j]
+            pr = GaitProblem(speed=speed, liftoff=c[0], ankle=c[1], nodes=_nodes(ctx.quick))
+            sol = multistart(pr, _nodes(ctx.quick), neighbours=(neighbour,) if neighbour else (), max_starts=2)
+            picked[(speed, c)] = sol
+            done += 1
+            ctx.progress(done, 8, f"gait {speed:g} m/min {case_label(*c)}")
+    figs = {}
+    for lift, name in ((True, "hardt_fig5_hip"), (True, "hardt_fig6_heights")):
+        kind = "hip" if "hip" in name else "heights"
+        sols = {f"{s:g} m/min {'ankle' if a else 'no ankle'}": picked[(s, (lift, a))] for s in (12.0, 50.0)
+                for a in (False, True)}
+        figs[name] = figure_trajectories(sols, kind)
+    for lift, name in ((False, "hardt_fig7_torques_no_liftoff"), (True, "hardt_fig8_torques_liftoff")):
+        sols = {f"{s:g} m/min {'ankle' if a else 'no ankle'}": picked[(s, (lift, a))] for s in (12.0, 50.0)
+                for a in (False, True)}
+        figs[name] = figure_trajectories(sols, "torques")
+    anims = {}
+    for s in (12.0, 50.0):
+        sol = picked[(s, (True, False))]
+        if sol.success:
+            anims[f"hardt_walk_{int(s)}"] = (lambda path, sol=sol: write_walk_gif(sol, path, steps=2 if ctx.quick else 4))
+    rows = []
+    for (s, c), sol in picked.items():
+        u = np.vstack([p.u for p in sol.phases]) if sol.success else np.zeros((1, 6))
+        b = sol.problem.bounds
+        sat = int(np.sum(np.abs(u[:, :4]) > 0.99 * b.hip_torque))
+        rows.append([s, case_label(*c), sol.status, sol.cost_per_m if sol.success else None, sol.step_length,
+                     float(np.max(np.abs(u))), sat, sol.max_violation, sol.resim_error])
+    table = Table("hardt_gaits_12_50", "Gaits shown in Figures 5-8",
+                  ["speed", "case", "status", "cost_per_m", "step_length", "max |torque| (N m)",
+                   "knots at torque bound", "max_violation", "resim_error"], rows)
+    text = ("Figures 5-8: hip position/velocity, hip and knee heights and joint torques over normalised step "
+            "time at 12 and 50 m/min. The paper reports torque saturation at 50 m/min without liftoff; the "
+            "table counts knots at the bound.")
+    return StageOutput(figures=figs, animations=anims, tables=[table], text=text, raw={"rows": rows})
+
+
+def _run_sensitivity(ctx: Context) -> StageOutput:
+    from ..plotting.walking import figure_sensitivity
+    from ..walking.findings import interior_minimum, sensitivity
+    from ..walking.problem import GaitProblem
+
+    if ctx.quick:
+        values, speeds = (0.99, 0.998), (6.0, 12.0, 24.0, 40.0)
+    else:
+        values, speeds = (0.99, 0.995, 0.998, 0.999, 1.0), (4.0, 6.0, 9.0, 12.0, 16.0, 20.0, 25.0, 30.0, 40.0)
+    base = GaitProblem(liftoff=False, nodes=_nodes(ctx.quick))
+    study = sensitivity(base, values, speeds, progress=ctx.progress)
+    rows, comps = [], []
+    for val, (v, c, st) in study.items():
+        m = interior_minimum(v, c)
+        rows.append([val, m.interior, m.speed, m.cost, float(np.interp(m.speed, v, st)) if np.isfinite(m.speed) else None])
+        comps.append(Comparison(f"speed of least energy with r_max = {val} m (no liftoff, no ankle)", 12.0, m.speed,
+                                "m/min", remark="interior" if m.interior else "at the sweep's end"))
+    table = Table("hardt_sensitivity_rmax", "Energy minimum versus the leg-length bound r_max",
+                  ["r_max (m)", "interior minimum", "speed at minimum (m/min)", "cost at minimum", "step (m)"], rows)
+    text = ("With the stance leg allowed to straighten fully (r_max = leg length 1 m) the knee locks at its "
+            "limit and carries the weight at no torque: slow walking is nearly free and energy per metre rises "
+            "with speed. Any r_max below the leg length forces a bent stance knee, whose holding torque costs "
+            "energy per unit time, i.e. a 1/v term per metre: the curve turns hyperbolic and the minimum moves "
+            "to higher speed as r_max falls. The paper's reduced dynamics cannot represent a straight stance "
+            "leg (the inverse kinematics eq. 14-16 is singular at D = 1), so its polar box r <= r_max must have "
+            "had r_max below the leg length; the table shows which value puts the minimum near 12 m/min.")
+    return StageOutput(figures={"hardt_sensitivity_rmax": figure_sensitivity(
+        {k: (v[0], v[1]) for k, v in study.items()})}, tables=[table], comparisons=comps, text=text,
+        raw={"study": {str(k): {"speeds": v[0], "costs": v[1], "steps": v[2]} for k, v in study.items()}})
+
+
+def stages() -> list[Stage]:
+    return [
+        Stage("hardt_sweep", "Energy and step length versus speed (Figures 3-4)", PAPER, _run_sweep),
+        Stage("hardt_findings", "Findings of section 6 versus the paper", PAPER, _run_findings),
+        Stage("hardt_gaits", "Gaits at 12 and 50 m/min (Figures 5-8, animations)", PAPER, _run_gaits),
+        Stage("hardt_sensitivity", "Which modelling choice gives the interior minimum (r_max)", PAPER,
+              _run_sensitivity),
+    ]

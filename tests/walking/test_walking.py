@@ -1,0 +1,155 @@
+"""Walking gaits: validation, a small verified sweep, cost and periodicity recomputed, CLI exits."""
+
+import json
+
+import numpy as np
+import pytest
+
+from gaitforge import multibody as mb
+from gaitforge.cli import main
+from gaitforge.errors import InputError
+from gaitforge.walking.continuation import multistart, solve_gait
+from gaitforge.walking.events import heel_strike, liftoff_jump, relabel
+from gaitforge.walking.problem import GaitProblem, WalkingBounds
+from gaitforge.walking.sweep import sweep
+
+COARSE = (6, 3)
+# Bounds every verified solve must meet. Violation: IPOPT's tolerance is 1e-8 on scaled
+# constraints; the contact drift of Baumgarte-stabilised acceleration-level contact is a
+# discretisation error, measured at a few 1e-5 m on this coarse mesh, so 1e-4 m leaves margin.
+MAX_VIOLATION = 1e-4
+# Re-simulation: Hermite-Simpson's local error is O(h^5); on the coarse mesh (h ~ 0.05-0.1 s)
+# the end-of-interval state error is measured at ~1e-2 (velocities, m/s or rad/s), which is
+# the size the collocation error should have. A wrong dynamics model gives errors of order 1.
+MAX_RESIM = 5e-2
+
+
+@pytest.fixture(scope="module")
+def small_sweep():
+    return sweep(GaitProblem(nodes=COARSE), speeds=(9.0, 18.0, 30.0), cases=((False, False), (True, False)),
+                 nodes=COARSE, mesh_tol=None)
+
+
+def test_every_sweep_solve_is_verified(small_sweep):
+    for case in small_sweep.cases:
+        for g in small_sweep.gaits[case]:
+            assert g is not None and g.success, g.status if g else "missing"
+            assert g.max_violation < MAX_VIOLATION
+            assert g.resim_error < MAX_RESIM
+            assert g.contact_drift < MAX_VIOLATION
+
+
+def test_liftoff_never_costs_more(small_sweep):
+    # The no-liftoff gait is feasible for the liftoff problem (p2 = 0), and the sweep seeds the
+    # liftoff case with it, so the kept liftoff optimum can only be cheaper (to solver tolerance).
+    a, b = small_sweep.costs((False, False)), small_sweep.costs((True, False))
+    assert np.all(b <= a * (1 + 1e-6))
+
+
+def test_step_length_grows_with_speed(small_sweep):
+    for case in small_sweep.cases:
+        s = small_sweep.step_lengths(case)
+        assert np.all(np.diff(s) > 0)
+
+
+def _simpson_cost(sol):
+    # Independent route: the integral of u^T u for piecewise-linear u is
+    # h/3 (u_k^2 + u_k u_{k+1} + u_{k+1}^2) per interval (closed form, not Simpson's rule).
+    total = 0.0
+    for ph in sol.phases:
+        h = np.diff(ph.t)
+        a, b = ph.u[:-1], ph.u[1:]
+        total += np.sum(h / 3 * np.sum(a * a + a * b + b * b, axis=1))
+    return (total + sol.problem.impulse_weight * sol.impulse**2) / sol.step_length
+
+
+def test_cost_and_periodicity_recomputed_outside_the_nlp(small_sweep):
+    from gaitforge.models import five_link
+
+    model = five_link()
+    g = small_sweep.gaits[(True, False)][1]
+    assert _simpson_cost(g) == pytest.approx(g.cost_per_m, rel=1e-9)
+    # periodicity: relabelled end state, pushed through the liftoff impulse, is the start state
+    end, start = g.phases[1], g.phases[0]
+    q, v = relabel(end.q[-1], end.v[-1], g.step_length)
+    v_plus, _ = liftoff_jump(model, q, v, g.impulse)
+    np.testing.assert_allclose(q, start.q[0], atol=1e-7)
+    np.testing.assert_allclose(v_plus, start.v[0], atol=1e-6)
+    # heel strike: the double-support start is the impact map of the single-support end
+    vp, imp = heel_strike(model, start.q[-1], start.v[-1])
+    np.testing.assert_allclose(vp, end.v[0], atol=1e-6)
+    assert imp[1] >= -1e-6 and imp[3] >= -1e-6          # the ground pushes, never pulls
+    # the swing foot lands at p1 and stays above ground before
+    pts = np.array([mb.contact_points(model, qk)[1] for qk in start.q])
+    assert pts[-1] == pytest.approx([g.step_length, 0.0], abs=1e-6)
+    assert np.all(pts[1:-1, 1] >= -1e-8)
+    # normal contact forces positive, friction respected (mu = 0.8)
+    for ph in g.phases:
+        f = ph.forces.reshape(len(ph.t), -1, 2)
+        assert np.all(f[..., 1] >= -1e-6)
+        assert np.all(np.abs(f[..., 0]) <= 0.8 * f[..., 1] + 1e-6)
+
+
+def test_mesh_refinement_reports_convergence():
+    sol = solve_gait(GaitProblem(speed=12.0, liftoff=False, nodes=COARSE), mesh_tol=0.01, max_levels=4)
+    assert sol.success
+    assert sol.mesh_converged
+    costs = [c for *_, c in sol.mesh_history]
+    assert abs(costs[-1] - costs[-2]) < 0.01 * costs[-1]
+
+
+def test_knee_never_hyperextends_and_reach_box_holds(small_sweep):
+    b = WalkingBounds()
+    for g in small_sweep.gaits[(False, False)]:
+        for ph in g.phases:
+            assert np.all(ph.q[:, [4, 6]] <= b.knee_max + 1e-9)
+        # stance hip-foot distance within r_max (knee box is the reach box: law of cosines)
+        d = np.hypot(g.phases[0].q[:, 1], g.phases[0].q[:, 2])
+        assert np.all(d <= b.r_max + 1e-6)
+
+
+@pytest.mark.parametrize("kwargs", [
+    dict(bounds=dict(hip_min=1.0, hip_max=0.5)),
+    dict(bounds=dict(r_max=1.2)),
+    dict(speed=-3.0),
+    dict(speed=12.0, step_length=0.02),          # step time 0.1 s below the 0.15 s bound
+    dict(nodes=(0, 3)),
+])
+def test_bad_problems_are_input_errors(kwargs):
+    kw = dict(kwargs)
+    if "bounds" in kw:
+        with pytest.raises(InputError):
+            WalkingBounds(**kw.pop("bounds"))
+        return
+    with pytest.raises(InputError):
+        GaitProblem(**kw)
+
+
+def test_cli_walk_json_and_save(tmp_path, capsys):
+    out = tmp_path / "gait.json"
+    rc = main(["walk", "--speed", "12", "--no-liftoff", "--nodes", "6", "--json", "--save", str(out)])
+    assert rc == 0
+    d = json.loads(capsys.readouterr().out)
+    for key in ("status", "cost_per_m", "step_length", "step_time", "solve_time_s", "max_violation", "resim_error"):
+        assert key in d
+    assert d["cost_per_m"] > 0 and d["max_violation"] < MAX_VIOLATION
+    assert json.loads(out.read_text())["status"] == d["status"]
+
+
+def test_cli_walk_impossible_bound_exits_1_without_a_cost(tmp_path, capsys):
+    out = tmp_path / "never.json"
+    rc = main(["walk", "--speed", "12", "--no-liftoff", "--nodes", "6", "--no-mesh-refine", "--json",
+               "--set", "hip_torque=2", "--set", "knee_torque=2", "--save", str(out)])
+    cap = capsys.readouterr()
+    assert rc == 1
+    d = json.loads(cap.out)
+    assert d["success"] is False and d["cost_per_m"] is None
+    assert "Infeasible" in d["status"] or "Maximum" in d["status"] or "Restoration" in d["status"]
+    assert "no gait found" in cap.err
+    assert not out.exists()
+
+
+def test_cli_bad_input_exits_2(capsys):
+    assert main(["walk", "--speed", "-1"]) == 2
+    assert main(["walk", "--set", "no_such_bound=1"]) == 2
+    assert "error" in capsys.readouterr().err
