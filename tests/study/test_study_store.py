@@ -135,6 +135,8 @@ def test_folder_checks(tmp_path):
     (tmp_path / "file").write_text("x")
     with pytest.raises(InputError, match="not a folder"):
         run_sweep(damped_oscillator, parse_grid(GRID), tmp_path / "file", workers=1)
+    with pytest.raises(InputError, match="cannot use as a sweep folder"):
+        run_sweep(damped_oscillator, parse_grid(GRID), tmp_path / "file" / "sub", workers=1)
     (tmp_path / "bad").mkdir()
     (tmp_path / "bad" / "sweep.json").write_text("{")
     with pytest.raises(InputError, match="unreadable sweep manifest"):

@@ -185,7 +185,11 @@ def lock_folder(root: str | os.PathLike) -> Iterator[Path]:
     root = Path(root)
     if root.exists() and not root.is_dir():
         raise InputError(f"{root}: exists and is not a folder")
-    root.mkdir(parents=True, exist_ok=True)
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+        (root / LOCK).touch()
+    except OSError as exc:
+        raise InputError(f"{root}: cannot use as a sweep folder ({exc.strerror or exc})") from None
     if fcntl is None:  # pragma: no cover - Windows
         _clean(root)
         yield root
