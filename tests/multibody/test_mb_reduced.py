@@ -123,3 +123,24 @@ def test_reduced_dynamics_is_symbolic_too():
     x0 = np.array([0.05, 0.95, np.pi / 2 + 0.1, 0.4, -0.3])
     ref = rd.reduced_forward_dynamics(m, "foot1", x0, np.ones(5), np.zeros(4), [0.0, 0.0])[0]
     assert np.abs(np.array(fn(x0, np.ones(5))).ravel() - ref).max() < 1e-10
+
+
+def test_passive_single_support_in_reduced_coordinates_conserves_energy():
+    # The held foot does no work, so integrating the reduced ODE (ξ̇, ξ̈) with zero torques must
+    # conserve the full model's energy; measured against the largest kinetic energy of the run
+    # (the potential's zero is arbitrary). The biped falls over within the 0.4 s: a large motion.
+    from scipy.integrate import solve_ivp
+
+    m = MODEL_FACTORIES["five_link"]()
+    f = mb.casadi_function(m, "reduced_forward_dynamics", ("foot1",))
+    anc, zero = np.zeros(2), np.zeros(m.nq)
+    z0 = np.array([0.05, 0.9, np.pi / 2 - 0.1, 0.4, -0.6, 0.3, 0.0, 0.5, -1.0, 0.5])
+    sol = solve_ivp(lambda t, z: np.concatenate([z[5:], np.array(f(z[:5], z[5:], zero, anc)[0]).ravel()]),
+                    (0, 0.4), z0, method="DOP853", rtol=1e-12, atol=1e-12, t_eval=np.linspace(0, 0.4, 41))
+    assert sol.success
+    T, E = [], []
+    for z in sol.y.T:
+        q, v = rd.full_state(m, "foot1", z[:5], z[5:], anc)
+        T.append(mb.kinetic_energy(m, q, v)[0])
+        E.append(T[-1] + mb.potential_energy(m, q)[0])
+    assert np.abs(np.array(E) - E[0]).max() / max(T) < 1e-8

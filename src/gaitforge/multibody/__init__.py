@@ -42,6 +42,15 @@ from gaitforge.multibody.kinematics import (
     contact_velocities,
 )
 from gaitforge.multibody.model import Body, ContactPoint, Joint, Model, ModelBuilder, ellipsoid_inertia
+from gaitforge.multibody.reduced import (
+    ReducedCoordinates,
+    full_state,
+    reduced_coordinates,
+    reduced_dynamics_eq12,
+    reduced_forward_dynamics,
+    reduced_state,
+    two_link_ik,
+)
 
 __all__ = [
     "Body", "ContactPoint", "Joint", "Model", "ModelBuilder", "ellipsoid_inertia",
@@ -50,4 +59,6 @@ __all__ = [
     "contact_jacobian", "contact_points", "contact_velocities", "crba", "forward_dynamics",
     "gravity_forces", "impact_map", "impulse_velocity_jump", "kinetic_energy", "leg_axis",
     "liftoff_velocity_jump", "mass_matrix", "potential_energy", "rnea",
+    "ReducedCoordinates", "full_state", "reduced_coordinates", "reduced_dynamics_eq12",
+    "reduced_forward_dynamics", "reduced_state", "two_link_ik",
 ]

@@ -58,6 +58,10 @@ class _NumpyBackend:
         return np.linalg.solve(A, B)
 
     @staticmethod
+    def solve_spd(A, B, parents=None):
+        return np.linalg.solve(A, B)
+
+    @staticmethod
     def mtimes(A, B):
         return A @ B
 
@@ -100,6 +104,10 @@ class _CasadiBackend:
         return ca.solve(A, B)
 
     @staticmethod
+    def solve_spd(A, B, parents=None):
+        return ltdl_solve(A, B, parents)
+
+    @staticmethod
     def mtimes(A, B):
         return ca.mtimes(A, B)
 
@@ -118,6 +126,46 @@ class _CasadiBackend:
     @staticmethod
     def dot(a, b):
         return ca.dot(a, b)
+
+
+def ltdl_solve(A, B, parents=None):
+    """Solve A X = B for symmetric positive definite A by the sparse factorisation A = L^T D L.
+
+    ``parents[i] < i`` is the parent of coordinate i in a tree such that A[i, j] = 0 unless
+    one is an ancestor of the other (the mass matrix of a kinematic tree; Featherstone's
+    LTDL, *Rigid Body Dynamics Algorithms*, sec. 6.5). ``None`` means a chain (dense A). On
+    symbols this gives far smaller expressions than a general symbolic QR.
+    """
+    n = A.shape[0]
+    lam = list(range(-1, n - 1)) if parents is None else list(parents)
+    H = [[A[i, j] for j in range(n)] for i in range(n)]
+    for k in range(n - 1, -1, -1):
+        i = lam[k]
+        while i >= 0:
+            a = H[k][i] / H[k][k]
+            j = i
+            while j >= 0:
+                H[i][j] = H[i][j] - a * H[k][j]
+                j = lam[j]
+            H[k][i] = a
+            i = lam[i]
+    cols = []
+    for c in range(B.shape[1]):
+        x = [B[i, c] for i in range(n)]
+        for i in range(n - 1, -1, -1):  # solve L^T y = b
+            j = lam[i]
+            while j >= 0:
+                x[j] = x[j] - H[i][j] * x[i]
+                j = lam[j]
+        for i in range(n):  # solve D z = y
+            x[i] = x[i] / H[i][i]
+        for i in range(n):  # solve L x = z
+            j = lam[i]
+            while j >= 0:
+                x[i] = x[i] - H[i][j] * x[j]
+                j = lam[j]
+        cols.append(ca.vertcat(*x))
+    return ca.horzcat(*cols)
 
 
 NUMPY = _NumpyBackend()

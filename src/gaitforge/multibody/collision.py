@@ -11,7 +11,7 @@ impulse keeps them at rest).
 from __future__ import annotations
 
 from gaitforge.errors import InputError
-from gaitforge.multibody._backend import as_contacts, evaluate, register
+from gaitforge.multibody._backend import _is_symbolic, as_contacts, evaluate, register
 from gaitforge.multibody.dynamics import crba_list
 from gaitforge.multibody.kinematics import forward_pass, point_jacobian_rows, world_columns, world_point
 
@@ -29,9 +29,9 @@ def _impact_map(B, model, names, q, v):
     fk = forward_pass(B, model, q)
     J = _jacobian(B, model, fk, world_columns(model, fk), names)
     M = B.matrix(crba_list(B, model, q), model.nq)
-    MinvJT = B.solve(M, B.transpose(J))
+    MinvJT = B.solve_spd(M, B.transpose(J), model.dof_parent)
     vm = B.vector(list(v))
-    f = B.solve(B.mtimes(J, MinvJT), -B.mtimes(J, vm))
+    f = B.solve_spd(B.mtimes(J, MinvJT), -B.mtimes(J, vm))
     return vm + B.mtimes(MinvJT, f), f
 
 
@@ -44,12 +44,12 @@ def _impulse_velocity_jump(B, model, point, held, q, v, impulse):
     vm = B.vector(list(v))
     P = B.vector(list(impulse))
     if not held:
-        return vm + B.solve(M, B.mtimes(B.transpose(Jp), P)), B.vector([])
+        return vm + B.solve_spd(M, B.mtimes(B.transpose(Jp), P), model.dof_parent), B.vector([])
     Jh = _jacobian(B, model, fk, cols, held)
-    Y = B.solve(M, B.hstack([B.mtimes(B.transpose(Jp), P), B.transpose(Jh)]))
+    Y = B.solve_spd(M, B.hstack([B.mtimes(B.transpose(Jp), P), B.transpose(Jh)]), model.dof_parent)
     dv_free, MinvJT = Y[:, 0], Y[:, 1:]
     v1 = vm + dv_free
-    lam = B.solve(B.mtimes(Jh, MinvJT), -B.mtimes(Jh, v1))
+    lam = B.solve_spd(B.mtimes(Jh, MinvJT), -B.mtimes(Jh, v1))
     return v1 + B.mtimes(MinvJT, lam), lam
 
 
@@ -113,4 +113,6 @@ def leg_axis(model, q, point, toward=None):
 def liftoff_velocity_jump(model, q, v, point, magnitude, held=()):
     """Velocity jump of an impulse of ``magnitude`` (N s) along the leg axis at ``point``."""
     u = leg_axis(model, q, point)
+    if _is_symbolic(magnitude) and not _is_symbolic(u):
+        u = type(magnitude)(u)  # a NumPy array times a CasADi scalar would be an object array
     return impulse_velocity_jump(model, q, v, point, u * magnitude, held)

@@ -31,15 +31,15 @@ def contact_terms(B, model, names, q, v):
     return M, h, B.matrix(rows, model.nq), bias
 
 
-def solve_contact(B, M, rhs, J, Jdv, nc):
-    """Eq. 9–10 on packed arrays: returns (qdd, f_c)."""
+def solve_contact(B, M, rhs, J, Jdv, nc, parents=None):
+    """Eq. 9–10 on packed arrays: returns (qdd, f_c). ``parents``: the sparsity tree of M."""
     if nc == 0:
-        return B.solve(M, rhs), B.vector([])
-    Y = B.solve(M, B.hstack([rhs, B.transpose(J)]))
+        return B.solve_spd(M, rhs, parents), B.vector([])
+    Y = B.solve_spd(M, B.hstack([rhs, B.transpose(J)]), parents)
     qdd_f = Y[:, 0]
     MinvJT = Y[:, 1:]
     Lam_inv = B.mtimes(J, MinvJT)
-    f = B.solve(Lam_inv, -(B.mtimes(J, qdd_f) + Jdv))
+    f = B.solve_spd(Lam_inv, -(B.mtimes(J, qdd_f) + Jdv))
     return qdd_f + B.mtimes(MinvJT, f), f
 
 
@@ -51,7 +51,7 @@ def _sizes(model, names):
 def _constrained_dynamics(B, model, names, q, v, tau):
     M, h, J, bias = contact_terms(B, model, names, q, v)
     rhs = B.vector([t - hh for t, hh in zip(tau, h)])
-    return solve_contact(B, M, rhs, J, B.vector(bias), 2 * len(names))
+    return solve_contact(B, M, rhs, J, B.vector(bias), 2 * len(names), model.dof_parent)
 
 
 def constrained_dynamics(model, q, v, tau, contacts):

@@ -124,7 +124,7 @@ def _gravity_forces(B, model, q):
 def _forward_dynamics(B, model, q, v, tau):
     M = B.matrix(crba_list(B, model, q), model.nq)
     h = rnea_list(B, model, q, v, [0.0] * model.nq)
-    return B.solve(M, B.vector([t - hh for t, hh in zip(tau, h)]))
+    return B.solve_spd(M, B.vector([t - hh for t, hh in zip(tau, h)]), model.dof_parent)
 
 
 @register("aba", ("q", "v", "tau"), _nq3, ("qdd",))
@@ -197,7 +197,7 @@ def _inverse(B, D):
     if m == 1:
         return [[1.0 / D[0][0]]]
     Dm = B.matrix(D, m)
-    inv = B.solve(Dm, B.matrix([[1.0 if r == c else 0.0 for c in range(m)] for r in range(m)], m))
+    inv = B.solve_spd(Dm, B.matrix([[1.0 if r == c else 0.0 for c in range(m)] for r in range(m)], m))
     return [[inv[r, c] for c in range(m)] for r in range(m)]
 
 

@@ -152,6 +152,22 @@ class Model:
         return tuple(out)
 
     @cached_property
+    def dof_parent(self) -> tuple[int, ...]:
+        """Parent of every coordinate in the tree of coordinates (-1 for none): the previous
+        coordinate of the same joint, else the last coordinate of the nearest moving ancestor.
+        Always smaller than the coordinate itself, so M has the sparsity of this tree."""
+        out = [-1] * self.nq
+        for i, idx in enumerate(self.q_index):
+            p = self.parent_index[i]
+            while p >= 0 and not self.q_index[p]:
+                p = self.parent_index[p]
+            prev = self.q_index[p][-1] if p >= 0 else -1
+            for k in idx:
+                out[k] = prev
+                prev = k
+        return tuple(out)
+
+    @cached_property
     def nq(self) -> int:
         return sum(b.joint.ndof for b in self.bodies)
 

@@ -137,8 +137,10 @@ def two_link_ik(x, y, a1, a2):
     :class:`~gaitforge.errors.InputError` when (x, y) is out of reach (|D| > 1, numeric input).
 
     >>> th1, th2 = two_link_ik(0.0, -0.9, 0.5, 0.5)
-    >>> round(0.5 * np.cos(th1) + 0.5 * np.cos(th1 + th2), 12) + 0.0, round(0.5 * np.sin(th1) + 0.5 * np.sin(th1 + th2), 12)
-    (0.0, -0.9)
+    >>> x = 0.5 * np.cos(th1) + 0.5 * np.cos(th1 + th2)
+    >>> y = 0.5 * np.sin(th1) + 0.5 * np.sin(th1 + th2)
+    >>> round(float(x), 12) + 0.0, round(float(y), 12), bool(th2 < 0)
+    (0.0, -0.9, True)
     """
     sym = any(isinstance(a, (ca.SX, ca.MX)) for a in (x, y))
     return _two_link(CASADI if sym else NUMPY, x, y, float(a1), float(a2))
@@ -241,7 +243,7 @@ def _rda(B, model, contacts, xi, xid, tau, anchors):
         rows.extend(point_jacobian_rows(model, fk, cols, b, c.position))
         bias.extend(point_bias(fk, b, c.position))
     rhs = B.vector([t - hh for t, hh in zip(tau, h)])
-    qdd, f = solve_contact(B, M, rhs, B.matrix(rows, model.nq), B.vector(bias), 2 * len(contacts))
+    qdd, f = solve_contact(B, M, rhs, B.matrix(rows, model.nq), B.vector(bias), 2 * len(contacts), model.dof_parent)
     qdd = B.tolist(qdd)
     # step 3: read the independent accelerations off qdd (polar coordinates of the hip)
     b0, bx, by = model.q_index[0]

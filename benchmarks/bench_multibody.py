@@ -1,0 +1,127 @@
+"""Multibody engine: µs per call of the constrained forward dynamics (Contact Algorithm, eq. 9–10)
+and of its Jacobian, for the five-link biped in single and double support — pure NumPy,
+CasADi Function (virtual machine) and CasADi-generated C — and the symbolic construction time.
+
+Run: ``python benchmarks/run.py multibody`` (or ``make bench``). The NumPy Jacobian is a
+complex-step derivative of the NumPy route (18 complex evaluations); its agreement with
+CasADi's AD Jacobian is printed as a check.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from _harness import median_seconds, print_table
+from gaitforge import multibody as mb
+from gaitforge.models import five_link
+from gaitforge.multibody import _backend, codegen
+
+
+def _state(model):
+    q = np.array([0.05, 0.1, 0.9, -0.35, -0.1, 0.45, -0.6])
+    v = np.array([0.2, 0.8, -0.1, -1.0, 0.3, 1.5, -0.4])
+    u = np.array([5.0, -3.0, 2.0, 1.0])
+    return q, v, u
+
+
+def _numpy_jacobian(model, q, v, u, contacts, h=1e-30):
+    """Complex-step Jacobian of (qdd, f_c) with respect to (q, v, u)."""
+    x0 = np.concatenate([q, v, u])
+    n = model.nq
+    cols = []
+    for k in range(x0.size):
+        x = x0.astype(complex)
+        x[k] += 1j * h
+        qdd, f = mb.constrained_dynamics(model, x[:n], x[n:2 * n], x[2 * n:], contacts)
+        cols.append(np.concatenate([qdd, f]).imag / h)
+    return np.column_stack(cols)
+
+
+def _construction_times(model):
+    _backend.casadi_function.cache_clear()
+    rows = []
+    specs = [("mass_matrix", ()), ("bias_forces", ()), ("contact_points", ()),
+             ("contact_jacobian", (("foot1", "foot2"),)), ("contact_bias", (("foot1", "foot2"),)),
+             ("forward_dynamics", ()), ("constrained_dynamics", (("foot1",),)),
+             ("constrained_dynamics", (("foot1", "foot2"),)), ("impact_map", (("foot2",),))]
+    total = 0.0
+    for name, static in specs:
+        t0 = time.perf_counter()
+        f = mb.casadi_function(model, name, *static)
+        dt = time.perf_counter() - t0
+        total += dt
+        rows.append({"function": f"{name}{list(static[0]) if static else ''}", "build ms": f"{1e3 * dt:.1f}",
+                     "SX instructions": f.n_instructions()})
+    rows.append({"function": "TOTAL (all of the above)", "build ms": f"{1e3 * total:.1f}"})
+    return rows, total
+
+
+def main() -> None:
+    model = five_link()
+    rows, total = _construction_times(model)
+    print("Symbolic construction of the five-link CasADi functions (fresh cache):")
+    print_table(rows, ["function", "build ms", "SX instructions"])
+
+    q, v, u = _state(model)
+    tau = model.actuation @ u
+    results = []
+    for contacts in (("foot1",), ("foot1", "foot2")):
+        label = "single support" if len(contacts) == 1 else "double support"
+        f = mb.casadi_function(model, "constrained_dynamics", contacts)
+        t0 = time.perf_counter()
+        fj = codegen.jacobian_function(f)
+        jac_build = time.perf_counter() - t0
+        cf = codegen.compiled(model, "constrained_dynamics", contacts)
+        t0 = time.perf_counter()
+        cfj = codegen.compiled(model, "constrained_dynamics", contacts, jacobian=True)
+        compile_j = time.perf_counter() - t0
+        # the Jacobian functions take (q, v, tau); chain tau = S u for the u columns
+        S = model.actuation
+
+        def vm_jac():
+            J = np.array(fj(q, v, tau))
+            return np.hstack([J[:, :14], J[:, 14:] @ S])
+
+        def c_jac():
+            J = np.array(cfj(q, v, tau))
+            return np.hstack([J[:, :14], J[:, 14:] @ S])
+
+        J_np = _numpy_jacobian(model, q, v, u, contacts)
+        err = np.abs(J_np - vm_jac()).max()
+        errc = np.abs(np.array(cf(q, v, tau)[0]).ravel() - mb.constrained_dynamics(model, q, v, u, contacts)[0]).max()
+        timings = [
+            ("NumPy (recursive, Python floats)", lambda: mb.constrained_dynamics(model, q, v, u, contacts),
+             lambda: _numpy_jacobian(model, q, v, u, contacts)),
+            ("CasADi Function (SX, VM)", lambda: f(q, v, tau), vm_jac),
+            (f"CasADi generated C ({'compiled' if cf.compiled else 'NOT compiled: ' + cf.message})",
+             lambda: cf(q, v, tau), c_jac),
+        ]
+        for name, fd, jac in timings:
+            results.append({
+                "case": label, "variant": name,
+                "dynamics µs": f"{1e6 * median_seconds(fd, repeat=7, number=200 if 'NumPy' not in name else 50):.1f}",
+                "Jacobian µs": f"{1e6 * median_seconds(jac, repeat=5, number=50 if 'NumPy' not in name else 5):.1f}",
+            })
+        # The Python-level calls above are dominated by argument conversion; evaluating a batch
+        # of N states in one call (Function.map) shows the evaluation cost itself.
+        N = 1000
+        Q, V, T = (np.tile(x[:, None], (1, N)) for x in (q, v, tau))
+        for name, fn, fjac in (("CasADi Function (SX, VM)", f, fj), ("CasADi generated C", cf.function, cfj.function)):
+            fm, fjm = fn.map(N, "serial"), fjac.map(N, "serial")
+            results.append({
+                "case": label, "variant": f"{name}, batched x{N} (per state)",
+                "dynamics µs": f"{1e6 * median_seconds(lambda: fm(Q, V, T), repeat=5) / N:.2f}",
+                "Jacobian µs": f"{1e6 * median_seconds(lambda: fjm(Q, V, T), repeat=5) / N:.2f}",
+            })
+        print(f"\n{label}: Jacobian SX build {1e3 * jac_build:.0f} ms ({fj.n_instructions()} instructions), "
+              f"C compile of the Jacobian {compile_j:.1f} s (cached afterwards); "
+              f"complex-step vs AD Jacobian max diff {err:.2e}; C vs NumPy qdd max diff {errc:.2e}")
+    print("\nConstrained forward dynamics (q, v, u) -> (qdd, f_c), five-link, medians:")
+    print_table(results, ["case", "variant", "dynamics µs", "Jacobian µs"])
+    print(f"\nsymbolic construction total: {1e3 * total:.0f} ms")
+
+
+if __name__ == "__main__":
+    main()
