@@ -120,6 +120,18 @@ def test_synthetic_report_renders_in_chromium(browser, tmp_path):
         assert desc == sorted(nums, reverse=True)
         assert "asc" not in (head.get_attribute("class") or "") and "desc" in head.get_attribute("class")
 
+        # The overview's filter buttons.
+        visible = "#overview-table tbody tr:visible"
+        page.click(".filters button[data-show=outside]")
+        assert page.locator(visible).all_inner_texts()[0].split("\t")[1] == "cost"
+        assert page.locator(visible).count() == 1
+        page.click(".filters button[data-show=fitted]")
+        assert page.locator(visible).count() == 1
+        page.click(".filters button[data-show=prediction]")
+        assert page.locator(visible).count() == 4
+        page.click(".filters button[data-show=all]")
+        assert page.locator(visible).count() == 5
+
         # A click enlarges a figure, a second one shrinks it back.
         img = page.locator("figure img").first
         width = img.bounding_box()["width"]

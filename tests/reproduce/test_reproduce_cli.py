@@ -36,6 +36,7 @@ def test_cli_success_progress_and_summary(pipelines, tmp_path, capsys):
     assert re.search(r"\[1/3\] syn_osc: Synthetic oscillation table \.\.\.", cap.err)
     assert re.search(r"syn_osc 5/5 \(100%\) f=3 \| .* elapsed, ETA stage 0\.0 s", cap.err)
     assert re.search(r"\[3/3\] syn_sweep: done in", cap.err)
+    assert "syn_anim writing 1 figure(s), 1 animation(s), 0 table(s)" in cap.err
     assert main(["reproduce", "--out", str(tmp_path)]) == 0
     assert "complete on disk, skipped" in capsys.readouterr().err
     # Redone, the run knows every stage's previous duration: an ETA for all that is left.
@@ -124,9 +125,9 @@ def test_report_shows_comparisons_with_relative_differences_and_flags(tmp_path):
     html = (tmp_path / "report.html").read_text()
     # Relative difference of the 'cost' comparison, computed here independently.
     rel = (58.3 - 90.11) / 90.11
-    assert f"{100 * rel:+.1f} %" in html and "outside ±5 %" in html
+    assert f"{100 * rel:+.1f} %<br><small>outside ±5 %</small>" in html
     assert Comparison("x", 6.28, 6.283185307179586, tolerance=0.01).relative_difference < 0.01
-    assert "within ±1 %" in html
+    assert "within ±1 %" in html and "5 comparisons: 4 predictions, 1 fitted; 1 outside" in html
     assert html.count('class="tag fitted"') >= 2  # the legend and the fitted row
     assert "the paper states only a shape" in html
     assert "http://" not in html.replace("http://www.w3.org", "")  # no network resource

@@ -123,6 +123,10 @@ class Progress:
         """A line of its own (a skipped stage, a missing pipeline)."""
         self._write(text)
 
+    def note(self, text: str) -> None:
+        """A status line within the current stage (rewritten in place on a terminal)."""
+        self._write(f"      {self._label} {text}", transient=True)
+
     # -- stages -----------------------------------------------------------------------------
     def start_stage(
         self, index: int, total: int, key: str, title: str, expected_left: float | None

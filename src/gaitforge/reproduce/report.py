@@ -222,12 +222,11 @@ def comparison_rows(comparisons: Iterable[Comparison], stage_cell: str | None = 
     rows = []
     for c in comparisons:
         rel = c.relative_difference
-        verdict = ""
-        cls = ""
+        verdict, state, cls = "", "none", "rel"
         if rel is not None and c.tolerance is not None:
-            within = abs(rel) <= c.tolerance
-            verdict = f" ({'within' if within else 'outside'} ±{100 * c.tolerance:.3g} %)"
-            cls = ' class="ok"' if within else ' class="bad"'
+            state = "within" if abs(rel) <= c.tolerance else "outside"
+            verdict = f"<br><small>{state} ±{100 * c.tolerance:.3g} %</small>"
+            cls += " ok" if state == "within" else " bad"
         kind = (
             '<span class="tag fitted" title="the calibration was fitted to this number">fitted</span>'
             if c.fitted
@@ -239,12 +238,13 @@ def comparison_rows(comparisons: Iterable[Comparison], stage_cell: str | None = 
             f"<td{_sort_value(c.paper)}>{_E(fmt_number(c.paper))}</td>",
             f"<td{_sort_value(c.ours)}>{_E(fmt_number(c.ours))}</td>",
             f"<td>{_E(c.unit)}</td>",
-            f"<td{_sort_value(abs(rel) if rel is not None else None)}{cls}>"
-            f"{fmt_relative(rel)}{_E(verdict)}</td>",
+            f'<td{_sort_value(abs(rel) if rel is not None else None)} class="{cls}">'
+            f"{fmt_relative(rel)}{verdict}</td>",
             f"<td>{kind}</td>",
             f"<td>{_inline(c.remark)}</td>",
         ]
-        rows.append("<tr>" + "".join(cells) + "</tr>")
+        kind_name = "fitted" if c.fitted else "prediction"
+        rows.append(f'<tr data-kind="{kind_name}" data-verdict="{state}">' + "".join(cells) + "</tr>")
     return "".join(rows)
 
 
@@ -304,7 +304,10 @@ th,td{border:1px solid #d5dbe2;padding:.25rem .5rem;text-align:left;vertical-ali
 th{background:#eef2f6}table.sortable th{cursor:pointer;user-select:none}
 table.sortable th.asc::after{content:" \\25B2"}table.sortable th.desc::after{content:" \\25BC"}
 td[data-v]{text-align:right;font-variant-numeric:tabular-nums}
-td.ok{background:#e5f5e8}td.bad{background:#fbe7e5}
+td.ok{background:#e5f5e8}td.bad{background:#fbe7e5}td.rel{white-space:nowrap}
+td.stagecell{font-size:.8rem;max-width:13rem}
+.filters button{font:inherit;font-size:.85rem;margin:0 .3rem .3rem 0;padding:.1rem .6rem;border:1px solid #9fb2c8;border-radius:4px;background:#fff;cursor:pointer}
+.filters button.on{background:#1f3a5f;color:#fff}
 .tag{display:inline-block;border-radius:3px;padding:0 .35rem;font-size:.8rem;white-space:nowrap}
 .fitted{background:#fff0c2}.pred{background:#dcecff}
 .badge{font-size:.8rem;padding:.05rem .45rem;border-radius:9px;margin-left:.5rem;vertical-align:middle;font-weight:normal}
@@ -318,7 +321,7 @@ figure{margin:.5rem 0;max-width:100%}figure img{max-width:100%;height:auto;borde
 figcaption{font-size:.85rem;color:#555}
 figure img{cursor:zoom-in}figure.zoom{flex-basis:100%}figure.zoom img{width:100%;cursor:zoom-out}
 .files a{margin-right:.6rem;font-size:.85rem}
-nav ul{columns:2}caption{text-align:left;font-weight:600;padding:.2rem 0}
+nav li{margin:.1rem 0}caption{text-align:left;font-weight:600;padding:.2rem 0}
 """
 
 _JS = """
@@ -330,6 +333,18 @@ _JS = """
   document.querySelectorAll('figure img').forEach(function (img) {
     img.title = 'click to enlarge';
     img.addEventListener('click', function () { img.parentNode.classList.toggle('zoom'); });
+  });
+  var buttons = document.querySelectorAll('.filters button');
+  buttons.forEach(function (button) {
+    button.addEventListener('click', function () {
+      var show = button.getAttribute('data-show');
+      buttons.forEach(function (b) { b.classList.toggle('on', b === button); });
+      document.querySelectorAll('#overview-table tbody tr').forEach(function (row) {
+        var keep = show === 'all' || row.getAttribute('data-kind') === show ||
+          row.getAttribute('data-verdict') === show;
+        row.style.display = keep ? '' : 'none';
+      });
+    });
   });
   document.querySelectorAll('table.sortable').forEach(function (table) {
     var heads = table.tHead ? table.tHead.rows[0].cells : [];
@@ -497,7 +512,8 @@ def build_report(summary) -> str:
         for r in by_paper.get(p, []):
             for c in (r.manifest or {}).get("comparisons", []):
                 all_comps.append(Comparison(**c))
-                stage_cells.append(f'<td><a href="#{_anchor(r.key)}">{_E(r.title)}</a></td>')
+                stage_cells.append(
+                    f'<td class="stagecell"><a href="#{_anchor(r.key)}">{_E(r.title)}</a></td>')
     body.append('<section id="overview"><h2>Overview: paper versus gaitforge</h2>')
     body.append(
         "<p>Every number the papers state and gaitforge recomputed. <em>Relative difference</em>"
@@ -506,7 +522,22 @@ def build_report(summary) -> str:
         "<span class=\"tag pred\">prediction</span> marks numbers computed without using them. "
         "Green/red: within/outside the tolerance a test asserts. Click a column head to sort.</p>"
     )
-    body.append(comparison_table(all_comps, stage_cells) if all_comps else "<p>No comparisons yet.</p>")
+    if all_comps:
+        n_out = sum(
+            c.relative_difference is not None and c.tolerance is not None
+            and abs(c.relative_difference) > c.tolerance for c in all_comps
+        )
+        body.append(
+            f"<p>{len(all_comps)} comparisons: {sum(not c.fitted for c in all_comps)} predictions, "
+            f"{sum(c.fitted for c in all_comps)} fitted; {n_out} outside their tolerance.</p>"
+            '<p class="filters">Show: <button data-show="all" class="on">all</button>'
+            '<button data-show="prediction">predictions</button>'
+            '<button data-show="fitted">fitted</button>'
+            '<button data-show="outside">outside tolerance</button></p>'
+        )
+        body.append(comparison_table(all_comps, stage_cells).replace('class="cmp sortable"', 'id="overview-table" class="cmp sortable"', 1))
+    else:
+        body.append("<p>No comparisons yet.</p>")
     body.append("</section>")
 
     for p in papers:

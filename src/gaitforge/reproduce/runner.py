@@ -522,6 +522,11 @@ def run(
         t0 = time.monotonic()
         try:
             output = s.run(ctx)
+            if isinstance(output, StageOutput):
+                progress.note(
+                    f"writing {len(output.figures)} figure(s), {len(output.animations)} "
+                    f"animation(s), {len(output.tables)} table(s)"
+                )
             manifest = write_stage(s, output, directory, quick=quick,
                                    code=code or code_fingerprint(s), elapsed=time.monotonic() - t0)
         except Exception as exc:
