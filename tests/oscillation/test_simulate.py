@@ -57,3 +57,26 @@ def test_bad_simulation_input():
         simulate(TwoLinkParams(), duration=-1.0)
     with pytest.raises(InputError):
         simulate(FourLinkParams(), duration=1.0, knee="sideways")
+
+
+@pytest.mark.parametrize("knee", ["off", "restoring", "printed"])
+def test_fast_right_hand_side_matches_model_torques(knee):
+    """The simulator's specialised RHS against eq. 3 written with models.contact_torque/knee_torque."""
+    from gaitforge.oscillation.models import contact_torque, knee_torque, linear_matrices
+    from gaitforge.oscillation.simulate import _Modes, _system
+
+    p = FourLinkParams()
+    n, contacts, knees, accel = _system(p, knee, None)
+    J, K, G = linear_matrices(p)
+    rng = np.random.default_rng(1)
+    for _ in range(50):
+        q, qd = rng.uniform(-0.4, 0.4, 4), rng.uniform(-3, 3, 4)
+        modes = _Modes([1 if qd[i] > 0 else -1 for i, _ in contacts],
+                       [1 if x >= 0 else -1 for x in knee_angles(q)][: len(knees)])
+        f = -p.mu * J @ qd - (K + G) @ q + contact_torque(p, q, qd)
+        if knee == "printed":
+            f = f + knee_torque(p, q, sign=+1.0)
+        elif knee == "restoring":  # joint torque: -F_n on the shank, +F_n on the thigh
+            T = knee_torque(p, q, sign=-1.0)
+            f = f + T - np.array([0, T[0], T[3], 0])
+        np.testing.assert_allclose(accel(0.0, q, qd, modes)[0], np.linalg.solve(J, f), rtol=1e-12, atol=1e-9)

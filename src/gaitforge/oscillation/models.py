@@ -160,3 +160,20 @@ def mode_shape(p: Params, beta: float | None = None) -> np.ndarray:
     if beta is None:
         raise ValueError("the four-link mode shape needs beta")
     return p.alpha * np.array([1.0, beta, -beta, -1.0])
+
+
+def link_points(p: Params, q) -> np.ndarray:
+    """Joint positions for drawing: ``(legs, points, 2)`` from hip to foot, hip at the origin.
+
+    >>> link_points(TwoLinkParams(m=5.0, l=1.0, eps=0.05, alpha=0.7), [0.0, 0.0]).tolist()
+    [[[0.0, 0.0], [0.0, -1.0]], [[0.0, 0.0], [0.0, -1.0]]]
+    """
+    q = np.asarray(q, dtype=float)
+    if isinstance(p, TwoLinkParams):
+        return np.array([[[0.0, 0.0], [p.l * np.sin(a), -p.l * np.cos(a)]] for a in q[:2]])
+    legs = []
+    for shank, thigh in ((0, 1), (3, 2)):
+        knee = 0.5 * p.l * np.array([np.sin(q[thigh]), -np.cos(q[thigh])])
+        foot = knee + 0.5 * p.l * np.array([np.sin(q[shank]), -np.cos(q[shank])])
+        legs.append([[0.0, 0.0], knee, foot])
+    return np.array(legs)

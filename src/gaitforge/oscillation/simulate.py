@@ -23,6 +23,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Callable
 
+import math
+
 import numpy as np
 from scipy.integrate import solve_ivp
 
@@ -34,6 +36,7 @@ from .params import FourLinkParams, Params
 KNEE_MODES = {"off": (0.0, False), "restoring": (-1.0, True), "restoring-shank": (-1.0, False), "printed": (+1.0, False)}
 """``knee`` option -> (sign of ``F_n``, applied as a joint torque on shank *and* thigh)."""
 _SHANK_THIGH = ((0, 1), (3, 2))
+_EMPTY = np.zeros(0)
 
 
 @dataclass(frozen=True)
@@ -106,15 +109,36 @@ def _system(p: Params, knee: str, u: Callable | None):
                 which.append(("knee", k))
         return np.array(A), np.array(B).T, which
 
+    # fast path (no sliding switch): q'' = A [q; q'] + J⁻¹ (T_c + T_k + u), scalars for the torques
+    A = Jinv @ np.hstack([-KG, -p.mu * J])
+    two = not isinstance(p, FourLinkParams)
+    l, gam, epsl = p.l, p.gamma, p.eps * p.l
+    knee_vec = np.zeros((len(knees), n))
+    for k, (i, j) in enumerate(knees):
+        knee_vec[k, i] = ksign * p.F_n
+        if joint:
+            knee_vec[k, j] = -ksign * p.F_n
+    knee_acc = knee_vec @ Jinv.T if len(knees) else knee_vec
+
     def accel(t, q, qd, modes):
-        f = base(t, q, qd, modes)
-        A, B, which = sliding_columns(q, modes)
-        theta = np.zeros(len(which))
-        if which:
-            M = A @ Jinv @ B
-            theta = np.linalg.solve(M, -A @ Jinv @ f)
-            f = f + B @ theta
-        return Jinv @ f, theta, which
+        if 0 in modes.stance or 0 in modes.knee:
+            f = base(t, q, qd, modes)
+            Aq, B, which = sliding_columns(q, modes)
+            theta = np.linalg.solve(Aq @ Jinv @ B, -Aq @ Jinv @ f)
+            return Jinv @ (f + B @ theta), theta, which
+        qdd = A @ np.concatenate([q, qd])
+        for k, (i, j) in enumerate(contacts):
+            if modes.stance[k] < 0:
+                qi = q[i]
+                h = l * (1.0 - math.cos(qi)) if two else l - 0.5 * l * (math.cos(qi) + math.cos(q[j]))
+                if h < epsl:
+                    qdd = qdd + Jinv[:, i] * (l * math.sin(qi) * gam * (epsl - h))
+        for k in range(len(knees)):
+            if modes.knee[k] > 0:
+                qdd = qdd + knee_acc[k]
+        if u is not None:
+            qdd = qdd + Jinv @ u(t)
+        return qdd, _EMPTY, []
 
     return n, contacts, knees, accel
 
