@@ -163,6 +163,61 @@ def _local_minima(values: np.ndarray, interior_only: bool) -> list[int]:
     return idx
 
 
+def _best_frequency(prob, obj, z, N, w0, step, w_min, w_max):
+    """Brent's method over ω at a fixed mode shape, in a window re-centred until interior.
+
+    The window keeps the torque rate away from its trivial zero at ``ω = 0``.
+    """
+
+    def cost(w):
+        u = input_phasor(prob, w, z, N)
+        return cost_from_phasors(obj, w, z, u) if obj not in (TORQUE, TORQUE_RATE) else float(
+            0.5 * np.sum(np.abs(u) ** 2) * (w * w if obj is TORQUE_RATE else 1.0))
+
+    w = float(w0)
+    for _ in range(200):
+        lo, hi = max(w_min, w - 3 * step), min(w_max, w + 3 * step)
+        r = optimize.minimize_scalar(cost, bounds=(lo, hi), method="bounded", options={"xatol": 1e-11})
+        w, c = float(r.x), float(r.fun)
+        for edge in (lo, hi):  # bounded Brent never lands on a bound: check them
+            if abs(w - edge) < 1e-6 and cost(edge) <= c:
+                w, c = edge, cost(edge)
+        if not ((w - lo < 1e-8 and lo > w_min) or (hi - w < 1e-8 and hi < w_max)):
+            return w, c
+    raise SolverError("frequency optimisation did not settle in a basin", status="window limit")
+
+
+def _polish(prob, obj, w0, b0, step, w_min, w_max, db, beta_range, samples):
+    """Continuous optimum over ``(ω, β)``: Brent over ``β`` of the Brent optimum over ``ω``.
+
+    ``N`` depends on ``β`` only, so each outer evaluation costs one describing function and the
+    inner search only small matrix products.
+    """
+    memo = {}
+
+    def inner(b):
+        z, N = prob.shape_and_n(float(b), samples)
+        w, c = _best_frequency(prob, obj, z, N, memo.get("w", w0), step, w_min, w_max)
+        memo["w"] = w
+        memo[float(b)] = (w, c)
+        return c
+
+    b = float(b0)
+    for _ in range(50):
+        lo, hi = max(beta_range[0], b - 2 * db), min(beta_range[1], b + 2 * db)
+        r = optimize.minimize_scalar(inner, bounds=(lo, hi), method="bounded", options={"xatol": 1e-10})
+        if not r.success:
+            raise SolverError("mode-shape optimisation failed", status=str(r.message))
+        b = float(r.x)
+        if not ((b - lo < 1e-7 and lo > beta_range[0]) or (hi - b < 1e-7 and hi < beta_range[1])):
+            break
+    else:
+        raise SolverError("mode-shape optimisation did not settle in a basin", status="window limit")
+    inner(b)
+    w, c = memo[b]
+    return w, b, c
+
+
 def _grid_value(prob, obj, omega_o, beta_o, step, beta_range, samples):
     """Best point of the ``step`` frequency grid next to the continuous optimum.
 
@@ -199,8 +254,9 @@ def optimal_gait(
 ) -> OptimalGait:
     """Optimum of eq. 6 over ``(ω, β)`` (two-link: over ``ω``): a 0.1 rad/s sweep, then SciPy.
 
-    The sweep locates the basin (and gives the paper-style grid value); ``minimize_scalar``
-    (two-link) or bounded ``L-BFGS-B`` (four-link) polishes it to the continuous optimum. For
+    The sweep locates the basin (and gives the paper-style grid value); Brent's method
+    (``scipy.optimize.minimize_scalar``) polishes it to the continuous optimum: over ``ω``
+    (two-link), or nested over ``β`` and ``ω`` (four-link). For
     the torque rate the trivial zero-cost ``ω = 0`` is excluded and the lowest interior local
     minimum is returned, as in the paper.
 
@@ -242,31 +298,8 @@ def optimal_gait(
         beta_o = None
     else:
 
-        def f(x):
-            return float(cost_curve(prob, obj, [x[0]], x[1], samples)[0])
-
-        # a frequency window around the grid basin keeps the torque rate away from its trivial
-        # zero at ω = 0; re-centre it while the optimum sits on its edge
-        x = np.array([omegas[wi], betas[bi]])
-        half = 3 * grid_step
-        for _ in range(50):
-            lo, hi = max(w_min, x[0] - half), min(omega_max, x[0] + half)
-            res = optimize.minimize(
-                f,
-                x,
-                method="L-BFGS-B",
-                bounds=[(lo, hi), beta_range],
-                options={"ftol": 1e-15, "gtol": 1e-10, "eps": 1e-7, "maxiter": 500},
-            )
-            if not res.success and f(res.x) > f(x):
-                raise SolverError(f"{p.name}: (omega, beta) optimisation failed", status=str(res.message))
-            x = res.x
-            on_edge = (x[0] - lo < 1e-6 and lo > w_min) or (hi - x[0] < 1e-6 and hi < omega_max)
-            if not on_edge:
-                break
-        else:
-            raise SolverError(f"{p.name}: (omega, beta) optimisation did not settle in a basin")
-        omega_o, beta_o, cost = float(res.x[0]), float(res.x[1]), float(res.fun)
+        omega_o, beta_o, cost = _polish(prob, obj, omegas[wi], betas[bi], grid_step, w_min, omega_max,
+                                        betas[1] - betas[0], beta_range, samples)
     grid_w, bgrid, grid_cost = _grid_value(prob, obj, omega_o, beta_o, grid_step, beta_range, samples)
     z, N = prob.shape_and_n(beta_o, samples)
     u = input_phasor(prob, omega_o, z, N)

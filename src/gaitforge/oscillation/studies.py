@@ -124,9 +124,15 @@ def cost_surface_two_link(p: TwoLinkParams, omegas, alphas, samples: int = DEFAU
     C = np.array([cost_curve(GaitProblem.of(dataclasses.replace(p, alpha=float(a))), "torque", omegas, None, samples)
                   for a in alphas])
     i, j = np.unravel_index(np.argmin(C), C.shape)
+    # the cost grows like α², so its global minimum sits at the smallest α of the grid; the
+    # figure also marks the frequency minimum at the model's own α
+    prob = GaitProblem.of(p)
+    c_nom = cost_curve(prob, "torque", omegas, None, samples)
+    k = int(np.argmin(c_nom))
     return {"omega": np.asarray(omegas, float), "alpha": np.asarray(alphas, float), "cost": C,
             "omega_min_per_alpha": np.asarray(omegas)[np.argmin(C, axis=1)],
-            "argmin": (float(omegas[j]), float(alphas[i])), "min": float(C[i, j])}
+            "argmin": (float(omegas[j]), float(alphas[i])), "min": float(C[i, j]),
+            "nominal": (float(omegas[k]), float(p.alpha), float(c_nom[k]))}
 
 
 def cost_surface_four_link(p: FourLinkParams, omegas, betas, samples: int = DEFAULT_SAMPLES) -> dict:

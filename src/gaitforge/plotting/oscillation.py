@@ -27,6 +27,9 @@ def cost_vs_frequency(torque: dict, rate: dict, title: str) -> Figure:
             line = ax.semilogy(data["omega"], np.maximum(c, 1e-300), label=f"μ = {mu:g}")[0]
             i = int(np.argmin(np.abs(data["omega"] - wmin)))
             ax.plot([wmin], [c[i]], "o", color=line.get_color(), ms=5)
+        # the torque rate vanishes at ω = 0: keep the log axis on the interesting range
+        pos = data["cost"][:, data["omega"] > 0.5]
+        ax.set_ylim(0.3 * pos.min(), 3 * pos.max())
         ax.set_xlabel("ω (rad/s)")
         ax.set_ylabel(f"input {name.replace('-', ' ')} cost {_UNITS[name]}")
         ax.set_title(f"{title}: {name.replace('-', ' ')}")
@@ -43,7 +46,9 @@ def cost_surfaces(two: dict, four: dict) -> Figure:
         C = np.log10(d["cost"])
         m = ax.pcolormesh(d["omega"], d[key], C, shading="auto", cmap="viridis")
         ax.contour(d["omega"], d[key], C, levels=12, colors="w", linewidths=0.4)
-        ax.plot(*d["argmin"], "r*", ms=14, label=f"min {d['min']:.2f} at ω={d['argmin'][0]:.2f}, {key}={d['argmin'][1]:.3f}")
+        star = d.get("nominal", (*d["argmin"], d["min"]))
+        what = "at nominal α" if "nominal" in d else "min"
+        ax.plot(star[0], star[1], "r*", ms=14, label=f"{what}: {star[2]:.2f} at ω={star[0]:.2f}, {key}={star[1]:.3f}")
         if "omega_min_per_alpha" in d:
             ax.plot(d["omega_min_per_alpha"], d[key], "r--", lw=1, label="min over ω per α")
         ax.set_xlabel("ω (rad/s)")
@@ -107,15 +112,17 @@ def time_lapse(p, t, q, frames: int = 10, period: float | None = None) -> Figure
     T = period if period is not None else t[-1] - t[0]
     times = t[0] + np.linspace(0, T, frames, endpoint=False)
     idx = [int(np.argmin(np.abs(t - s))) for s in times]
-    fig = Figure(figsize=(1.3 * frames, 2.6), layout="constrained")
+    fig = Figure(figsize=(1.3 * frames, 3.0), layout="constrained")
     ax = fig.subplots()
     for k, i in enumerate(idx):
         _draw_biped(ax, p, q[:, i], dx=1.2 * p.l * k)
-        ax.text(1.2 * p.l * k, 0.12 * p.l, f"{t[i]:.2f}s", ha="center", fontsize=7)
+        ax.text(1.2 * p.l * k, 0.1 * p.l, f"{t[i] - t[idx[0]]:.3f}", ha="center", fontsize=7)
     ax.axhline(-p.l * (1 - p.eps), color="0.6", lw=0.8, ls="--")
+    ax.set_ylim(-1.1 * p.l, 0.3 * p.l)
     ax.set_aspect("equal")
     ax.set_axis_off()
-    ax.set_title(f"{p.name} natural-oscillation gait, one period ({T:.3f} s); dashed: spring contact height")
+    fig.suptitle(f"{p.name} natural-oscillation gait over one period ({T:.3f} s; times in s); "
+                 "dashed line: height where the foot spring engages", fontsize=9)
     return fig
 
 

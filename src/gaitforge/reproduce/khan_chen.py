@@ -198,11 +198,11 @@ def _figure_4(ctx: Context) -> StageOutput:
     from ..plotting.oscillation import cost_surfaces
 
     s = _samples(ctx)
-    n = 61 if ctx.quick else 241
+    n = 121 if ctx.quick else 241
     ctx.progress(0, 2, "two-link surface")
     two = cost_surface_two_link(TwoLinkParams(), np.linspace(5, 15, n), np.linspace(0.2, 1.2, 21 if ctx.quick else 51), s)
     ctx.progress(1, 2, "four-link surface")
-    four = cost_surface_four_link(FourLinkParams(), np.linspace(8, 20, n), np.linspace(0.2, 1.2, 21 if ctx.quick else 101), s)
+    four = cost_surface_four_link(FourLinkParams(), np.linspace(8, 20, n), np.linspace(0.2, 1.2, 51 if ctx.quick else 101), s)
     ctx.progress(2, 2, "done")
     comps = [Comparison("Fig. 4 four-link minimum: β", 0.61, four["argmin"][1], tolerance=0.05,
                         remark="grid minimum of the (ω, β) surface"),
