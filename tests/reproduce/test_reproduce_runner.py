@@ -91,11 +91,27 @@ def test_quick_force_and_code_change_invalidate(tmp_path):
     assert set(_status(_run(tmp_path, quick=True, code="other")).values()) == {"done"}
 
 
-def test_default_fingerprint_covers_the_stage_module(tmp_path):
-    stage = make_stages()[0]
+def test_fingerprint_follows_the_imports_of_the_stage_module(tmp_path, monkeypatch):
+    import importlib
+
+    src = tmp_path / "fp_pipeline.py"
+    src.write_text(
+        "from gaitforge.reproduce.stage import StageOutput\n"
+        "from gaitforge import io\n"
+        "def run(ctx):\n    return StageOutput()\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    module = importlib.import_module("fp_pipeline")
+    stage = Stage("fp", "fp", "hardt", module.run)
+    files = {p.relative_to(p.parents[1]).as_posix() for p in runner.module_sources(stage)}
+    # The module, what it imports, their parent packages; not what it does not import.
+    assert {f"{tmp_path.name}/fp_pipeline.py", "reproduce/stage.py", "reproduce/__init__.py",
+            "gaitforge/io.py", "gaitforge/__init__.py"} <= files
+    assert not any(f.startswith("cli/") or f.endswith("report.py") for f in files)
     fp = runner.code_fingerprint(stage)
     assert fp == runner.code_fingerprint(stage) and len(fp) == 64
-    assert fp != runner.code_fingerprint(None)  # the test module's source is part of it
+    src.write_text(src.read_text() + "# an edit\n")
+    assert runner.code_fingerprint(stage) != fp
 
 
 def test_failed_stage_is_reported_and_the_others_still_run(tmp_path):

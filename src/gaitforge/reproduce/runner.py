@@ -12,10 +12,10 @@ Layout under the output directory ``DIR``::
         manifest.json                   written LAST: the files above with their sha256
 
 Resume rule: a stage counts as complete only if its ``manifest.json`` exists, was made in the
-same mode (``--quick`` or not) by the same code (a fingerprint of the package's numerical
-sources) and every file it lists still has the recorded sha256. Everything else is redone
-from scratch, after its old manifest is removed first (so an interrupted redo is never taken
-for complete). Every file goes through :mod:`gaitforge.io` (temporary name, then rename), so a
+same mode (``--quick`` or not) by the same code (:func:`code_fingerprint`: the sources the
+stage's module imports) and every file it lists still has the recorded sha256. Everything
+else is redone from scratch, its old manifest removed first (so an interrupted redo is never
+taken for complete). Every file goes through :mod:`gaitforge.io` (temporary name, then rename), so a
 kill leaves at most ``.tmp-*`` files, which :func:`run` removes when it starts.
 
 Determinism: the time a result was made lives only in the ``meta`` block of the raw JSON and
@@ -25,6 +25,7 @@ fixed SVG id salt, so a rerun gives byte-identical tables, figures and raw numbe
 
 from __future__ import annotations
 
+import ast
 import contextlib
 import datetime as _dt
 import hashlib
@@ -145,41 +146,48 @@ def _failure(paper: str, exc: BaseException) -> StageResult:
 
 
 # --------------------------------------------------------------------------- fingerprint
-_PRESENTATION_ONLY = {"report.py", "progress.py"}
-
-
-def code_fingerprint(stage: Stage | None = None) -> str:
-    """sha256 of the package's Python sources that can change a result.
-
-    The command line and the report/progress modules are left out (editing them cannot change
-    a number). If ``stage.run`` is defined outside the package (a test's synthetic stage), its
-    module's source is included too.
-    """
-    h = hashlib.sha256(_package_digest().encode())
-    module = sys.modules.get(getattr(getattr(stage, "run", None), "__module__", "") or "")
-    path = getattr(module, "__file__", None)
+def _module_file(name: str) -> Path | None:
     root = Path(__file__).resolve().parents[1]
-    if path and root not in Path(path).resolve().parents:
-        with contextlib.suppress(OSError):
-            h.update(Path(path).read_bytes())
+    base = root.joinpath(*name.split(".")[1:])
+    for path in (base / "__init__.py", base.with_suffix(".py")):
+        if path.is_file():
+            return path
+    return None
+
+
+def module_sources(stage: Stage) -> list[Path]:
+    """The source files a stage's results depend on: the module defining ``stage.run`` and,
+    transitively, every ``gaitforge`` module it imports (found by parsing, not importing)."""
+    name = getattr(stage.run, "__module__", "") or ""
+    start = getattr(sys.modules.get(name), "__file__", None)
+    files: dict[str, Path | None] = {}
+    todo: list[tuple[str, Path | None]] = [(name, Path(start) if start else None)]
+    while todo:
+        mod, path = todo.pop()
+        path = path or (_module_file(mod) if mod.split(".")[0] == "gaitforge" else None)
+        if mod in files or path is None:
+            continue
+        files[mod] = path
+        parts = mod.split(".")
+        todo += [(".".join(parts[:k]), None) for k in range(1, len(parts))]  # parent packages
+        package = parts if path.name == "__init__.py" else parts[:-1]
+        for node in ast.walk(ast.parse(path.read_bytes())):
+            if isinstance(node, ast.Import):
+                todo += [(a.name, None) for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                base = package[: len(package) - node.level + 1] if node.level else []
+                target = ".".join(base + ([node.module] if node.module else []))
+                todo += [(target, None)] + [(f"{target}.{a.name}", None) for a in node.names]
+    return sorted(p for p in files.values() if p is not None)
+
+
+def code_fingerprint(stage: Stage) -> str:
+    """sha256 of :func:`module_sources` and of this runner (which decides the file formats):
+    editing one paper's code invalidates that paper's results only."""
+    h = hashlib.sha256(__version__.encode())
+    for path in [Path(__file__), *module_sources(stage)]:
+        h.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
     return h.hexdigest()
-
-
-_DIGEST: str | None = None
-
-
-def _package_digest() -> str:
-    global _DIGEST
-    if _DIGEST is None:
-        root = Path(__file__).resolve().parents[1]
-        h = hashlib.sha256(__version__.encode())
-        for p in sorted(root.rglob("*.py")):
-            rel = p.relative_to(root).as_posix()
-            if rel.startswith("cli/") or (rel.startswith("reproduce/") and p.name in _PRESENTATION_ONLY):
-                continue
-            h.update(rel.encode() + b"\0" + p.read_bytes() + b"\0")
-        _DIGEST = h.hexdigest()
-    return _DIGEST
 
 
 # --------------------------------------------------------------------------- manifests
@@ -494,10 +502,10 @@ def run(
     selected = [s for s in stages if only is None or s.paper in only]
     timings = _read_timings(out_dir)
     mode = "quick" if quick else "full"
+    codes = {s.key: code or code_fingerprint(s) for s in selected}
     plan: list[tuple[Stage, dict | None]] = []
     for s in selected:
-        code_s = code or code_fingerprint(s)
-        done = None if force else is_complete(stage_dir(out_dir, s), quick=quick, code=code_s)
+        done = None if force else is_complete(stage_dir(out_dir, s), quick=quick, code=codes[s.key])
         plan.append((s, done))
     todo = [s for s, done in plan if done is None]
 
@@ -528,7 +536,7 @@ def run(
                     f"animation(s), {len(output.tables)} table(s)"
                 )
             manifest = write_stage(s, output, directory, quick=quick,
-                                   code=code or code_fingerprint(s), elapsed=time.monotonic() - t0)
+                                   code=codes[s.key], elapsed=time.monotonic() - t0)
         except Exception as exc:
             elapsed = progress.end_stage("FAILED", f"{type(exc).__name__}: {exc}")
             tb = traceback.format_exc()
