@@ -127,3 +127,37 @@ def test_passive_motion_without_gravity_conserves_kinetic_energy():
         weightless._bodies.append(b)
     m0 = weightless.build()
     assert _energy_drift(m0, False, seed=3) < 1e-8
+
+
+def test_every_public_function_gives_the_same_numbers_through_sx_and_mx():
+    # The collocation code calls these on CasADi symbols: each must build, and agree with NumPy.
+    model = MODEL_FACTORIES["five_link"]()
+    rng = np.random.default_rng(8)
+    q, v = random_state(model, rng, spread=0.5)
+    u = rng.normal(size=model.nu)
+    calls = {
+        "contact_jacobian": lambda q, v, u: mb.contact_jacobian(model, q, ["foot2", "foot1"]),
+        "contact_bias": lambda q, v, u: mb.contact_bias(model, q, v, ["foot1"]),
+        "contact_velocities": lambda q, v, u: mb.contact_velocities(model, q, v),
+        "body_angle": lambda q, v, u: mb.body_angle(model, q, "shank2"),
+        "body_angle_jacobian": lambda q, v, u: mb.body_angle_jacobian(model, q, "shank2"),
+        "constrained_dynamics": lambda q, v, u: mb.constrained_dynamics(model, q, v, u, ["foot1"])[0],
+        "contact_forces": lambda q, v, u: mb.constrained_dynamics(model, q, v, u, ["foot1", "foot2"])[1],
+        "impact_map": lambda q, v, u: mb.impact_map(model, q, v, ["foot1", "foot2"])[0],
+        "impulse": lambda q, v, u: mb.impact_map(model, q, v, ["foot2"])[1],
+        "impulse_velocity_jump": lambda q, v, u: mb.impulse_velocity_jump(model, q, v, "foot1", u[:2], ["foot2"]),
+        "liftoff": lambda q, v, u: mb.liftoff_velocity_jump(model, q, v, "foot1", u[0]),
+        "aba": lambda q, v, u: mb.aba(model, q, v, u),
+        "kinetic_energy": lambda q, v, u: mb.kinetic_energy(model, q, v),
+        "angular_momentum": lambda q, v, u: mb.angular_momentum(model, q, v, [0.1, 0.0]),
+        "centre_of_mass": lambda q, v, u: mb.centre_of_mass(model, q),
+        "body_poses": lambda q, v, u: mb.body_poses(model, q),
+    }
+    for name, call in calls.items():
+        ref = np.asarray(call(q, v, u))
+        for kind in (ca.SX, ca.MX):
+            qs, vs, us = kind.sym("q", model.nq), kind.sym("v", model.nq), kind.sym("u", model.nu)
+            expr = call(qs, vs, us[0] if name == "liftoff" else us)
+            assert isinstance(expr, kind), name
+            got = np.array(ca.Function("f", [qs, vs, us], [expr])(q, v, u))
+            assert np.abs(got.reshape(ref.shape) - ref).max() < 1e-10 * (1 + np.abs(ref).max()), (name, kind)
