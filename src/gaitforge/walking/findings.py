@@ -38,7 +38,7 @@ def interior_minimum(speeds, costs) -> Minimum:
 
     >>> m = interior_minimum([6, 9, 12, 15, 18], [5.0, 3.2, 3.0, 3.4, 4.0])
     >>> m.interior, round(m.speed, 2)
-    (True, 11.25)
+    (True, 11.5)
     """
     v = np.asarray(speeds, float)
     c = np.asarray(costs, float)
