@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from conftest import MODEL_FACTORIES, model_contact_cases, random_state
 from gaitforge import multibody as mb
@@ -83,3 +85,21 @@ def test_liftoff_impulse_along_the_leg_with_the_other_foot_held():
     lam = np.linalg.lstsq(J2.T, M @ vp - J1.T @ (5.0 * u), rcond=None)[0]
     assert np.abs(J2.T @ lam - (M @ vp - J1.T @ (5.0 * u))).max() < 1e-9
     assert np.allclose(_linear_momentum(m, q, vp), 5.0 * u + lam, atol=1e-6)
+
+
+_angles = st.lists(st.floats(-2.5, 2.5), min_size=7, max_size=7)
+_rates = st.lists(st.floats(-5.0, 5.0), min_size=7, max_size=7)
+
+
+@settings(max_examples=60, deadline=None)
+@given(_angles, _rates, st.sampled_from([("foot1",), ("foot2",), ("foot1", "foot2")]))
+def test_impact_never_adds_kinetic_energy_property(q, v, contacts):
+    m = MODEL_FACTORIES["five_link"]()
+    q, v = np.array(q), np.array(v)
+    J = mb.contact_jacobian(m, q, contacts)
+    if np.linalg.svd(J, compute_uv=False).min() < 1e-6:  # coincident feet: Λ is singular
+        return
+    vp, _ = mb.impact_map(m, q, v, contacts)
+    T0 = mb.kinetic_energy(m, q, v)[0]
+    assert mb.kinetic_energy(m, q, vp)[0] <= T0 * (1 + 1e-12) + 1e-12
+    assert np.abs(mb.contact_velocities(m, q, vp, contacts)).max() < 1e-9 * (1 + np.abs(v).max())

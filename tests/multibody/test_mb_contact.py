@@ -117,9 +117,7 @@ def test_ankle_torque_is_a_pure_moment_on_the_shank():
     # points on the shank: its tip (foot1) and the knee; the couple's arm is the shank length
     Jtip = mb.contact_jacobian(m, q, ["foot1"])
     from gaitforge.multibody.model import ModelBuilder
-    b = ModelBuilder("k")
-    b._bodies.extend(m.bodies)
-    b.contact("knee1", "shank1", (0.0, 0.0))
+    b = ModelBuilder("k").extend(m).contact("knee1", "shank1", (0.0, 0.0))
     Jknee = mb.contact_jacobian(b.build(), q, ["knee1"])
     ang = mb.body_angle(m, q, "shank1")[0]
     axis = np.array([np.sin(ang), -np.cos(ang)])  # knee -> tip

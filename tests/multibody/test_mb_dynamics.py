@@ -121,11 +121,7 @@ def test_passive_free_motion_conserves_energy(name):
 def test_passive_motion_without_gravity_conserves_kinetic_energy():
     # Without gravity E = T, so the drift relative to T(0) is a strict test of the
     # Coriolis/centrifugal terms alone (h - G must satisfy the skew-symmetry of passivity).
-    model = MODEL_FACTORIES["five_link"]()
-    weightless = ModelBuilder("weightless", gravity=0.0)
-    for b in model.bodies:
-        weightless._bodies.append(b)
-    m0 = weightless.build()
+    m0 = ModelBuilder("weightless", gravity=0.0).extend(MODEL_FACTORIES["five_link"]()).build()
     assert _energy_drift(m0, False, seed=3) < 1e-8
 
 

@@ -106,9 +106,7 @@ def test_inverse_kinematics_out_of_reach_is_input_error():
     with pytest.raises(InputError, match="two-link"):
         rd.reduced_coordinates(MODEL_FACTORIES["seven_link"](), "toe1")
     from gaitforge.multibody.model import ModelBuilder
-    b = ModelBuilder("two points on one shank")
-    b._bodies.extend(m.bodies)
-    b.contact("foot1", "shank1", (0.0, -0.5)).contact("mid1", "shank1", (0.0, -0.3))
+    b = ModelBuilder("two points on one shank").extend(m).contact("mid1", "shank1", (0.0, -0.3))
     with pytest.raises(InputError, match="same leg"):
         rd.reduced_coordinates(b.build(), ["foot1", "mid1"])
     with pytest.raises(InputError, match="two-link"):

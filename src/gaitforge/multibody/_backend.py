@@ -1,7 +1,7 @@
 """One implementation, two kinds of numbers: NumPy floats and CasADi symbols.
 
 Every algorithm of the engine is written once, on lists of scalars, against a tiny backend
-(``sin``, ``cos``, packing scalars into arrays, a dense solve). The public functions dispatch:
+(``sin``, ``cos``, packing scalars into arrays, a symmetric positive definite solve). The public functions dispatch:
 
 * NumPy (or plain Python / ``casadi.DM``) input runs the implementation on Python floats and
   returns ``numpy.ndarray`` s. Complex input is kept complex, so a complex-step derivative of the

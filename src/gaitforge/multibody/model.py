@@ -321,6 +321,13 @@ class ModelBuilder:
         """Add the root body with a floating planar joint q = (angle, x, y) of its frame."""
         return self.body(name, None, "floating", coordinates, mass=mass, com=com, inertia=inertia)
 
+    def extend(self, model: Model, contacts: bool = True) -> "ModelBuilder":
+        """Start from an existing model's bodies (and, with ``contacts``, its contact points)."""
+        self._bodies.extend(model.bodies)
+        if contacts:
+            self._contacts.extend(model.contacts)
+        return self
+
     def contact(self, name: str, body: str, position=(0.0, 0.0)) -> "ModelBuilder":
         """Add a named point fixed on ``body`` at ``position`` (body frame)."""
         self._contacts.append(ContactPoint(name, body, tuple(position)))
