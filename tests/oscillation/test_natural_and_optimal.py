@@ -141,3 +141,14 @@ def test_no_natural_oscillation_is_input_error():
     # four-link with no consistent beta
     with pytest.raises(InputError, match="no real eigenpair|sigma"):
         natural_oscillation(FourLinkParams(g_o=0.1, k_o=1e-3, gamma=1e6))
+
+
+def test_knee_relay_in_the_describing_function_destroys_beta_061():
+    """Why eq. 4 leaves T_k out: with the relay's describing function no beta near 0.61 survives."""
+    p = FourLinkParams()
+    # restoring sign: no consistent in-phase mode at all
+    with pytest.raises(InputError):
+        natural_oscillation(p, knee_sign=-1.0)
+    # printed sign: the only fixed point has the thigh swinging twice the shank
+    nat = natural_oscillation(p, knee_sign=+1.0)
+    assert nat.beta_n > 1.5

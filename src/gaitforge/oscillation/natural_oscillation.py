@@ -35,20 +35,32 @@ class NaturalOscillation:
     """``‖(K+G-N - σJ) z‖ / ‖(K+G) z‖``: how well ``z`` solves eq. 5 (round-off when found)."""
 
 
-def stiffness(p: Params, beta: float | None = None, samples: int = DEFAULT_SAMPLES):
-    """``(J, K_o + G_o - N, N)`` with ``N`` evaluated on the mode shape of ``beta``."""
+def stiffness(p: Params, beta: float | None = None, samples: int = DEFAULT_SAMPLES, knee_sign: float = 0.0):
+    """``(J, K_o + G_o - N, N)`` with ``N`` evaluated on the mode shape of ``beta``.
+
+    ``knee_sign`` (four-link only) adds the describing function of the knee relay ``T_k``
+    (``+1`` as printed, ``-1`` restoring; FFT of the exact relay, split onto the shank entries).
+    The default ``0`` leaves ``T_k`` out of eq. 4, as the paper's ``β_n = 0.61`` implies.
+    """
     J, K, G = linear_matrices(p)
-    N = describing_matrix(p, mode_shape(p, beta).astype(complex), samples)
+    z = mode_shape(p, beta).astype(complex)
+    N = describing_matrix(p, z, samples)
+    if knee_sign and not isinstance(p, TwoLinkParams):
+        from .describing_function import first_harmonic
+        from .models import knee_torque
+
+        T = first_harmonic(lambda q, v: knee_torque(p, q, sign=knee_sign), z, samples)
+        N = N + np.diag([T[0] / z[0], 0.0, 0.0, T[3] / z[3]])
     return J, K + G - N, N
 
 
-def shaped_eigenpairs(p: Params, beta: float | None = None, samples: int = DEFAULT_SAMPLES):
+def shaped_eigenpairs(p: Params, beta: float | None = None, samples: int = DEFAULT_SAMPLES, knee_sign: float = 0.0):
     """Real eigenpairs ``(σ, v)`` of eq. 5's pencil whose ``v`` has the required mode shape.
 
     Shape: ``v ∝ [1, -1]`` (two-link) or ``v ∝ [1, b, -b, -1]`` with ``b > 0`` (four-link).
     Returned ``v`` are scaled to ``v[0] = 1``. Returns a list of ``(σ, b or None, v)``.
     """
-    J, S, N = stiffness(p, beta, samples)
+    J, S, N = stiffness(p, beta, samples, knee_sign)
     if np.max(np.abs(S.imag)) > 1e-9 * np.max(np.abs(S.real)):
         w, V = linalg.eig(S, J)
     else:
@@ -73,9 +85,9 @@ def shaped_eigenpairs(p: Params, beta: float | None = None, samples: int = DEFAU
     return out
 
 
-def _beta_of(p: Params, beta: float, samples: int) -> float:
+def _beta_of(p: Params, beta: float, samples: int, knee_sign: float = 0.0) -> float:
     """The eigenvector's ``β`` for ``N(α, β)``; ``nan`` if no pair of the shape exists."""
-    pairs = shaped_eigenpairs(p, beta, samples)
+    pairs = shaped_eigenpairs(p, beta, samples, knee_sign)
     if not pairs:
         return float("nan")
     # one in-phase antisymmetric mode exists; if several, take the one closest to the input β
@@ -87,6 +99,7 @@ def natural_oscillation(
     beta_range: tuple[float, float] = (0.05, 3.0),
     grid: int = 24,
     samples: int = DEFAULT_SAMPLES,
+    knee_sign: float = 0.0,
 ) -> NaturalOscillation:
     """Natural frequency and mode shape of eq. 5 (Definition 3.1).
 
@@ -102,13 +115,14 @@ def natural_oscillation(
         beta = None
     else:
         betas = np.geomspace(*beta_range, grid)
-        res = np.array([_beta_of(p, b, samples) - b for b in betas])
+        res = np.array([_beta_of(p, b, samples, knee_sign) - b for b in betas])
         ok = np.isfinite(res)
         roots = []
         for a in range(grid - 1):
             if ok[a] and ok[a + 1] and res[a] * res[a + 1] <= 0:
                 roots.append(
-                    optimize.brentq(lambda b: _beta_of(p, b, samples) - b, betas[a], betas[a + 1], xtol=1e-12, rtol=1e-12)
+                    optimize.brentq(lambda b: _beta_of(p, b, samples, knee_sign) - b, betas[a], betas[a + 1],
+                                    xtol=1e-12, rtol=1e-12)
                 )
         if not roots:
             raise InputError(
@@ -116,7 +130,7 @@ def natural_oscillation(
                 f"in {beta_range} (no natural oscillation for these parameters)"
             )
         beta = roots[0]
-    pairs = shaped_eigenpairs(p, beta, samples)
+    pairs = shaped_eigenpairs(p, beta, samples, knee_sign)
     if beta is not None:
         pairs = [min(pairs, key=lambda s: abs(s[1] - beta))] if pairs else []
     if not pairs:
@@ -127,7 +141,7 @@ def natural_oscillation(
             f"{p.name}: the eigenvalue of the required mode shape is sigma={sigma:.4g} <= 0 "
             "(gravity and springs cannot hold a natural oscillation)"
         )
-    J, S, N = stiffness(p, beta, samples)
+    J, S, N = stiffness(p, beta, samples, knee_sign)
     z = mode_shape(p, beta)
     r = np.linalg.norm((S - sigma * J) @ z) / np.linalg.norm((S + N) @ z)
     return NaturalOscillation(float(np.sqrt(sigma)), float(sigma), beta, z, N, float(r))

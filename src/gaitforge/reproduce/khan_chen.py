@@ -286,6 +286,17 @@ def _simulation(ctx: Context) -> StageOutput:
     r0 = by["four-link, μ = 0, restoring knee cap"]
     off = by["four-link, μ = 0, no T_k"]
     comps.append(Comparison("T_k as printed", "knee cap (prevents hyperextension)", f"{pr['status']} at t = {pr['t_end']:.3f} s"))
+    from ..errors import InputError
+
+    df_notes = []
+    for sign, name in ((+1.0, "printed"), (-1.0, "restoring")):
+        try:
+            nk = natural_oscillation(FourLinkParams(), knee_sign=sign)
+            df_notes.append(f"{name}: only β_n = {nk.beta_n:.2f} (ω_n = {nk.omega_n:.2f} rad/s)")
+        except InputError:
+            df_notes.append(f"{name}: no natural oscillation at all")
+    comps.append(Comparison("β_n with T_k in the describing function", 0.61, "; ".join(df_notes),
+                            remark="the paper's β_n = 0.61 implies T_k was left out of eq. 4"))
     text = (
         "Nonlinear simulation of eq. 2/3 (exact contact torque with its stance switch, linearised mechanics; "
         "SciPy DOP853 with every switch located by a terminal event, and Filippov sliding where both sides "
@@ -301,10 +312,12 @@ def _simulation(ctx: Context) -> StageOutput:
         "angle is not a joint torque and pumps energy. As a joint torque (−F_n on the shank, +F_n on the thigh; "
         f"the default 'restoring') the knee stays nearly straight (max hyperextension {rc['max_hyperextension']:.3f} rad "
         f"with μ = 0.5), the gait runs {100 * rc['relative_frequency_error']:+.1f} % faster than ω_n, and the undamped "
-        f"model {('diverges at t = %.2f s' % r0['t_end']) if r0['status'] == 'diverged' else 'stays bounded'} "
-        "(the switched contact torque does net work on the altered gait). The describing-function model therefore "
-        "omits T_k, as the paper's β_n = 0.61 implies (its relay describing function 2F_n/(πa) admits no natural "
-        "oscillation near β = 0.61)."
+        "model " + (f"grows and diverges at t = {r0['t_end']:.2f} s (the switched, non-conservative contact torque "
+                    "does net work on the altered gait)" if r0['status'] == 'diverged' else
+                    f"stays bounded over the simulated {r0['t_end']:.1f} s (peak |q| {np.max(r0['amplitude_first_half']):.2f} "
+                    f"→ {np.max(r0['amplitude_second_half']):.2f} rad)") + ". The describing-function model therefore "
+        "omits T_k, as the paper's β_n = 0.61 implies: with the relay's describing function added to N "
+        f"({'; '.join(df_notes)}) nothing near β = 0.61 survives."
     )
     table = Table("khan_chen_simulation", "Nonlinear simulation from the natural oscillation",
                   ["case", "knee", "status", "t_end (s)", "ω dominant", "ω_n", "rel. error", "max |q| first half",
