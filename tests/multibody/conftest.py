@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 from gaitforge.models import compass_gait, five_link, seven_link

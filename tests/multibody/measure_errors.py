@@ -33,7 +33,7 @@ def dynamics(name):
         eM = max(eM, np.abs(np.asarray(fM(q), float) - mb.mass_matrix(m, q)).max())
         eh = max(eh, np.abs(np.asarray(fh(q, v), float).ravel() - mb.bias_forces(m, q, v)).max())
     print(f"{name}: |M - M_sympy| {eM:.1e}, |h - h_sympy| {eh:.1e}, "
-          f"energy drift/max T {td._energy_drift(m, True):.1e}")
+          f"energy drift/max T {td._energy_drift(m):.1e}")
     for c in CONTACT_SETS[name]:
         rng = np.random.default_rng(13)
         ea = ef = ev = eL = 0.0

@@ -11,11 +11,6 @@ from gaitforge import multibody as mb
 from gaitforge.models import five_link
 
 
-def _ad(model, fn):
-    q, v = ca.SX.sym("q", model.nq), ca.SX.sym("v", model.nq)
-    return q, v, fn(q, v)
-
-
 def test_contact_jacobian_and_bias_match_automatic_differentiation(model):
     # Independent route: CasADi AD of the contact positions (J = dp/dq, J̇v = d(Jv)/dq v).
     q, v = ca.SX.sym("q", model.nq), ca.SX.sym("v", model.nq)
@@ -54,15 +49,19 @@ def test_five_link_convention():
     assert np.isclose(mb.body_angle(m, q, "shank1")[0], phi + h1 + k1)
     poses = mb.body_poses(m, q)
     assert np.allclose(poses[0], [phi, x, y])
-    com_torso = [x - 0.36 * np.sin(phi), y + 0.36 * np.cos(phi)]
-    assert np.allclose(m.bodies[0].com, (0, 0.36)) and m.total_mass == 42.0
-    assert np.allclose(mb.centre_of_mass(m, np.zeros(7)),
-                       [0, (20 * 0.36 - 2 * 7 * 0.25 - 2 * 4 * 0.75) / 42])
+    # centres: torso 0.36 m up its axis (phi > 0 leans it back, -x), thighs and shanks mid-link
+    def centre(h, k):
+        a, b = phi + h, phi + h + k
+        thigh = [x + 0.25 * np.sin(a), y - 0.25 * np.cos(a)]
+        shank = [x + 0.5 * np.sin(a) + 0.25 * np.sin(b), y - 0.5 * np.cos(a) - 0.25 * np.cos(b)]
+        return 7 * np.array(thigh) + 4 * np.array(shank)
+    torso = 20 * np.array([x - 0.36 * np.sin(phi), y + 0.36 * np.cos(phi)])
+    assert np.allclose(mb.centre_of_mass(m, q), (torso + centre(h1, k1) + centre(h2, k2)) / 42, atol=1e-15)
+    assert m.total_mass == 42.0
     assert np.isclose(m.bodies[0].inertia, 20 * (0.36**2 + 0.12**2) / 5)
     assert np.allclose(m.actuation, np.vstack([np.zeros((3, 4)), np.eye(4)]))
     # a positive hip angle swings the leg forward (+x), a negative knee angle moves the foot back
     assert tip(0.3, 0)[0] > x and tip(0.0, -0.3)[0] < tip(0.0, 0.0)[0]
-    assert com_torso[0] < x  # phi > 0 leans the torso back (CCW)
 
 
 @pytest.mark.parametrize("name,contacts", model_contact_cases())

@@ -94,7 +94,7 @@ def test_actuator_torques_map_through_selection_matrix(model):
     assert np.allclose(mb.forward_dynamics(model, q, v, u), mb.forward_dynamics(model, q, v, model.actuation @ u))
 
 
-def _energy_drift(model, gravity_scale: bool, seed=0, t_end=2.0):
+def _energy_drift(model, seed=0, t_end=2.0):
     f = casadi_function(model, "forward_dynamics")
     zero = np.zeros(model.nq)
     n = model.nq
@@ -115,14 +115,14 @@ def _energy_drift(model, gravity_scale: bool, seed=0, t_end=2.0):
 @pytest.mark.parametrize("name", ["five_link", "seven_link"])
 def test_passive_free_motion_conserves_energy(name):
     model = MODEL_FACTORIES[name]()
-    assert _energy_drift(model, True) < 1e-8
+    assert _energy_drift(model) < 1e-8
 
 
 def test_passive_motion_without_gravity_conserves_kinetic_energy():
     # Without gravity E = T, so the drift relative to T(0) is a strict test of the
     # Coriolis/centrifugal terms alone (h - G must satisfy the skew-symmetry of passivity).
     m0 = ModelBuilder("weightless", gravity=0.0).extend(MODEL_FACTORIES["five_link"]()).build()
-    assert _energy_drift(m0, False, seed=3) < 1e-8
+    assert _energy_drift(m0, seed=3) < 1e-8
 
 
 def test_every_public_function_gives_the_same_numbers_through_sx_and_mx():
