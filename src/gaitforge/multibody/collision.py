@@ -28,7 +28,7 @@ def _jacobian(B, model, fk, cols, names):
 def _impact_map(B, model, names, q, v):
     fk = forward_pass(B, model, q)
     J = _jacobian(B, model, fk, world_columns(model, fk), names)
-    M = B.matrix(crba_list(B, model, q), model.nq)
+    M = B.matrix(crba_list(B, model, q, fk), model.nq)
     MinvJT = B.solve_spd(M, B.transpose(J), model.dof_parent)
     vm = B.vector(list(v))
     f = B.solve_spd(B.mtimes(J, MinvJT), -B.mtimes(J, vm))
@@ -40,7 +40,7 @@ def _impulse_velocity_jump(B, model, point, held, q, v, impulse):
     fk = forward_pass(B, model, q)
     cols = world_columns(model, fk)
     Jp = _jacobian(B, model, fk, cols, (point,))
-    M = B.matrix(crba_list(B, model, q), model.nq)
+    M = B.matrix(crba_list(B, model, q, fk), model.nq)
     vm = B.vector(list(v))
     P = B.vector(list(impulse))
     if not held:

@@ -18,9 +18,9 @@ from gaitforge.multibody.kinematics import forward_pass, point_bias, point_jacob
 
 def contact_terms(B, model, names, q, v):
     """M, h, J_c, J̇_c v as packed arrays (one kinematic pass for J and J̇v)."""
-    M = B.matrix(crba_list(B, model, q), model.nq)
-    h = rnea_list(B, model, q, v, [0.0] * model.nq)
-    fk = forward_pass(B, model, q, v, [0.0] * model.nq, 0.0)
+    fk = forward_pass(B, model, q, v, [0.0] * model.nq, 0.0)  # shared by M, h, J and J̇v
+    M = B.matrix(crba_list(B, model, q, fk), model.nq)
+    h = rnea_list(B, model, q, v, [0.0] * model.nq, fk=fk)
     cols = world_columns(model, fk)
     rows, bias = [], []
     for name in names:

@@ -36,15 +36,23 @@ def _nq3(model, *s):
     return (model.nq, model.nq, model.nq)
 
 
-def rnea_list(B, model, q, v, a, gravity=True):
-    """Recursive Newton–Euler on scalar lists: generalised forces that produce ``a``."""
+def rnea_list(B, model, q, v, a, gravity=True, fk=None):
+    """Recursive Newton–Euler on scalar lists: generalised forces that produce ``a``.
+
+    ``fk`` may be a :func:`forward_pass` of the same (q, v, a) *without* gravity (shared with
+    other quantities); gravity is then added body by body as the world's upward acceleration
+    g expressed in body coordinates, (0, g sin θ, g cos θ).
+    """
     g = model.gravity if gravity else 0.0
-    fk = forward_pass(B, model, q, v, a, g)
+    if fk is None:
+        fk = forward_pass(B, model, q, v, a, 0.0)
     n = len(model.bodies)
     f = [None] * n
     for i, body in enumerate(model.bodies):
         vi = fk["vel"][i]
-        f[i] = add3(inertia_times(body, fk["acc"][i]), cross_force(vi, inertia_times(body, vi)))
+        c, s = fk["cs"][i]
+        ai = add3(fk["acc"][i], (0.0, g * s, g * c)) if g else fk["acc"][i]
+        f[i] = add3(inertia_times(body, ai), cross_force(vi, inertia_times(body, vi)))
     tau = [0.0] * model.nq
     for i in range(n - 1, -1, -1):
         for k, col in zip(model.q_index[i], fk["S"][i]):
@@ -56,11 +64,17 @@ def rnea_list(B, model, q, v, a, gravity=True):
 
 
 def _congruence(X, I):
-    """X^T I X for a 3x3 (nested tuple) inertia I and a transform (c, s, rx, ry)."""
+    """X^T I X for a symmetric 3x3 (nested tuple) inertia I and a transform (c, s, rx, ry).
+
+    X = [[1, 0, 0], [a, c, s], [b, -s, c]] with a = s rx - c ry, b = c rx + s ry.
+    """
     c, s, rx, ry = X
-    A = ((1.0, 0.0, 0.0), (s * rx - c * ry, c, s), (c * rx + s * ry, -s, c))
-    IX = [[sum(I[r][k] * A[k][col] for k in range(3)) for col in range(3)] for r in range(3)]
-    return tuple(tuple(sum(A[k][r] * IX[k][col] for k in range(3)) for col in range(3)) for r in range(3))
+    a, b = s * rx - c * ry, c * rx + s * ry
+    IX = [(r[0] + r[1] * a + r[2] * b, r[1] * c - r[2] * s, r[1] * s + r[2] * c) for r in I]
+    row0 = tuple(IX[0][k] + a * IX[1][k] + b * IX[2][k] for k in range(3))
+    row1 = tuple(c * IX[1][k] - s * IX[2][k] for k in range(3))
+    row2 = tuple(s * IX[1][k] + c * IX[2][k] for k in range(3))
+    return (row0, row1, row2)
 
 
 def _spatial_inertia(body):
@@ -72,9 +86,10 @@ def _mat3_vec(I, v):
     return tuple(I[r][0] * v[0] + I[r][1] * v[1] + I[r][2] * v[2] for r in range(3))
 
 
-def crba_list(B, model, q):
+def crba_list(B, model, q, fk=None):
     """Composite rigid body algorithm on scalar lists: the mass matrix as nested lists."""
-    fk = forward_pass(B, model, q)
+    if fk is None:
+        fk = forward_pass(B, model, q)
     n = len(model.bodies)
     Ic = [_spatial_inertia(b) for b in model.bodies]
     for i in range(n - 1, -1, -1):
@@ -122,8 +137,9 @@ def _gravity_forces(B, model, q):
 
 @register("forward_dynamics", ("q", "v", "tau"), _nq3, ("qdd",))
 def _forward_dynamics(B, model, q, v, tau):
-    M = B.matrix(crba_list(B, model, q), model.nq)
-    h = rnea_list(B, model, q, v, [0.0] * model.nq)
+    fk = forward_pass(B, model, q, v, [0.0] * model.nq, 0.0)
+    M = B.matrix(crba_list(B, model, q, fk), model.nq)
+    h = rnea_list(B, model, q, v, [0.0] * model.nq, fk=fk)
     return B.solve_spd(M, B.vector([t - hh for t, hh in zip(tau, h)]), model.dof_parent)
 
 

@@ -232,9 +232,9 @@ def _rda(B, model, contacts, xi, xid, tau, anchors):
     q = _positions(B, rc, xi, anchors)
     v = _velocities(B, rc, q, xi, xid)
     # step 2: the Contact Algorithm (eq. 9-10)
-    M = B.matrix(crba_list(B, model, q), model.nq)
-    h = rnea_list(B, model, q, v, [0.0] * model.nq)
-    fk = forward_pass(B, model, q, v, [0.0] * model.nq, 0.0)
+    fk = forward_pass(B, model, q, v, [0.0] * model.nq, 0.0)  # shared by M, h, J and J̇v
+    M = B.matrix(crba_list(B, model, q, fk), model.nq)
+    h = rnea_list(B, model, q, v, [0.0] * model.nq, fk=fk)
     cols = world_columns(model, fk)
     rows, bias = [], []
     for name in contacts:
