@@ -266,7 +266,10 @@ def _simulation(ctx: Context) -> StageOutput:
         ctx.progress(k, len(cases), label)
         nat = natural_oscillation(p)
         t0 = time.perf_counter()
-        r = simulate(p, duration=T, knee=knee)
+        # the knee-cap gaits are sensitive (hundreds of switches; trajectories from rtol 1e-9 and
+        # 1e-11 part after ~2 s, their statistics agree from 1e-10 on): integrate them tighter
+        tol = {} if knee == "off" else {"rtol": 1e-10, "atol": 1e-12}
+        r = simulate(p, duration=T, knee=knee, **tol)
         s = summarize(r, nat.omega_n)
         results[label] = r
         raw[label] = {**s, "wall_time_s": time.perf_counter() - t0}
@@ -310,12 +313,16 @@ def _simulation(ctx: Context) -> StageOutput:
         f"the model diverges (a link passes 90°) at t = {pr['t_end']:.3f} s. With the restoring sign on the "
         f"shank entry only (eq. 3's layout) it still diverges, at t = {rs['t_end']:.2f} s: a torque on one absolute "
         "angle is not a joint torque and pumps energy. As a joint torque (−F_n on the shank, +F_n on the thigh; "
-        f"the default 'restoring') the knee stays nearly straight (max hyperextension {rc['max_hyperextension']:.3f} rad "
-        f"with μ = 0.5), the gait runs {100 * rc['relative_frequency_error']:+.1f} % faster than ω_n, and the undamped "
+        f"the default 'restoring') the knee cap cuts the hyperextension to at most {rc['max_hyperextension']:.3f} rad "
+        f"with μ = 0.5 (below 0.02 rad for the first seconds, larger as the amplitude grows from "
+        f"{np.max(rc['amplitude_first_half']):.2f} to {np.max(rc['amplitude_second_half']):.2f} rad despite the damping), the gait runs {100 * rc['relative_frequency_error']:+.1f} % faster than ω_n, and the undamped "
         "model " + (f"grows and diverges at t = {r0['t_end']:.2f} s (the switched, non-conservative contact torque "
                     "does net work on the altered gait)" if r0['status'] == 'diverged' else
                     f"stays bounded over the simulated {r0['t_end']:.1f} s (peak |q| {np.max(r0['amplitude_first_half']):.2f} "
-                    f"→ {np.max(r0['amplitude_second_half']):.2f} rad)") + ". The describing-function model therefore "
+                    f"→ {np.max(r0['amplitude_second_half']):.2f} rad)") + ". With the knee cap the motion is sensitive "
+        "to the integration tolerance after a few seconds (hundreds of relay switches), so only its statistics "
+        "(frequency, amplitude, hyperextension) are reported, at rtol 1e-10 where they have converged. "
+        "The describing-function model therefore "
         "omits T_k, as the paper's β_n = 0.61 implies: with the relay's describing function added to N "
         f"({'; '.join(df_notes)}) nothing near β = 0.61 survives."
     )
