@@ -41,7 +41,10 @@ def run_command(args: argparse.Namespace) -> int:
     pipelines = load_pipelines()
     if args.only and args.only in pipelines.missing:
         raise InputError(f"--only {args.only}: pipeline gaitforge.reproduce.{args.only} is not available")
-    previous = signal.signal(signal.SIGTERM, _terminate)
+    try:
+        previous = signal.signal(signal.SIGTERM, _terminate)
+    except ValueError:  # not the main thread: leave signals alone
+        previous = None
     try:
         summary = run(
             pipelines.stages,
@@ -54,7 +57,8 @@ def run_command(args: argparse.Namespace) -> int:
             pipeline_errors=[e for e in pipelines.errors if not args.only or e.paper == args.only],
         )
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
     counts: dict[str, int] = {}
     for r in summary.results:
