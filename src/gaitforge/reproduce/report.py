@@ -15,6 +15,7 @@ import base64
 import csv
 import datetime as _dt
 import html
+import math
 import re
 from pathlib import Path
 from typing import Iterable
@@ -278,6 +279,8 @@ def _csv_table(path: Path) -> str:
         for cell in row:
             try:
                 v = float(cell)
+                if not math.isfinite(v):
+                    raise ValueError(cell)  # shown as text; NaN cannot be sorted
                 shown = fmt_number(int(v) if re.fullmatch(r"-?\d+", cell) else v)
                 cells.append(f'<td data-v="{v!r}" title="{_E(cell)}">{_E(shown)}</td>')
             except ValueError:
