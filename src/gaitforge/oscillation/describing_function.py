@@ -14,9 +14,9 @@ or the optimum).
 from __future__ import annotations
 
 import numpy as np
-from scipy import integrate, special
+from scipy import integrate, optimize, special
 
-from .models import contact_coordinates, contact_force, contact_torque
+from .models import contact_coordinates, contact_force, contact_torque, foot_height
 from .params import Params, TwoLinkParams
 
 DEFAULT_SAMPLES = 2048
@@ -69,7 +69,7 @@ def contact_fundamental_quad(p: Params, qhat) -> np.ndarray:
     """``T̂_c`` by adaptive quadrature over the stance window (independent route to the FFT).
 
     Integrates ``(1/π) ∫ T(θ) e^{-jθ} dθ`` with ``scipy.integrate.quad`` on sub-intervals cut at
-    the switch instants of ``c(q')`` and at the edges of the contact zone, found numerically.
+    the switch instants of ``c(q')`` and at the edges of the contact zone, located by ``brentq``.
     """
     qhat = np.asarray(qhat, dtype=complex)
     out = np.zeros(qhat.size, dtype=complex)
@@ -78,32 +78,30 @@ def contact_fundamental_quad(p: Params, qhat) -> np.ndarray:
         rot = np.exp(1j * theta)
         return np.real(qhat * rot), np.real(1j * qhat * rot)
 
+    grid = np.linspace(0, 2 * np.pi, 721)
     for i, j in contact_coordinates(p):
-        # breakpoints: zero crossings of q_i' and of h - eps l, located on a fine grid + brentq
-        def kinks(theta):
-            q, v = qv(theta)
-            from .models import foot_height
 
+        def kinks(theta, i=i, j=j):
+            q, v = qv(theta)
             return v[i], foot_height(p, q[i], q[j]) - p.eps * p.l
 
-        grid = np.linspace(0, 2 * np.pi, 721)
         vals = np.array([kinks(t) for t in grid])
         cuts = [0.0, 2 * np.pi]
-        from scipy.optimize import brentq
-
         for col in range(2):
             s = vals[:, col]
             for a in np.nonzero(np.sign(s[:-1]) * np.sign(s[1:]) < 0)[0]:
-                cuts.append(brentq(lambda t: kinks(t)[col], grid[a], grid[a + 1], xtol=1e-14))
+                cuts.append(optimize.brentq(lambda t, col=col: kinks(t)[col], grid[a], grid[a + 1], xtol=1e-14))
         cuts = np.unique(cuts)
 
-        def torque_i(theta):
+        def torque_i(theta, i=i):
             q, v = qv(theta)
             return contact_torque(p, q, v)[i]
 
-        re = sum(integrate.quad(lambda t: torque_i(t) * np.cos(t), a, b, epsabs=1e-12, epsrel=1e-12)[0] for a, b in zip(cuts[:-1], cuts[1:]))
-        im = sum(integrate.quad(lambda t: torque_i(t) * np.sin(t), a, b, epsabs=1e-12, epsrel=1e-12)[0] for a, b in zip(cuts[:-1], cuts[1:]))
-        out[i] = (re - 1j * im) / np.pi
+        def piecewise(weight):
+            return sum(integrate.quad(lambda t: torque_i(t) * weight(t), a, b, epsabs=1e-12, epsrel=1e-12)[0]
+                       for a, b in zip(cuts[:-1], cuts[1:]))
+
+        out[i] = (piecewise(np.cos) - 1j * piecewise(np.sin)) / np.pi
     return out
 
 
