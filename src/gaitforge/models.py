@@ -47,7 +47,9 @@ def _apply(params, overrides: dict):
                 v = float(v)
             except (TypeError, ValueError):
                 raise InputError(f"model parameter {k} must be a number, got {v!r}") from None
-            if not v > 0 and k != "torso_com":
+            if k == "gravity" and not v >= 0:
+                raise InputError(f"model parameter gravity must be non-negative, got {v!r}")
+            if not v > 0 and k not in ("torso_com", "gravity"):
                 raise InputError(f"model parameter {k} must be positive, got {v!r}")
             overrides[k] = v
     return replace(params, **overrides)

@@ -157,3 +157,39 @@ def test_every_public_function_gives_the_same_numbers_through_sx_and_mx():
             assert isinstance(expr, kind), name
             got = np.array(ca.Function("f", [qs, vs, us], [expr])(q, v, u))
             assert np.abs(got.reshape(ref.shape) - ref).max() < 1e-10 * (1 + np.abs(ref).max()), (name, kind)
+
+
+def random_tree(seed: int, n_bodies: int = 6):
+    """A random planar tree: branching, revolute/prismatic/fixed joints, offsets and angles."""
+    rng = np.random.default_rng(seed)
+    b = ModelBuilder(f"random{seed}", gravity=9.81)
+    b.floating_base("b0", mass=rng.uniform(1, 5), com=tuple(rng.uniform(-0.3, 0.3, 2)), inertia=rng.uniform(0.05, 0.5))
+    for i in range(1, n_bodies):
+        kind = ["revolute", "revolute", "prismatic", "fixed"][rng.integers(4)]
+        coords = () if kind == "fixed" else (f"c{i}",)
+        b.body(f"b{i}", f"b{rng.integers(i)}", kind, coords, mass=rng.uniform(0.5, 3), com=tuple(rng.uniform(-0.3, 0.3, 2)),
+               inertia=rng.uniform(0.01, 0.3), position=tuple(rng.uniform(-0.5, 0.5, 2)), angle=rng.uniform(-1, 1),
+               axis=tuple(rng.uniform(-1, 1, 2)), actuated=kind != "fixed")
+    b.contact("tip", f"b{n_bodies - 1}", tuple(rng.uniform(-0.5, 0.5, 2)))
+    return b.build()
+
+
+@pytest.mark.parametrize("seed", [1, 3])  # both have prismatic and fixed joints; 3 has a body below a fixed one
+def test_random_trees_match_sympy_lagrange(seed):
+    # Generality: any tree the builder accepts gets the same algorithms (prismatic and fixed
+    # joints, joint offsets and angles, branching); checked against the sympy derivation.
+    from mb_lagrange import derive
+
+    model = random_tree(seed)
+    fM, fh = derive(model)
+    rng = np.random.default_rng(seed)
+    for _ in range(N_STATES):
+        q, v = random_state(model, rng)
+        assert np.abs(np.asarray(fM(q), float) - mb.mass_matrix(model, q)).max() < 1e-9
+        assert np.abs(np.asarray(fh(q, v), float).ravel() - mb.bias_forces(model, q, v)).max() < 1e-9
+    tau = rng.normal(size=model.nq)
+    assert np.abs(mb.aba(model, q, v, tau) - mb.forward_dynamics(model, q, v, tau)).max() < 1e-9
+    qdd, _ = mb.constrained_dynamics(model, q, v, tau, ["tip"])
+    assert np.abs(mb.contact_jacobian(model, q, ["tip"]) @ qdd + mb.contact_bias(model, q, v, ["tip"])).max() < 1e-10
+    vp, _ = mb.impact_map(model, q, v, ["tip"])
+    assert np.abs(mb.contact_velocities(model, q, vp, ["tip"])).max() < 1e-12
