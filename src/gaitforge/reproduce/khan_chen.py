@@ -93,6 +93,14 @@ def _table_iii(ctx: Context) -> StageOutput:
                    remark="not reproduced: near the optimum the cost is fixed by k_o, ω_n and the mode shape; see text"),
     ]
     rel4 = nominal4.cost_torque / MIN_COST_PAPER["four-link"] - 1
+    # which four-link amplitude would give the paper's 90.11? (one explanation among several)
+    from scipy.optimize import brentq
+
+    from ..oscillation.optimal_gait import optimal_gait
+    from ..oscillation.params import FourLinkParams
+
+    alpha_90 = brentq(lambda a: optimal_gait(FourLinkParams(alpha=a), samples=_samples(ctx)).cost
+                      - MIN_COST_PAPER["four-link"], 0.789, 1.5, xtol=1e-4)
     text = (
         "Table III: natural frequency (eq. 5) and optimal frequencies (eq. 6–13, μ = 0.5) for both objectives. "
         "ω_n were calibration targets (fitted); the optimal ω_o are predictions. The continuous optimum "
@@ -102,15 +110,17 @@ def _table_iii(ctx: Context) -> StageOutput:
         f"Minimum input-torque cost: two-link {nominal2.cost_torque:.2f} (Nm)² (paper 18.79, fitted — it fixes α), "
         f"four-link {nominal4.cost_torque:.2f} (Nm)² vs the paper's 90.11 ({100 * rel4:+.0f} %). At the optimum "
         "û ≈ jωμJz, so the cost ≈ ½ω²μ²‖Jz‖² is set by ω_n, μ, α = 0.789 and the inertia, which Table III "
-        "already pins down; no layout that reproduces the frequencies gives 90.11. A factor of about 1.55 "
-        "(e.g. a cost without the ½ of Lemma 7.1 on part of the vector, or a different α) would explain it, "
-        "but the text cannot settle it, so we report the discrepancy rather than tune to it."
+        "already pins down; neither layout we provide (point masses, uniform rods) reproduces both the frequencies "
+        "and 90.11 (rods give 106 but miss β_n and ω_n). A factor of "
+        f"{MIN_COST_PAPER['four-link'] / nominal4.cost_torque:.2f} would explain it: e.g. an amplitude "
+        f"α = {alpha_90:.3f} rad instead of Table IV's 0.789 gives 90.11, as would a different ½ in the "
+        "bookkeeping; the text cannot settle which, so we report the discrepancy rather than tune to it."
     )
     table = Table("khan_chen_table3", "Table III: natural vs optimal frequency (rad/s), paper vs gaitforge",
                   ["model", "k_o", "ω_n paper", "ω_n ours", "ω_o torque paper", "ω_o torque ours", "grid",
                    "ω_o rate paper", "ω_o rate ours", "grid", "β_n", "β_o"], trows)
     return StageOutput(tables=[table], comparisons=comps, text=text,
-                       raw={"rows": [dataclasses.asdict(r) for r in rows]})
+                       raw={"rows": [dataclasses.asdict(r) for r in rows], "alpha_for_90_11": alpha_90})
 
 
 # --------------------------------------------------------------------------- Tables IV-V
