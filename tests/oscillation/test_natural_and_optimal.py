@@ -152,3 +152,20 @@ def test_knee_relay_in_the_describing_function_destroys_beta_061():
     # printed sign: the only fixed point has the thigh swinging twice the shank
     nat = natural_oscillation(p, knee_sign=+1.0)
     assert nat.beta_n > 1.5
+
+
+def test_objective_from_filter_matches_builtin_rate_and_optimises():
+    """Lemma 7.1 route: F(s) = [0, sI], Phi = I is Table II's torque rate."""
+    p = FourLinkParams()
+    n = 4
+    rate = Objective.from_filter("rate", lambda s, n: np.hstack([np.zeros((n, n)), s * np.eye(n)]), np.eye(n),
+                                 trivial_at_zero=True)
+    prob = GaitProblem.of(p)
+    for w, b in [(4.0, 0.5), (13.6, 0.61)]:
+        assert gait_cost(prob, rate, w, b) == pytest.approx(gait_cost(prob, TORQUE_RATE, w, b), rel=1e-12)
+    g_custom = optimal_gait(p, rate, beta_grid=10)
+    g_builtin = optimal_gait(p, "torque-rate", beta_grid=10)
+    assert g_custom.omega_o == pytest.approx(g_builtin.omega_o, rel=1e-6)
+    assert g_custom.beta_o == pytest.approx(g_builtin.beta_o, abs=1e-5)
+    with pytest.raises(InputError):
+        Objective.from_filter("bad", lambda s, n: np.eye(2 * n), np.array([[0, 1], [0, 0]]))

@@ -35,6 +35,23 @@ class Objective:
     Pi: Callable[[float, int], np.ndarray]
     trivial_at_zero: bool = False
 
+    @classmethod
+    def from_filter(cls, name: str, F: Callable[[complex, int], np.ndarray], Phi, trivial_at_zero: bool = False):
+        """``Π(jω) = F(-jω)ᵀ Φ F(jω)`` from a transfer matrix ``F(s, n)`` acting on ``[q; u]`` (Lemma 7.1).
+
+        >>> rate = Objective.from_filter("rate", lambda s, n: np.hstack([np.zeros((n, n)), s * np.eye(n)]), np.eye(2))
+        >>> np.real(np.diag(rate.Pi(3.0, 2))).tolist()
+        [0.0, 0.0, 9.0, 9.0]
+        """
+        Phi = np.asarray(Phi, dtype=complex)
+        if not np.allclose(Phi, Phi.conj().T):
+            raise InputError(f"objective {name}: Phi must be Hermitian")
+
+        def Pi(omega: float, n: int) -> np.ndarray:
+            return np.asarray(F(-1j * omega, n)).T @ Phi @ np.asarray(F(1j * omega, n))
+
+        return cls(name, Pi, trivial_at_zero)
+
 
 def _torque_pi(omega: float, n: int) -> np.ndarray:
     Pi = np.zeros((2 * n, 2 * n), dtype=complex)
