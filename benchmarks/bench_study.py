@@ -35,6 +35,13 @@ def _cpu_seconds() -> float:
     return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
 
 
+def _autogroup() -> bool:
+    try:
+        return Path("/proc/sys/kernel/sched_autogroup_enabled").read_text().strip() == "1"
+    except OSError:
+        return False
+
+
 def _one_sweep(workers: int, fn=FN, specs=SPECS) -> tuple[float, float, list]:
     folder = Path(tempfile.mkdtemp(prefix="bench-study-"))
     try:
@@ -71,6 +78,11 @@ def main() -> None:
         ["workers", "median_s", "per_point_ms", "cpu_s", "cores_obtained", "runs_s"],
     )
     print(f"speed-up workers=2 over workers=1: {med[1] / med[2]:.2f}x (results identical)")
+    if _autogroup() and os.getloadavg()[0] > 1.5:
+        # The kernel shares CPU per session, not per process: while other sessions keep the
+        # machine busy, this whole sweep gets one session's share however many workers it has.
+        print("note: sched_autogroup is on and the machine is loaded; cores_obtained shows the "
+              "session's CPU share, which extra workers cannot raise")
     # The fixed price of a process pool: two spawned workers importing NumPy/SciPy/gaitforge.
     startup = statistics.median(_one_sweep(2, CHEAP, ["omega=1:2:2"])[0] for _ in range(REPEAT))
     print(f"fixed cost of starting 2 workers (2 trivial points): {startup:.2f} s")
