@@ -159,3 +159,23 @@ def test_cli_bad_input_exits_2(capsys):
     assert main(["walk", "--speed", "-1"]) == 2
     assert main(["walk", "--set", "no_such_bound=1"]) == 2
     assert "error" in capsys.readouterr().err
+
+
+def test_reduced_and_full_formulations_agree():
+    # Two transcriptions of the same optimal control problem: the paper's reduced dynamics
+    # (polar hip, IK stance leg, no drift) and full coordinates with implicit, Baumgarte-
+    # stabilised contact. Both discretise with Hermite-Simpson on the (10, 4) mesh but in
+    # different states, so their optima differ by discretisation error only: measured 0.1 %
+    # at 12 m/min; 1 % would flag a modelling difference (a wrong impact, a missing constraint).
+    from gaitforge.walking.continuation import as_guess
+    from gaitforge.walking.gait import nlp_for
+
+    full = multistart(GaitProblem(speed=12.0, liftoff=False), max_starts=1)
+    pr = GaitProblem(speed=12.0, liftoff=False, formulation="reduced")
+    g, p = as_guess(full)
+    red = nlp_for(pr).solve(pr, g, p)
+    assert full.success and red.success
+    assert red.cost_per_m == pytest.approx(full.cost_per_m, rel=0.01)
+    assert red.step_length == pytest.approx(full.step_length, rel=0.05)
+    assert red.contact_drift < 1e-9          # reduced coordinates hold the contact exactly
+    assert red.resim_error < MAX_RESIM

@@ -138,7 +138,8 @@ def cmd_sweep(args) -> int:
 
 def _common(p):
     p.add_argument("--nodes", type=int, default=None, help="intervals in single support (double: 40%%)")
-    p.add_argument("--formulation", choices=("full", "reduced"), default="full")
+    p.add_argument("--formulation", choices=("full", "reduced", "full-explicit", "reduced-cartesian"), default="full",
+                   help="transcription (default full: full coordinates, implicit contact dynamics)")
     add_set_flag(p)
     add_output_flags(p)
     p.add_argument("--save", metavar="FILE", help="write the result as JSON (atomically)")

@@ -9,6 +9,7 @@ kinematics for stick figures through :mod:`gaitforge.multibody`.
 from __future__ import annotations
 
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from ..walking.sweep import case_label
@@ -202,7 +203,8 @@ def write_walk_gif(sol, path, steps: int = 2, fps: int = 20) -> None:
             ax.set_ylim(-0.05, 1.9)
             ax.set_aspect("equal")
             ax.set_title(f"{sol.problem.speed:g} m/min, {sol.problem.case}", fontsize=8)
-            fig.canvas.draw()
-            buf = np.asarray(fig.canvas.buffer_rgba())
+            canvas = FigureCanvasAgg(fig)
+            canvas.draw()
+            buf = np.asarray(canvas.buffer_rgba())
             frames.append(Image.fromarray(buf[:, :, :3].copy()))
     frames[0].save(path, format="GIF", save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0)

@@ -18,7 +18,7 @@ PAPER = "hardt"
 
 
 def _speeds(quick: bool):
-    return (6.0, 12.0, 24.0, 40.0, 60.0) if quick else tuple(float(v) for v in np.linspace(6, 60, 15).round(2))
+    return (6.0, 12.0, 25.0, 50.0) if quick else tuple(float(v) for v in np.linspace(6, 60, 15).round(2))
 
 
 def _nodes(quick: bool):
@@ -31,7 +31,7 @@ def _sweep_cached(quick: bool):
     from ..walking.sweep import sweep
 
     return sweep(GaitProblem(nodes=_nodes(quick)), _speeds(quick), nodes=_nodes(quick),
-                 mesh_tol=None if quick else 0.01, progress=_PROGRESS[0])
+                 mesh_tol=None if quick else 0.01, progress=_PROGRESS[0], backward=not quick)
 
 
 _PROGRESS = [None]
@@ -126,7 +126,11 @@ def _run_gaits(ctx: Context) -> StageOutput:
             j = int(np.argmin(np.abs(v - speed)))
             neighbour = res.gaits[c][j]
             pr = GaitProblem(speed=speed, liftoff=c[0], ankle=c[1], nodes=_nodes(ctx.quick))
-            sol = multistart(pr, _nodes(ctx.quick), neighbours=(neighbour,) if neighbour else (), max_starts=2)
+            if neighbour is not None and neighbour.success and abs(v[j] - speed) < 1e-9:
+                sol = neighbour          # the sweep solved (and verified) this very gait
+            else:
+                sol = multistart(pr, _nodes(ctx.quick), neighbours=(neighbour,) if neighbour else (),
+                                 max_starts=1 if neighbour is not None and neighbour.success else 2)
             picked[(speed, c)] = sol
             done += 1
             ctx.progress(done, 8, f"gait {speed:g} m/min {case_label(*c)}")
@@ -167,11 +171,12 @@ def _run_sensitivity(ctx: Context) -> StageOutput:
     from ..walking.problem import GaitProblem
 
     if ctx.quick:
-        values, speeds = (0.99, 0.998), (6.0, 12.0, 24.0, 40.0)
+        values, speeds = (0.99, 0.998), (6.0, 12.0, 25.0)
     else:
         values, speeds = (0.99, 0.995, 0.998, 0.999, 1.0), (4.0, 6.0, 9.0, 12.0, 16.0, 20.0, 25.0, 30.0, 40.0)
     base = GaitProblem(liftoff=False, nodes=_nodes(ctx.quick))
-    study = sensitivity(base, values, speeds, progress=ctx.progress)
+    study = sensitivity(base, values, speeds, progress=ctx.progress, backward=not ctx.quick,
+                        starts=1 if ctx.quick else 2)
     rows, comps = [], []
     for val, (v, c, st) in study.items():
         m = interior_minimum(v, c)

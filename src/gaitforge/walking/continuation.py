@@ -45,15 +45,19 @@ def _better(a: GaitSolution | None, b: GaitSolution) -> GaitSolution:
     return a if a is not None else b
 
 
-def starts_for(problem: GaitProblem, nodes, neighbours=()):
-    """Initial guesses to try: neighbouring solutions first, then default guesses."""
+def starts_for(problem: GaitProblem, nodes, neighbours=(), nlp=None):
+    """Initial guesses ``(guess, p, w0)`` to try: neighbouring solutions first (their decision
+    vector itself when solved on the same transcription), then default guesses."""
     out = []
     for sol in neighbours:
         if sol is not None and sol.success:
+            if nlp is not None and nlp.same_structure(sol) and problem.step_length is None:
+                out.append((None, None, sol.w))
+                continue
             g, p = as_guess(sol, nodes)
             p1 = problem.step_length if problem.step_length is not None else p[0]
             # carry the neighbour's shape at its step length but the target's timing
-            out.append((g, (p1, p[1])))
+            out.append((g, (p1, p[1]), None))
     base = default_step_length(problem)
     factors = (1.0,) if problem.step_length is not None else (1.0, 0.6, 1.5)
     impulses = (0.0, 3.0) if problem.liftoff else (0.0,)
@@ -67,7 +71,7 @@ def starts_for(problem: GaitProblem, nodes, neighbours=()):
                 g = walking_guess(problem.speed_si, p1, nodes, b.r_max, b.single_support_fraction)
             except Exception:
                 continue
-            out.append((g, (p1, imp)))
+            out.append((g, (p1, imp), None))
     return out
 
 
@@ -77,20 +81,19 @@ def multistart(problem: GaitProblem, nodes=None, neighbours=(), max_starts=None,
     nodes = tuple(nodes or problem.nodes)
     nlp = nlp_for(problem, nodes, solver)
     best = None
-    starts = starts_for(problem, nodes, neighbours)
+    starts = starts_for(problem, nodes, neighbours, nlp)
     if max_starts:
         starts = starts[:max_starts]
     total_time, total_iter = 0.0, 0
-    for g, p in starts:
-        sol = nlp.solve(problem, g, p, verify=False)
+    for g, p, w0 in starts:
+        sol = nlp.solve(problem, g, p, verify=False, w0=w0)
         total_time += sol.solve_time_s
         total_iter += sol.iterations
         best = _better(best, sol)
         if stop_on_first and best.success:
             break
     if best.success and verify:
-        g, p = as_guess(best, nodes)
-        best = nlp.solve(problem, g, p, verify=True)  # polish + verify (a few iterations)
+        best = nlp.verify(best)
     return best
 
 

@@ -99,7 +99,7 @@ def ankle_effect(res, liftoff: bool = False) -> np.ndarray:
 
 def sensitivity(base: GaitProblem, values: Sequence[float], speeds: Sequence[float],
                 apply: Callable[[GaitProblem, float], GaitProblem] | None = None,
-                progress=None) -> dict:
+                progress=None, backward: bool = True, starts: int = 2) -> dict:
     """Energy curve ``{value: (speeds, costs, steps)}`` for each value of a modelling choice.
 
     ``apply(problem, value)`` returns the modified problem; the default sets ``bounds.r_max``.
@@ -115,14 +115,14 @@ def sensitivity(base: GaitProblem, values: Sequence[float], speeds: Sequence[flo
         best = [None] * len(prob)
         prev = None
         for i, pr in enumerate(prob):
-            sol = multistart(pr, neighbours=(prev,) if prev else (), max_starts=2, verify=False)
+            sol = multistart(pr, neighbours=(prev,) if prev else (), max_starts=starts, verify=False)
             best[i] = sol
             prev = sol if sol.success else prev
             done += 1
             if progress:
                 progress(done, total, f"{val} @ {pr.speed:g} m/min")
         prev = None
-        for i in reversed(range(len(prob))):
+        for i in reversed(range(len(prob)) if backward else ()):
             if prev is not None:
                 sol = multistart(prob[i], neighbours=(prev,), max_starts=1, verify=False)
                 if sol.success and (not best[i].success or sol.cost_per_m < best[i].cost_per_m):

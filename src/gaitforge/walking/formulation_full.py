@@ -252,7 +252,7 @@ class FullFormulation:
         return out
 
     # ------------------------------------------------------------------ conversions
-    def to_full(self, xs, us):
+    def to_full(self, xs, us, p=None):
         """Per-phase ``(q, v, u6)`` arrays: u6 = (h1, k1, h2, k2, ankle1, ankle2)."""
         out = []
         for x, u in zip(xs, us):

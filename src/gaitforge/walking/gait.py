@@ -61,6 +61,7 @@ class GaitSolution:
     mesh_converged: bool | None = None
     mesh_history: tuple = ()
     w: np.ndarray = field(default=None, repr=False)
+    static: np.ndarray = field(default=None, repr=False)
 
     def summary(self) -> dict:
         """The JSON-able summary the CLI prints (keys fixed by the issue)."""
@@ -84,10 +85,17 @@ def _model():
 
 
 def formulation_class(name: str):
+    """The formulation class for a :data:`~.problem.FORMULATIONS` name."""
+    import functools
+
     if name == "full":
         return FullFormulation
+    if name == "full-explicit":
+        return functools.partial(FullFormulation, implicit=False)
     from .formulation_reduced import ReducedFormulation
 
+    if name == "reduced-cartesian":
+        return functools.partial(ReducedFormulation, hip_coordinates="cartesian")
     return ReducedFormulation
 
 
@@ -120,11 +128,26 @@ class WalkingNLP:
         ubw[1] = (b.impulse_max if problem.liftoff else 0.0) / 5.0
         return lbw, ubw
 
-    def solve(self, problem: GaitProblem, guess_phases, p_guess, verify=True) -> GaitSolution:
-        """Solve from a full-coordinate guess ``[(q, v, u6), (q, v, u6)]`` and ``(p1, p2)``."""
-        p0 = np.array([p_guess[0], p_guess[1] if problem.liftoff else 0.0])
-        xs, us, zs = self.form.from_full(guess_phases, p0)
-        w0 = self.tr.pack(p0, xs, us, zs)
+    def same_structure(self, sol: GaitSolution) -> bool:
+        """Whether ``sol`` was solved on this very transcription (its ``w`` can warm-start us)."""
+        pr = sol.problem
+        return (sol.w is not None and len(sol.w) == self.tr.n_w and sol.nodes == self.nodes
+                and pr.ankle == self.problem.ankle and pr.formulation == self.problem.formulation
+                and pr.bounds == self.problem.bounds and pr.impulse_weight == self.problem.impulse_weight)
+
+    def solve(self, problem: GaitProblem, guess_phases=None, p_guess=None, verify=True, w0=None) -> GaitSolution:
+        """Solve from a full-coordinate guess ``[(q, v, u6), (q, v, u6)]`` and ``(p1, p2)``, or
+        from a scaled decision vector ``w0`` of this transcription (a warm start)."""
+        if w0 is None:
+            p0 = np.array([p_guess[0], p_guess[1] if problem.liftoff else 0.0])
+            xs, us, zs = self.form.from_full(guess_phases, p0)
+            w0 = self.tr.pack(p0, xs, us, zs)
+        else:
+            w0 = np.array(w0, float)
+            p0 = w0[:2] * self.tr.p_scale
+            if not problem.liftoff:
+                w0[1] = 0.0
+            self.form.from_full([], p0)  # lets a formulation record the step length
         v = problem.speed_si
         J0 = self.tr.cost(w0, [v, 1.0])
         s = np.array([v, max(COST_SCALE_FLOOR, abs(J0) if np.isfinite(J0) else 1e3)])
@@ -137,10 +160,22 @@ class WalkingNLP:
             self.tr.lbw, self.tr.ubw = saved, saved_u
         return self._finish(problem, res, s, verify)
 
+    def verify(self, sol: GaitSolution) -> GaitSolution:
+        """Add the interval-by-interval re-simulation error to a solution of this transcription."""
+        import dataclasses
+
+        if not sol.success or np.isfinite(sol.resim_error):
+            return sol
+        p, xs, us = self.tr.unpack(sol.w)
+        fns = self.form.numeric_rhs(p, sol.static)
+        times = [ph.t - sol.phases[0].t[0] for ph in sol.phases]
+        times[1] = times[1] - times[1][0]
+        return dataclasses.replace(sol, resim_error=resimulate(fns, times, xs, us).max_error)
+
     def _finish(self, problem, res, s, verify):
         p = res.p
         xs, us = res.x, res.u
-        full = self.form.to_full(xs, us)
+        full = self.form.to_full(xs, us, p)
         forces = self.form.contact_forces(xs, us, p, s, res.z) if np.all(np.isfinite(res.w)) else [
             np.full((len(x), 2), np.nan) for x in xs]
         T1 = res.times[0][-1]
@@ -152,11 +187,11 @@ class WalkingNLP:
             fns = self.form.numeric_rhs(p, s)
             resim = resimulate(fns, res.times, xs, us).max_error
         return GaitSolution(
-            problem=problem, formulation=self.form.name, nodes=self.nodes, success=res.success,
+            problem=problem, formulation=problem.formulation, nodes=self.nodes, success=res.success,
             status=res.status, iterations=res.iterations, solve_time_s=res.solve_time_s,
             cost_per_m=res.objective, step_length=float(p[0]), impulse=float(p[1]),
             step_time=float(p[0] / problem.speed_si), max_violation=max(res.max_violation, drift),
-            contact_drift=drift, resim_error=resim, phases=phases, w=res.w)
+            contact_drift=drift, resim_error=resim, phases=phases, w=res.w, static=np.asarray(s, float))
 
 
 def contact_drift(model, phases, step_length) -> float:

@@ -14,6 +14,12 @@ from dataclasses import dataclass, field, replace
 
 from ..errors import InputError
 
+FORMULATIONS = ("full", "reduced", "full-explicit", "reduced-cartesian")
+"""``full`` (default): full coordinates, implicit contact dynamics; ``reduced``: the paper's
+polar-hip reduced dynamics; ``full-explicit``: full coordinates with the contact algorithm
+inlined (for the benchmark); ``reduced-cartesian``: reduced dynamics with a Cartesian hip and
+the leg-length bound as a nonlinear inequality (to test whether the polar box is critical)."""
+
 LEG_LENGTH = 1.0
 """Thigh + shank length of the Table 1 model (0.50 m + 0.50 m)."""
 
@@ -128,8 +134,9 @@ class GaitProblem:
     nodes : tuple of int
         Intervals in single and double support (the paper's 13 grid points are (7, 4)
         intervals; our default is finer because Hermite–Simpson costs settle there).
-    formulation : {"full", "reduced"}
-        Full coordinates with contact constraints, or the paper's reduced polar dynamics.
+    formulation : str
+        One of :data:`FORMULATIONS`: full coordinates with contact constraints (default), or
+        the paper's reduced polar dynamics, or two benchmark variants.
     impulse_weight : float
         Weight of p2**2 in the cost (eq. 5 uses 1 in SI units).
     bounds : WalkingBounds
@@ -148,8 +155,8 @@ class GaitProblem:
         b = self.bounds
         if not (math.isfinite(self.speed) and self.speed > 0):
             raise InputError(f"speed must be a positive number of m/min, got {self.speed}")
-        if self.formulation not in ("full", "reduced"):
-            raise InputError(f"formulation must be 'full' or 'reduced', got {self.formulation!r}")
+        if self.formulation not in FORMULATIONS:
+            raise InputError(f"formulation must be one of {', '.join(FORMULATIONS)}, got {self.formulation!r}")
         if len(self.nodes) != 2 or min(self.nodes) < 1:
             raise InputError(f"nodes must be two positive interval counts, got {self.nodes}")
         if not (math.isfinite(self.impulse_weight) and self.impulse_weight >= 0):

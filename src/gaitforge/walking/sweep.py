@@ -1,7 +1,8 @@
 """Sweeps over average speed for the four cases of section 6 of Hardt et al. (seed ``003``).
 
 Energy objectives have several local optima at higher speeds (NOTES), so every case is swept
-upward and then downward, each point started from its neighbour in that direction (and, for the
+outward from a speed near 15 m/min (up, then down) and again downward from the top, each
+point started from its neighbour in that direction (and, for the
 liftoff cases, also from the neighbour with an impulse, and from the no-liftoff gait at the same
 speed), keeping the cheapest verified solution. After the sweep every kept gait is re-solved on a
 1.5x finer mesh; the point is *mesh-converged* when the cost moved by less than ``mesh_tol``.
@@ -23,6 +24,9 @@ from .problem import GaitProblem
 
 CASES = ((False, False), (False, True), (True, False), (True, True))
 """(liftoff, ankle) for the four cases, in the order the continuation needs them."""
+
+ANCHOR_SPEED = 15.0
+"""The sweep starts here (m/min): the default guess converges in few iterations near it."""
 
 DEFAULT_SPEEDS = tuple(float(v) for v in np.linspace(6.0, 60.0, 15).round(2))
 
@@ -69,8 +73,11 @@ def _pick(a, b):
 
 
 def sweep(base: GaitProblem, speeds: Sequence[float] = DEFAULT_SPEEDS, cases=CASES, nodes=None,
-          mesh_tol: float | None = 0.01, progress: Callable[[int, int, str], None] | None = None) -> SweepResult:
-    """Sweep ``speeds`` (m/min) for ``cases`` = (liftoff, ankle) pairs with free step length."""
+          mesh_tol: float | None = 0.01, progress: Callable[[int, int, str], None] | None = None,
+          backward: bool = True) -> SweepResult:
+    """Sweep ``speeds`` (m/min) for ``cases`` = (liftoff, ankle) pairs with free step length.
+
+    ``backward=False`` skips the downward pass (quicker, may keep a worse local optimum)."""
     t0 = time.perf_counter()
     nodes = tuple(nodes or base.nodes)
     speeds = tuple(float(v) for v in speeds)
@@ -83,16 +90,29 @@ def sweep(base: GaitProblem, speeds: Sequence[float] = DEFAULT_SPEEDS, cases=CAS
         best: list = [None] * len(speeds)
         # seeds from already-swept cases at the same speed (no-liftoff -> liftoff, no ankle -> ankle)
         seeds = [[gaits[c][i] for c in gaits if (c[0] <= liftoff and c[1] <= ankle)] for i in range(len(speeds))]
+        # first pass: outward from the speed nearest ANCHOR_SPEED (where the default guess
+        # converges fastest), up to the top, then down to the bottom, each from its neighbour
+        a = int(np.argmin(np.abs(np.array(speeds) - ANCHOR_SPEED)))
+        order = list(range(a, len(speeds))) + list(range(a - 1, -1, -1))
         prev = None
-        for i, pr in enumerate(prob):
+        for i in order:
+            pr = prob[i]
+            if i == a - 1:
+                prev = best[a] if best[a] is not None and best[a].success else None
             neigh = [prev] + [s for s in seeds[i] if s is not None]
             neigh = [n for n in neigh if n is not None and n.success]
             if neigh:
                 sol = multistart(pr, nodes, neighbours=neigh, max_starts=len(neigh), verify=False)
                 solves += len(neigh)
                 if liftoff:
-                    g, p = as_guess(neigh[0], nodes)
-                    kick = nlp_for(pr, nodes).solve(pr, g, (p[0], max(p[1], 3.0)), verify=False)
+                    nlp = nlp_for(pr, nodes)
+                    if nlp.same_structure(neigh[0]):
+                        w0 = neigh[0].w.copy()
+                        w0[1] = max(w0[1], 3.0 / nlp.tr.p_scale[1])
+                        kick = nlp.solve(pr, w0=w0, verify=False)
+                    else:
+                        g, p = as_guess(neigh[0], nodes)
+                        kick = nlp.solve(pr, g, (p[0], max(p[1], 3.0)), verify=False)
                     solves += 1
                     sol = _pick(sol, kick)
             else:
@@ -103,19 +123,43 @@ def sweep(base: GaitProblem, speeds: Sequence[float] = DEFAULT_SPEEDS, cases=CAS
             best[i] = sol
             prev = sol if sol.success else prev
         prev = None
-        for i in reversed(range(len(speeds))):
+        for i in reversed(range(len(speeds)) if backward else ()):
             if prev is not None:
                 sol = multistart(prob[i], nodes, neighbours=(prev,), max_starts=1, verify=False)
                 solves += 1
                 best[i] = _pick(best[i], sol)
             prev = best[i] if best[i] is not None and best[i].success else prev
+        gaits[(liftoff, ankle)] = best
+    # cross-seeding: where another case found a cheaper gait at the same speed, start from it
+    # (ankle torques dropped) — this is how the liftoff-impulse branch reaches the cases whose
+    # own continuation stayed on the zero-impulse branch
+    for c in cases:
+        for i, v in enumerate(speeds):
+            mine = gaits[c][i]
+            for other in cases:
+                g = gaits[other][i]
+                if other == c or g is None or not g.success or (other[0] and not c[0]):
+                    continue
+                if mine is not None and mine.success and g.cost_per_m >= mine.cost_per_m:
+                    continue
+                pr = base.with_(speed=v, liftoff=c[0], ankle=c[1], step_length=None)
+                nlp = nlp_for(pr, nodes)
+                if nlp.same_structure(g):
+                    sol = nlp.solve(pr, w0=g.w, verify=False)
+                else:
+                    guess, p = as_guess(g, nodes)
+                    sol = nlp.solve(pr, guess, p, verify=False)
+                solves += 1
+                mine = _pick(mine, sol)
+            gaits[c][i] = mine
+    for liftoff, ankle in cases:
+        prob = [base.with_(speed=v, liftoff=liftoff, ankle=ankle, step_length=None) for v in speeds]
+        best = gaits[(liftoff, ankle)]
         # verify and mesh-check the kept gaits
         for i, pr in enumerate(prob):
             g = best[i]
             if g is not None and g.success:
-                guess, p = as_guess(g, nodes)
-                g = nlp_for(pr, nodes).solve(pr, guess, p, verify=True)
-                solves += 1
+                g = nlp_for(pr, nodes).verify(g)
                 if mesh_tol is not None and g.success:
                     fine = finer(nodes, 1.5)
                     guess, p = as_guess(g, fine)
