@@ -1,0 +1,56 @@
+"""Translate a multibody file's ``[bounds]`` and ``[walking]`` into the walking problem's terms.
+
+The walking transcription (Hardt et al., seed 003, section 3.5) has symmetric per-joint-kind
+bounds (``WalkingBounds.hip_torque``, ``knee_min``, ...) on the five-link coordinate names
+``phi, h1, k1, h2, k2`` (and ``a1, a2`` for ankles). This maps a file's per-coordinate bounds
+onto those fields; a bound the walking problem cannot express is refused in one line rather
+than silently dropped.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ..errors import InputError
+from .multibody_file import MultibodyDescription
+
+_TORQUE = {"h1": "hip_torque", "h2": "hip_torque", "k1": "knee_torque", "k2": "knee_torque",
+           "a1": "ankle_torque", "a2": "ankle_torque"}
+_RANGE = {"h1": "hip", "h2": "hip", "k1": "knee", "k2": "knee", "phi": "torso"}
+PROBLEM_KEYS = ("speed", "step_length", "liftoff", "ankle")
+"""``[walking]`` keys that belong to the gait problem, not to its bounds."""
+
+
+def walking_bound_overrides(desc: MultibodyDescription, source: str = "model") -> dict[str, Any]:
+    """``WalkingBounds`` field values implied by ``desc`` (to merge under ``--set`` overrides).
+
+    >>> from gaitforge.modelfile import Bounds, MultibodyDescription
+    >>> from gaitforge.models import five_link
+    >>> d = MultibodyDescription(five_link(), Bounds({"h1": 150.0, "h2": 150.0}, {"k1": (-2.0, 0.0)}),
+    ...                          {"friction": 0.6, "speed": 20.0})
+    >>> walking_bound_overrides(d)
+    {'hip_torque': 150.0, 'knee_min': -2.0, 'knee_max': 0.0, 'friction': 0.6}
+    """
+    out: dict[str, Any] = {}
+
+    def put(key, value, origin):
+        if key in out and out[key] != value:
+            raise InputError(f"{source}: {origin}: the walking problem bounds both legs alike "
+                             f"({key}); give the same value for both")
+        out[key] = value
+
+    for coord, value in desc.bounds.torque.items():
+        if coord not in _TORQUE:
+            raise InputError(f"{source}: bounds.torque.{coord}: the walking problem has no torque bound "
+                             f"for {coord!r} (it knows {', '.join(sorted(set(_TORQUE)))})")
+        put(_TORQUE[coord], value, f"bounds.torque.{coord}")
+    for coord, (lo, hi) in desc.bounds.range.items():
+        if coord not in _RANGE:
+            raise InputError(f"{source}: bounds.range.{coord}: the walking problem has no range for "
+                             f"{coord!r} (it knows {', '.join(sorted(set(_RANGE)))})")
+        put(f"{_RANGE[coord]}_min", lo, f"bounds.range.{coord}")
+        put(f"{_RANGE[coord]}_max", hi, f"bounds.range.{coord}")
+    for key, value in desc.walking.items():
+        if key not in PROBLEM_KEYS:
+            out[key] = value
+    return out
