@@ -17,11 +17,12 @@ from ._common import add_output_flags, add_set_flag, emit, parse_overrides
 
 
 def _params(args, extra=None):
-    from ..oscillation.params import as_dict, make_params
+    from ..modelfile import load_oscillation_params  # a built-in name or a .toml model file
+    from ..oscillation.params import as_dict
 
     overrides = parse_overrides(args.overrides)
     overrides.update(extra or {})
-    p = make_params(args.model, overrides)
+    p = load_oscillation_params(args.model, overrides)
     return p, as_dict(p)
 
 
