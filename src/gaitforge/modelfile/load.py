@@ -181,6 +181,8 @@ def load_model(spec: str, overrides: Mapping[str, Any] | None = None) -> Params 
 
 def load_oscillation_params(spec: str, overrides: Mapping[str, Any] | None = None) -> Params:
     """:func:`load_model` for the Khan & Chen commands: refuses a multibody model in one line."""
+    if isinstance(spec, str) and not is_model_file(spec) and _builtin_key(spec) is None:
+        raise InputError(f"unknown model {spec!r} (choose {' or '.join(OSC_MODELS)}, or an oscillation .toml model file)")
     out = load_model(spec, overrides)
     if not isinstance(out, (TwoLinkParams, FourLinkParams)):
         raise InputError(f"{spec}: is a multibody model; this command needs an oscillation model "
@@ -194,6 +196,9 @@ def resolve_multibody_model(spec: str, overrides: Mapping[str, Any] | None = Non
     >>> resolve_multibody_model("five_link").model.nq
     7
     """
+    if isinstance(spec, str) and not is_model_file(spec) and _builtin_key(spec) is None:
+        raise InputError(f"unknown model {spec!r} (choose five_link, compass_gait, seven_link, "
+                         "or a multibody .toml model file)")
     out = load_model(spec, overrides)
     if not isinstance(out, MultibodyDescription):
         raise InputError(f"{spec}: is an oscillation model; this command needs a multibody model "

@@ -86,3 +86,34 @@ def key_value(key: str, value: Any, comment: str | None = None, width: int = 0) 
     if comment:
         line = f"{line.ljust(width)}  # {comment}"
     return line
+
+
+def dumps(doc: Mapping[str, Any]) -> str:
+    """A whole document: top-level values, then ``[table]`` sections (sub-tables inline) and
+    ``[[array]]`` sections for lists of tables.
+
+    >>> print(dumps({"model": {"name": "a"}, "body": [{"mass": 1.0}, {"mass": 2.0}]}), end="")
+    [model]
+    name = "a"
+    <BLANKLINE>
+    [[body]]
+    mass = 1.0
+    <BLANKLINE>
+    [[body]]
+    mass = 2.0
+    """
+    head, sections = [], []
+    for key, value in doc.items():
+        if isinstance(value, Mapping):
+            sections.append(f"[{format_key(key)}]")
+            sections += [key_value(k, v) for k, v in value.items()]
+            sections.append("")
+        elif isinstance(value, (list, tuple)) and value and all(isinstance(v, Mapping) for v in value):
+            for item in value:
+                sections.append(f"[[{format_key(key)}]]")
+                sections += [key_value(k, v) for k, v in item.items()]
+                sections.append("")
+        else:
+            head.append(key_value(key, value))
+    lines = head + ([""] if head and sections else []) + sections
+    return "\n".join(lines).rstrip("\n") + "\n"
