@@ -286,7 +286,8 @@ def _csv_table(path: Path) -> str:
             except ValueError:
                 cells.append(f"<td>{_E(cell)}</td>")
         body.append("<tr>" + "".join(cells) + "</tr>")
-    return f'<table class="data sortable"><thead><tr>{head}</tr></thead><tbody>{"".join(body)}</tbody></table>'
+    table = f'<table class="data sortable"><thead><tr>{head}</tr></thead><tbody>{"".join(body)}</tbody></table>'
+    return f'<div class="scroll">{table}</div>'
 
 
 def _data_uri(path: Path, mime: str) -> str:
@@ -306,7 +307,9 @@ table{border-collapse:collapse;margin:.6rem 0;font-size:.9rem}
 th,td{border:1px solid #d5dbe2;padding:.25rem .5rem;text-align:left;vertical-align:top}
 th{background:#eef2f6}table.sortable th{cursor:pointer;user-select:none}
 table.sortable th.asc::after{content:" \\25B2"}table.sortable th.desc::after{content:" \\25BC"}
-td[data-v]{text-align:right;font-variant-numeric:tabular-nums}
+td[data-v]{text-align:right;font-variant-numeric:tabular-nums;white-space:nowrap}
+.scroll{max-width:100%;max-height:32rem;overflow:auto;margin:.6rem 0}.scroll table{margin:0}
+.scroll thead th{position:sticky;top:0}
 td.ok{background:#e5f5e8}td.bad{background:#fbe7e5}td.rel{white-space:nowrap}
 td.stagecell{font-size:.8rem;max-width:13rem}
 .filters button{font:inherit;font-size:.85rem;margin:0 .3rem .3rem 0;padding:.1rem .6rem;border:1px solid #9fb2c8;border-radius:4px;background:#fff;cursor:pointer}
