@@ -171,12 +171,12 @@ def _run_sensitivity(ctx: Context) -> StageOutput:
     from ..walking.problem import GaitProblem
 
     if ctx.quick:
-        values, speeds = (0.99, 0.998), (6.0, 12.0, 25.0)
+        values, speeds = (0.99, 0.999), (6.0, 12.0, 25.0)
     else:
-        values, speeds = (0.99, 0.995, 0.998, 0.999, 1.0), (4.0, 6.0, 9.0, 12.0, 16.0, 20.0, 25.0, 30.0, 40.0)
+        values, speeds = (0.99, 0.995, 0.998, 0.999, 1.0), (4.0, 6.0, 9.0, 12.0, 16.0, 20.0, 30.0, 40.0)
     base = GaitProblem(liftoff=False, nodes=_nodes(ctx.quick))
     study = sensitivity(base, values, speeds, progress=ctx.progress, backward=not ctx.quick,
-                        starts=1 if ctx.quick else 2)
+                        starts=1)
     rows, comps = [], []
     for val, (v, c, st) in study.items():
         m = interior_minimum(v, c)

@@ -70,7 +70,7 @@ class WalkingBounds:
     hip_max: float = 1.6
     torso_min: float = -0.8
     torso_max: float = 0.8
-    r_max: float = 0.998
+    r_max: float = 0.999
     r_min: float = 0.55
     theta_max: float = 0.9
     friction: float = 0.8

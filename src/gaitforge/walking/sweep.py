@@ -83,7 +83,7 @@ def sweep(base: GaitProblem, speeds: Sequence[float] = DEFAULT_SPEEDS, cases=CAS
     speeds = tuple(float(v) for v in speeds)
     gaits: dict = {}
     solves = 0
-    total = len(cases) * len(speeds)
+    total = 2 * len(cases) * len(speeds)   # search, then verify + mesh check, per point
     done = 0
     for liftoff, ankle in cases:
         prob = [base.with_(speed=v, liftoff=liftoff, ankle=ankle, step_length=None) for v in speeds]
@@ -122,6 +122,9 @@ def sweep(base: GaitProblem, speeds: Sequence[float] = DEFAULT_SPEEDS, cases=CAS
                 solves += 2 if liftoff else 1
             best[i] = sol
             prev = sol if sol.success else prev
+            done += 1
+            if progress is not None:
+                progress(done, total, f"search {case_label(liftoff, ankle)} {pr.speed:g} m/min")
         prev = None
         for i in reversed(range(len(speeds)) if backward else ()):
             if prev is not None:
