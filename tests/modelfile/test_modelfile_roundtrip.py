@@ -194,3 +194,14 @@ def test_family_mismatch_is_one_line():
 def test_loads_model_names_its_source():
     with pytest.raises(InputError, match=r"^paste: malformed TOML: .*line 1, column"):
         loads_model("[model\n", "paste")
+
+
+def test_require_walkable():
+    from gaitforge.modelfile import require_walkable
+
+    require_walkable(resolve_multibody_model("examples/five_link.toml"))
+    require_walkable(resolve_multibody_model("five_link", {"torso_mass": 25.0, "thigh_radius": 0.1}))
+    with pytest.raises(InputError, match=r"^s\.toml: the walking problem needs the five-link kinematics: bodies"):
+        require_walkable(resolve_multibody_model("seven_link"), "s.toml")
+    with pytest.raises(InputError, match=r"body 'shank1' must hang from 'thigh1' by an actuated revolute joint"):
+        require_walkable(resolve_multibody_model("five_link", {"thigh_length": 0.6}))

@@ -19,10 +19,10 @@ from .load import (
     resolve_multibody_model,
 )
 from .multibody_file import WALKING_KEYS, Bounds, MultibodyDescription
-from .walking_hints import walking_bound_overrides
+from .walking_hints import require_walkable, walking_bound_overrides
 
 __all__ = [
     "Bounds", "BuiltinModel", "MultibodyDescription", "WALKING_KEYS", "builtin_models", "dump_model",
     "example_path", "is_model_file", "load_model", "load_oscillation_params", "loads_model",
-    "resolve_multibody_model", "walking_bound_overrides",
+    "require_walkable", "resolve_multibody_model", "walking_bound_overrides",
 ]

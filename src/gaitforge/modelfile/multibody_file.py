@@ -218,7 +218,7 @@ def _read_bounds(doc, coords, actuated, src) -> Bounds:
     return Bounds(torque, ranges)
 
 
-def _read_walking(doc, contacts, src) -> dict[str, Any]:
+def _read_walking(doc, src) -> dict[str, Any]:
     table = src.table(doc.get("walking", {}), "[walking]")
     src.keys(table, tuple(WALKING_KEYS), "[walking]")
     out: dict[str, Any] = {}
@@ -324,7 +324,7 @@ def read(doc: Mapping[str, Any], src: Source) -> MultibodyDescription:
     except InputError as exc:  # a rule of the model itself that the file checks above missed
         src.fail("[model]", str(exc))
     return MultibodyDescription(model, _read_bounds(doc, coords, model.actuated_names, src),
-                                _read_walking(doc, model.contact_names, src), description)
+                                _read_walking(doc, src), description)
 
 
 def _body_lines(b: Body) -> list[str]:

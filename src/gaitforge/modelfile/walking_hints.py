@@ -54,3 +54,36 @@ def walking_bound_overrides(desc: MultibodyDescription, source: str = "model") -
         if key not in PROBLEM_KEYS:
             out[key] = value
     return out
+
+
+def require_walkable(desc: MultibodyDescription, source: str = "model") -> None:
+    """Refuse, in one line, a model the walking transcription cannot handle.
+
+    The transcription (``gaitforge.walking``) is written for the kinematics of the five-link
+    biped: coordinates ``phi, x, y, h1, k1, h2, k2``, actuated hips and knees, 0.5 m thighs and
+    shanks (its polar leg bound and inverse kinematics, eq. 14-16, assume them) and point feet
+    ``foot1``, ``foot2`` at the shank tips. Masses, centres of mass, inertias and gravity are
+    free: the walking problem reads them from the model.
+
+    >>> from gaitforge.modelfile import load_model
+    >>> require_walkable(load_model("five_link", {"torso_mass": 30}))
+    >>> require_walkable(load_model("compass_gait"), "cg.toml")
+    Traceback (most recent call last):
+    ...
+    gaitforge.errors.InputError: cg.toml: the walking problem needs the five-link kinematics: bodies torso, thigh1, shank1, thigh2, shank2 (this model has leg1, hip, leg2)
+    """
+    from ..models import five_link
+
+    ref, m = five_link(), desc.model
+    lead = f"{source}: the walking problem needs the five-link kinematics"
+    if m.body_names != ref.body_names:
+        raise InputError(f"{lead}: bodies {', '.join(ref.body_names)} (this model has {', '.join(m.body_names)})")
+    for b, r in zip(m.bodies, ref.bodies):
+        if (b.parent, b.joint) != (r.parent, r.joint):
+            raise InputError(f"{lead}: body {b.name!r} must hang from {r.parent or 'world'!r} by "
+                             f"{'an actuated' if r.joint.actuated else 'a'} {r.joint.type} joint "
+                             f"({', '.join(r.joint.coordinates)}) at {r.joint.position} with angle {r.joint.angle}")
+    for name in ("foot1", "foot2"):
+        want = ref.contact(name)
+        if name not in m.contact_names or m.contact(name) != want:
+            raise InputError(f"{lead}: contact point {name!r} on body {want.body!r} at {want.position}")
