@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import InputError
+
 from .params import FourLinkParams, Params, TwoLinkParams
 
 
@@ -56,6 +58,28 @@ def linear_matrices(p: Params) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     >>> J.tolist(), K.tolist(), G.tolist()
     ([[1.0, 0.0], [0.0, 1.0]], [[50.0, -50.0], [-50.0, 50.0]], [[19.6, 0.0], [0.0, 19.6]])
     """
+    try:
+        J, K, G = _linear_matrices(p)
+    except OverflowError:
+        raise InputError(f"{p.name}: parameters overflow the linearised matrices (a length or mass far out of scale)") from None
+    return _checked(p, J, K, G)
+
+
+def _checked(p: Params, J, K, G):
+    """Refuse matrices eq. 5 cannot use: non-finite entries, or a J that is not numerically
+    positive definite (a mass or length so small that the inertia is lost to round-off)."""
+    if not (np.all(np.isfinite(J)) and np.all(np.isfinite(K)) and np.all(np.isfinite(G))):
+        raise InputError(f"{p.name}: parameters give non-finite linearised matrices (a length or mass far out of scale)")
+    eig = np.linalg.eigvalsh(J)
+    if not eig[0] > 1e-12 * eig[-1]:
+        raise InputError(
+            f"{p.name}: the inertia matrix J is singular (condition number above 1e12); "
+            "a mass, length or b is too small compared with the others"
+        )
+    return J, K, G
+
+
+def _linear_matrices(p: Params):
     g = gravity(p)
     if isinstance(p, TwoLinkParams):
         c, I_own = (p.l / 2, 0.0) if p.mass_layout == "point" else (p.l / 2, p.m * p.l**2 / 12)
