@@ -145,9 +145,9 @@ def test_generated_files_and_command_lines_never_crash():
     counts = {"cases": 0, 0: 0, 1: 0, 2: 0}
     folder = tempfile.TemporaryDirectory()
 
-    # Derandomised by default so that CI runs one fixed set of 600 cases (a random run may find
-    # the known natural_oscillation crashes of test_known_crashes.py, which are not about input
-    # handling); GAITFORGE_PROPERTY_RANDOM=1 and GAITFORGE_PROPERTY_EXAMPLES=N hunt further.
+    # Derandomised by default so that CI runs one fixed, reproducible set of 600 cases;
+    # GAITFORGE_PROPERTY_RANDOM=1 and GAITFORGE_PROPERTY_EXAMPLES=N hunt further (such a hunt
+    # found the natural_oscillation crashes now kept in test_known_crashes.py).
     @settings(max_examples=int(os.environ.get("GAITFORGE_PROPERTY_EXAMPLES", 600)), deadline=None, database=None,
               derandomize=not os.environ.get("GAITFORGE_PROPERTY_RANDOM"),
               suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
