@@ -175,7 +175,7 @@ def test_walking_bound_overrides_of_five_link_example():
     out = walking_bound_overrides(d, "five_link.toml")
     assert out == {"hip_torque": 200.0, "knee_torque": 200.0, "torso_min": -0.8, "torso_max": 0.8,
                    "hip_min": -1.6, "hip_max": 1.6, "knee_min": -2.5, "knee_max": 0.0,
-                   "friction": 0.8, "r_max": 0.998}
+                   "friction": 0.8}
     from gaitforge.walking.problem import WalkingBounds
     WalkingBounds(**out)  # every key is a field the walking problem accepts
     with pytest.raises(InputError, match="bounds.range.a1: the walking problem has no range"):
