@@ -19,8 +19,18 @@ from .. import __version__
 from ..errors import GaitforgeError
 
 
+class _OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line (``gaitforge CMD: error: ...``), exit 2.
+
+    Sub-parsers inherit the class, so every command's bad flags get the same single line.
+    """
+
+    def error(self, message: str):  # noqa: D401 - argparse's hook
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _OneLineParser(
         prog="gaitforge",
         description="Natural-oscillation and optimal gaits for biped robots.",
     )
@@ -48,6 +58,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         return int(args.func(args) or 0)
+    except BrokenPipeError:  # output piped into `head` and closed: not an error of ours
+        sys.stderr.close()
+        return 0
     except GaitforgeError as exc:
         print(f"gaitforge {args.command}: error: {exc}", file=sys.stderr)
         return exc.exit_code
