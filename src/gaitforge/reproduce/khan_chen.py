@@ -8,7 +8,6 @@ torque options) and Figure 5 (time-lapse PNG + GIF). ``ctx.quick`` coarsens ever
 from __future__ import annotations
 
 import dataclasses
-import time
 
 import numpy as np
 
@@ -25,7 +24,6 @@ def _samples(ctx: Context) -> int:
 def _calibration(ctx: Context) -> StageOutput:
     from ..oscillation import calibration as cal
 
-    t0 = time.perf_counter()
     ctx.progress(0, 2, "least-squares fit")
     c = cal.fit()
     ctx.progress(1, 2, "length profile")
@@ -56,8 +54,7 @@ def _calibration(ctx: Context) -> StageOutput:
         f"The fit gives m = {c.values['m']:.3f} kg, m1 = {c.values['m1']:.3f} kg, εl = {100 * c.values['eps']:.2f} cm, "
         f"α = {c.values['alpha_two']:.3f} rad with l held at 1 m: the targets leave *l* undetermined (the length "
         "profile shows every residual under 0.3 % for l between 0.9 and 1.0 m), so the round value is held. "
-        "These fitted numbers are **not predictions**; everything else below is computed with them held fixed. "
-        f"Fit time {time.perf_counter() - t0:.1f} s (including the profile)."
+        "These fitted numbers are **not predictions**; everything else below is computed with them held fixed."
     )
     return StageOutput(tables=tables, comparisons=comps, text=text,
                        raw={"values": c.values, "model": c.model, "residuals": c.residuals, "status": c.status,
@@ -275,14 +272,13 @@ def _simulation(ctx: Context) -> StageOutput:
     for k, (label, p, knee, T) in enumerate(cases):
         ctx.progress(k, len(cases), label)
         nat = natural_oscillation(p)
-        t0 = time.perf_counter()
         # the knee-cap gaits are sensitive (hundreds of switches; trajectories from rtol 1e-9 and
         # 1e-11 part after ~2 s, their statistics agree from 1e-10 on): integrate them tighter
         tol = {} if knee == "off" else {"rtol": 1e-10, "atol": 1e-12}
         r = simulate(p, duration=T, knee=knee, **tol)
         s = summarize(r, nat.omega_n)
         results[label] = r
-        raw[label] = {**s, "wall_time_s": time.perf_counter() - t0}
+        raw[label] = s  # no wall times here: the runner records durations, results stay deterministic
         rows.append([label, knee, r.status, r.t_end, s.get("omega_dominant"), nat.omega_n, s.get("relative_frequency_error"),
                      float(np.max(s["amplitude_first_half"])), float(np.max(s["amplitude_second_half"])),
                      s.get("max_hyperextension"), r.n_switches])
