@@ -34,7 +34,7 @@ UNITS = {
     "b": "m, hip to thigh mass (four-link)",
     "eps": "1, maximum spring compression as a fraction of l",
     "gamma": "N/m, ground contact stiffness",
-    "mu": "1, damping factor",
+    "mu": "1/s, Rayleigh damping factor (D = mu J)",
     "F_n": "N, knee-cap force (four-link)",
     "k_o": "N m/rad, joint spring stiffness",
     "g_o": "m/s^2, half the gravity (g = 2 g_o)",
