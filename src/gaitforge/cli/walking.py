@@ -48,7 +48,8 @@ def _render_walk(d):
         return f"FAILED: {d['status']} after {d['iterations']} iterations ({d['solve_time_s']:.2f} s)"
     lines = [
         f"gait at {d['speed_m_per_min']:g} m/min ({d['case']}, {d['formulation']} coordinates)",
-        f"  status            {d['status']} ({d['iterations']} iterations, {d['solve_time_s']:.3f} s)",
+        f"  status            {d['status']} ({d['iterations']} iterations, {d['solve_time_s']:.3f} s on the final mesh; "
+        f"{d['total_iterations']} iterations, {d['total_solve_time_s']:.3f} s over all starts and meshes)",
         f"  cost per metre    {d['cost_per_m']:.6g} N^2 m s  (mesh {d['nodes']}, "
         f"{'mesh-converged' if d['mesh_converged'] else 'NOT mesh-converged'})",
         f"  step length       {d['step_length']:.4f} m",

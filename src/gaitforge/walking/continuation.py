@@ -10,6 +10,8 @@ since the impulse branch is only found from a nonzero impulse, NOTES) and the be
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from .gait import GaitSolution, nlp_for
@@ -86,6 +88,14 @@ def multistart(problem: GaitProblem, nodes=None, neighbours=(), max_starts=None,
         starts = starts[:max_starts]
     total_time, total_iter = 0.0, 0
     for g, p, w0 in starts:
+        if w0 is None and not problem.liftoff:
+            # a cold start converges far faster with the impulse free (measured at 13.7 m/min:
+            # 44 instead of 423 iterations); its optimum then warm-starts the impulse-free problem
+            relaxed = nlp.solve(problem.with_(liftoff=True), g, p, verify=False)
+            total_time += relaxed.solve_time_s
+            total_iter += relaxed.iterations
+            if relaxed.success:
+                g, p, w0 = None, None, relaxed.w
         sol = nlp.solve(problem, g, p, verify=False, w0=w0)
         total_time += sol.solve_time_s
         total_iter += sol.iterations
@@ -94,7 +104,7 @@ def multistart(problem: GaitProblem, nodes=None, neighbours=(), max_starts=None,
             break
     if best.success and verify:
         best = nlp.verify(best)
-    return best
+    return dataclasses.replace(best, total_solve_time_s=total_time, total_iterations=total_iter)
 
 
 def continuation(problem: GaitProblem, nodes=None, steps: int = 4) -> GaitSolution:
@@ -104,12 +114,27 @@ def continuation(problem: GaitProblem, nodes=None, steps: int = 4) -> GaitSoluti
                      verify=False)
     if not sol.success:
         return sol
+    t, it = sol.total_solve_time_s, sol.total_iterations
     for v in np.linspace(EASY_SPEED, problem.speed, steps + 1)[1:]:
         target = problem.with_(speed=float(v))
         sol = multistart(target, nodes, neighbours=(sol,), max_starts=1, verify=False)
+        t, it = t + sol.total_solve_time_s, it + sol.total_iterations
         if not sol.success:
-            return sol
-    return multistart(problem, nodes, neighbours=(sol,), max_starts=None)
+            return dataclasses.replace(sol, total_solve_time_s=t, total_iterations=it)
+    sol = multistart(problem, nodes, neighbours=(sol,), max_starts=1)
+    return dataclasses.replace(sol, total_solve_time_s=t + sol.total_solve_time_s,
+                               total_iterations=it + sol.total_iterations)
+
+
+def impulse_branch_start(problem: GaitProblem, nodes):
+    """One solve from a long-step, strong-impulse guess (None if the guess is impossible)."""
+    b = problem.bounds
+    p1 = min(2.0 * default_step_length(problem), 0.7, problem.speed_si * b.step_time_max)
+    try:
+        g = walking_guess(problem.speed_si, p1, nodes, b.r_max, b.single_support_fraction)
+    except Exception:
+        return None
+    return nlp_for(problem, nodes).solve(problem, g, (p1, 12.0), verify=False)
 
 
 def solve_gait(problem: GaitProblem, mesh_tol: float | None = 0.01, max_levels: int = 3,
@@ -119,22 +144,39 @@ def solve_gait(problem: GaitProblem, mesh_tol: float | None = 0.01, max_levels: 
     With ``mesh_tol`` the mesh is refined (x1.5 intervals) until the cost changes by less than
     ``mesh_tol``; the result records its mesh history and whether it converged.
     """
-    import dataclasses
-
     sol = multistart(problem, problem.nodes, solver=solver, max_starts=2)
-    # continuation helps a start that wandered off (iteration limit, restoration failure); a
-    # problem IPOPT proved locally infeasible from every start is reported as such at once
-    if not sol.success and "Infeasible" not in sol.status:
-        sol = continuation(problem, problem.nodes)
+    t_total, it_total = sol.total_solve_time_s, sol.total_iterations
+    if problem.liftoff and problem.step_length is None:
+        # the impulse branch (long steps, strong push) is a separate local optimum
+        s2 = impulse_branch_start(problem, problem.nodes)
+        if s2 is not None:
+            t_total += s2.solve_time_s
+            it_total += s2.iterations
+            sol = _better(sol, s2)
+    # continuation in speed from an easy gait: finds the lower branch far from 12 m/min, and
+    # rescues a start that wandered off (iteration limit, restoration failure); a problem IPOPT
+    # proved locally infeasible from every start is reported as such at once
+    if "Infeasible" not in sol.status and (not sol.success or abs(problem.speed - EASY_SPEED) > 5.0):
+        steps = int(np.ceil(abs(problem.speed - EASY_SPEED) / 4.0))
+        c = continuation(problem, problem.nodes, steps=max(1, steps))
+        t_total += c.total_solve_time_s or c.solve_time_s
+        it_total += c.total_iterations or c.iterations
+        sol = _better(sol, c)
+    if sol.success and not np.isfinite(sol.resim_error):
+        sol = nlp_for(problem, problem.nodes, solver).verify(sol)
+    sol = dataclasses.replace(sol, total_solve_time_s=t_total, total_iterations=it_total)
     if not sol.success or mesh_tol is None:
         return sol
     history = [(sol.nodes[0], sol.nodes[1], sol.cost_per_m)]
     converged = False
     current = sol
+    total_t, total_it = sol.total_solve_time_s or sol.solve_time_s, sol.total_iterations or sol.iterations
     for _ in range(max_levels - 1):
         nodes = finer(current.nodes, 1.5)
         g, p = as_guess(current, nodes)
         nxt = nlp_for(problem, nodes, solver).solve(problem, g, p, verify=True)
+        total_t += nxt.solve_time_s
+        total_it += nxt.iterations
         if not nxt.success:
             break
         history.append((nodes[0], nodes[1], nxt.cost_per_m))
@@ -144,8 +186,4 @@ def solve_gait(problem: GaitProblem, mesh_tol: float | None = 0.01, max_levels: 
             converged = True
             break
     return dataclasses.replace(current, mesh_converged=converged, mesh_history=tuple(history),
-                               solve_time_s=sum_time(sol, current))
-
-
-def sum_time(first: GaitSolution, last: GaitSolution) -> float:
-    return float(last.solve_time_s)
+                               total_solve_time_s=total_t, total_iterations=total_it)

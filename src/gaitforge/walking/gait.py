@@ -62,6 +62,9 @@ class GaitSolution:
     mesh_history: tuple = ()
     w: np.ndarray = field(default=None, repr=False)
     static: np.ndarray = field(default=None, repr=False)
+    total_solve_time_s: float | None = None
+    """IPOPT time summed over every start, relaxation and mesh level that led here."""
+    total_iterations: int | None = None
 
     def summary(self) -> dict:
         """The JSON-able summary the CLI prints (keys fixed by the issue)."""
@@ -69,6 +72,7 @@ class GaitSolution:
             "status": self.status, "success": self.success, "speed_m_per_min": self.problem.speed,
             "case": self.problem.case, "formulation": self.formulation, "nodes": list(self.nodes),
             "iterations": self.iterations, "solve_time_s": self.solve_time_s,
+            "total_iterations": self.total_iterations, "total_solve_time_s": self.total_solve_time_s,
             "cost_per_m": self.cost_per_m if self.success else None,
             "step_length": self.step_length, "step_time": self.step_time, "impulse": self.impulse,
             "max_violation": self.max_violation, "contact_drift": self.contact_drift,

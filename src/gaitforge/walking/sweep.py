@@ -17,7 +17,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from .continuation import as_guess, multistart
+from .continuation import as_guess, impulse_branch_start, multistart
 from .gait import GaitSolution, nlp_for
 from .mesh import finer
 from .problem import GaitProblem
@@ -120,6 +120,13 @@ def sweep(base: GaitProblem, speeds: Sequence[float] = DEFAULT_SPEEDS, cases=CAS
             if sol is None or not sol.success:
                 sol = _pick(sol, multistart(pr, nodes, max_starts=2 if liftoff else 1, verify=False))
                 solves += 2 if liftoff else 1
+            if liftoff and i == len(speeds) - 1:
+                # the impulse branch (long steps, strong push) is a separate local optimum that
+                # continuation from slow gaits never reaches: one long-step, strong-impulse start
+                # at the top speed; the downward pass then carries it as far as it is cheaper
+                kick = impulse_branch_start(pr, nodes)
+                solves += 1
+                sol = _pick(sol, kick)
             best[i] = sol
             prev = sol if sol.success else prev
             done += 1
