@@ -95,10 +95,12 @@ def sweep(base: GaitProblem, speeds: Sequence[float] = DEFAULT_SPEEDS, cases=CAS
         a = int(np.argmin(np.abs(np.array(speeds) - ANCHOR_SPEED)))
         order = list(range(a, len(speeds))) + list(range(a - 1, -1, -1))
         prev = None
+        chain = None     # the impulse branch, followed by continuation even where it is not the best
         for i in order:
             pr = prob[i]
             if i == a - 1:
                 prev = best[a] if best[a] is not None and best[a].success else None
+                chain = None
             neigh = [prev] + [s for s in seeds[i] if s is not None]
             neigh = [n for n in neigh if n is not None and n.success]
             if neigh:
@@ -106,15 +108,17 @@ def sweep(base: GaitProblem, speeds: Sequence[float] = DEFAULT_SPEEDS, cases=CAS
                 solves += len(neigh)
                 if liftoff:
                     nlp = nlp_for(pr, nodes)
-                    if nlp.same_structure(neigh[0]):
-                        w0 = neigh[0].w.copy()
+                    src = chain if chain is not None else neigh[0]
+                    if nlp.same_structure(src):
+                        w0 = src.w.copy()
                         w0[1] = max(w0[1], 3.0 / nlp.tr.p_scale[1])
                         kick = nlp.solve(pr, w0=w0, verify=False)
                     else:
-                        g, p = as_guess(neigh[0], nodes)
+                        g, p = as_guess(src, nodes)
                         kick = nlp.solve(pr, g, (p[0], max(p[1], 3.0)), verify=False)
                     solves += 1
                     sol = _pick(sol, kick)
+                    chain = kick if kick.success and kick.impulse > 0.5 else None
             else:
                 sol = None
             if sol is None or not sol.success:
