@@ -193,8 +193,10 @@ class FullFormulation:
             if self.implicit:
                 fi, res = _implicit(self.model, self.problem.ankle, double)
                 nzc = 2 * nc
-                extra = dict(nz=NQ + nzc, z_lb=[-200.0] * NQ + [-5000.0] * nzc,
-                             z_ub=[200.0] * NQ + [5000.0] * nzc, z_scale=[10.0] * NQ + [400.0] * nzc,
+                # loose boxes on accelerations and forces, for numerical safety only: a bound of
+                # 200 rad/s^2 was active at 40 m/min (swing knee right after liftoff) and cost 13 %
+                extra = dict(nz=NQ + nzc, z_lb=[-5000.0] * NQ + [-50000.0] * nzc,
+                             z_ub=[5000.0] * NQ + [50000.0] * nzc, z_scale=[10.0] * NQ + [400.0] * nzc,
                              residual=res, dynamics=fi,
                              path=lambda x, u, p, s, z, nc=nc: _friction(z[NQ:] / 400.0, mu, nc))
             specs.append(PhaseSpec(
@@ -277,7 +279,7 @@ class FullFormulation:
                 for xk, uk in zip(x, u):
                     qdd, f = F(xk[:NQ], xk[NQ:], uk, cref)
                     z.append(np.concatenate([np.asarray(qdd).ravel(), np.asarray(f).ravel()]))
-                zs.append(np.clip(np.array(z), -4000, 4000))
+                zs.append(np.clip(np.array(z), -40000, 40000))
         return xs, us, (zs if self.implicit else None)
 
     def numeric_rhs(self, p, s):
