@@ -33,6 +33,10 @@ from .events import heel_strike, liftoff_jump, relabel
 
 NQ = 7
 SHANKS = ("shank1", "shank2")
+ACC_BOUND = 5000.0
+"""Box on the joint accelerations (rad/s^2, m/s^2) of the implicit formulation."""
+FORCE_BOUND = 50000.0
+"""Box on the contact forces (N) of the implicit formulation."""
 BAUMGARTE = 20.0
 """Baumgarte rate (1/s): fast against the 0.2 s balance time constant, slow against 1/h."""
 
@@ -195,8 +199,8 @@ class FullFormulation:
                 nzc = 2 * nc
                 # loose boxes on accelerations and forces, for numerical safety only: a bound of
                 # 200 rad/s^2 was active at 40 m/min (swing knee right after liftoff) and cost 13 %
-                extra = dict(nz=NQ + nzc, z_lb=[-5000.0] * NQ + [-50000.0] * nzc,
-                             z_ub=[5000.0] * NQ + [50000.0] * nzc, z_scale=[10.0] * NQ + [400.0] * nzc,
+                extra = dict(nz=NQ + nzc, z_lb=[-ACC_BOUND] * NQ + [-FORCE_BOUND] * nzc,
+                             z_ub=[ACC_BOUND] * NQ + [FORCE_BOUND] * nzc, z_scale=[10.0] * NQ + [400.0] * nzc,
                              residual=res, dynamics=fi,
                              path=lambda x, u, p, s, z, nc=nc: _friction(z[NQ:] / 400.0, mu, nc))
             specs.append(PhaseSpec(
