@@ -49,7 +49,7 @@ def _run_sweep(ctx: Context) -> StageOutput:
     res = _sweep(ctx)
     rows = res.table()
     cols = ["case", "speed_m_per_min", "status", "cost_per_m", "step_length", "step_time", "impulse",
-            "iterations", "solve_time_s", "max_violation", "resim_error", "mesh_converged"]
+            "iterations", "max_violation", "resim_error", "mesh_converged"]
     table = Table("hardt_sweep", "Minimum-energy gaits versus speed, four cases (free step length)", cols,
                   [[r.get(c) for c in cols] for r in rows],
                   note="cost_per_m = (int u^T u dt + p2^2)/p1 in N^2 m s; violation includes contact drift (m); "
@@ -59,13 +59,14 @@ def _run_sweep(ctx: Context) -> StageOutput:
     fit = step_length_fit(allv, alls)
     ok = [r for r in rows if r.get("cost_per_m") is not None]
     text = (f"Sweep of {len(res.speeds)} speeds x {len(res.cases)} cases: {len(ok)}/{len(rows)} solved, "
-            f"{res.solves} NLP solves in {res.total_time_s:.1f} s. Largest violation "
+            f"{res.solves} NLP solves. Largest violation "
             f"{max((r['max_violation'] for r in ok), default=float('nan')):.1e}, largest re-simulation error "
             f"{max((r['resim_error'] for r in ok), default=float('nan')):.1e}. The cost is in N^2 m s per metre "
             "(SI torques), beside the human metabolic curve (cal/kg/m) only for its shape.")
     return StageOutput(figures={"hardt_fig3_energy": figure_energy(res),
                                 "hardt_fig4_step_length": figure_step_length(res, (fit.intercept, fit.slope))},
-                       tables=[table], raw={"rows": rows, "total_time_s": res.total_time_s}, text=text)
+                       tables=[table], raw={"rows": [{k: v for k, v in r.items() if "time_s" not in k} for r in rows]},
+                       text=text)
 
 
 def _run_findings(ctx: Context) -> StageOutput:
