@@ -84,12 +84,12 @@ def _formulations():
     return rows
 
 
-def _sweep():
+def _sweep(workers=1):
     from gaitforge.walking.problem import GaitProblem
     from gaitforge.walking.sweep import sweep
 
     t0 = time.perf_counter()
-    res = sweep(GaitProblem())
+    res = sweep(GaitProblem(), workers=workers)
     return time.perf_counter() - t0, res
 
 
@@ -100,10 +100,13 @@ def main():
     print_table(_formulations(), ["formulation", "NLP", "build_s", "success", "median_iter", "median_time_s", "costs"])
     if os.environ.get("GAITFORGE_BENCH_QUICK"):
         return
-    t, res = _sweep()
-    ok = sum(1 for r in res.table() if r.get("cost_per_m") is not None)
-    print(f"\n-- four-case sweep, 15 speeds, mesh (10, 4) + mesh check --\n"
-          f"total {t:.1f} s, {res.solves} NLP solves, {ok}/{len(res.table())} solved (target 30 s)")
+    print("\n-- four-case sweep, 15 speeds, mesh (10, 4) + verification + mesh check (target 30 s) --")
+    for workers in (1, 2):
+        t, res = _sweep(workers)
+        ok = sum(1 for r in res.table() if r.get("cost_per_m") is not None)
+        conv = sum(1 for r in res.table() if r.get("mesh_converged"))
+        print(f"workers={workers}: total {t:.1f} s, {res.solves} NLP solves, {ok}/{len(res.table())} solved, "
+              f"{conv} mesh-converged")
 
 
 if __name__ == "__main__":

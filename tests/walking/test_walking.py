@@ -179,3 +179,13 @@ def test_reduced_and_full_formulations_agree():
     assert red.step_length == pytest.approx(full.step_length, rel=0.05)
     assert red.contact_drift < 1e-9          # reduced coordinates hold the contact exactly
     assert red.resim_error < MAX_RESIM
+
+
+def test_parallel_sweep_gives_the_serial_result():
+    # The case groups (no ankle / ankle) are searched independently in both modes, so two
+    # worker processes must reproduce the serial numbers exactly (determinism of reproduce).
+    kw = dict(speeds=(12.0, 20.0), nodes=COARSE, mesh_tol=None, backward=False)
+    a = sweep(GaitProblem(nodes=COARSE), workers=1, **kw)
+    b = sweep(GaitProblem(nodes=COARSE), workers=2, **kw)
+    for c in a.cases:
+        np.testing.assert_array_equal(a.costs(c), b.costs(c))

@@ -31,7 +31,8 @@ def _sweep_cached(quick: bool):
     from ..walking.sweep import sweep
 
     return sweep(GaitProblem(nodes=_nodes(quick)), _speeds(quick), nodes=_nodes(quick),
-                 mesh_tol=None if quick else 0.01, progress=_PROGRESS[0], backward=not quick)
+                 mesh_tol=None if quick else 0.01, progress=_PROGRESS[0], backward=not quick,
+                 workers=1 if quick else 2)
 
 
 _PROGRESS = [None]

@@ -72,24 +72,16 @@ def _pick(a, b):
     return a
 
 
-def sweep(base: GaitProblem, speeds: Sequence[float] = DEFAULT_SPEEDS, cases=CASES, nodes=None,
-          mesh_tol: float | None = 0.01, progress: Callable[[int, int, str], None] | None = None,
-          backward: bool = True) -> SweepResult:
-    """Sweep ``speeds`` (m/min) for ``cases`` = (liftoff, ankle) pairs with free step length.
-
-    ``backward=False`` skips the downward pass (quicker, may keep a worse local optimum)."""
-    t0 = time.perf_counter()
-    nodes = tuple(nodes or base.nodes)
-    speeds = tuple(float(v) for v in speeds)
+def _search_group(base, speeds, cases, nodes, backward, mesh_tol):
+    """Continuation search, verification and mesh check of a group of cases sharing the ankle
+    setting (the unit of work of one process). Returns ``(gaits, solves)``."""
     gaits: dict = {}
     solves = 0
-    total = 2 * len(cases) * len(speeds)   # search, then verify + mesh check, per point
-    done = 0
     for liftoff, ankle in cases:
         prob = [base.with_(speed=v, liftoff=liftoff, ankle=ankle, step_length=None) for v in speeds]
         best: list = [None] * len(speeds)
-        # seeds from already-swept cases at the same speed (no-liftoff -> liftoff, no ankle -> ankle)
-        seeds = [[gaits[c][i] for c in gaits if (c[0] <= liftoff and c[1] <= ankle)] for i in range(len(speeds))]
+        # seeds from the already-swept case of the group at the same speed (no-liftoff -> liftoff)
+        seeds = [[gaits[c][i] for c in gaits if (c[0] <= liftoff and c[1] == ankle)] for i in range(len(speeds))]
         # first pass: outward from the speed nearest ANCHOR_SPEED (where the default guess
         # converges fastest), up to the top, then down to the bottom, each from its neighbour
         a = int(np.argmin(np.abs(np.array(speeds) - ANCHOR_SPEED)))
@@ -133,9 +125,6 @@ def sweep(base: GaitProblem, speeds: Sequence[float] = DEFAULT_SPEEDS, cases=CAS
                 sol = _pick(sol, kick)
             best[i] = sol
             prev = sol if sol.success else prev
-            done += 1
-            if progress is not None:
-                progress(done, total, f"search {case_label(liftoff, ankle)} {pr.speed:g} m/min")
         prev = None
         for i in reversed(range(len(speeds)) if backward else ()):
             if prev is not None:
@@ -144,9 +133,77 @@ def sweep(base: GaitProblem, speeds: Sequence[float] = DEFAULT_SPEEDS, cases=CAS
                 best[i] = _pick(best[i], sol)
             prev = best[i] if best[i] is not None and best[i].success else prev
         gaits[(liftoff, ankle)] = best
+    for case in cases:
+        gaits[case], n = _verify_case(base, speeds, case, gaits[case], nodes, mesh_tol)
+        solves += n
+    return gaits, solves
+
+
+def _verify_case(base, speeds, case, best, nodes, mesh_tol, only=None):
+    """Re-simulate and mesh-check the kept gaits of one case (indices ``only``, default all)."""
+    best = list(best)
+    solves = 0
+    for i, v in enumerate(speeds):
+        if only is not None and i not in only:
+            continue
+        pr = base.with_(speed=v, liftoff=case[0], ankle=case[1], step_length=None)
+        g = best[i]
+        if g is None or not g.success:
+            continue
+        g = nlp_for(pr, nodes).verify(g)
+        if mesh_tol is not None and g.success:
+            fine = finer(nodes, 1.5)
+            guess, p = as_guess(g, fine)
+            h = nlp_for(pr, fine).solve(pr, guess, p, verify=False)
+            solves += 1
+            conv = bool(h.success and abs(h.cost_per_m - g.cost_per_m) < mesh_tol * abs(h.cost_per_m))
+            hist = ((*nodes, g.cost_per_m),) + (((*fine, h.cost_per_m),) if h.success else ())
+            g = dataclasses.replace(g, mesh_converged=conv, mesh_history=hist)
+        best[i] = g
+    return best, solves
+
+
+def _group_job(args):
+    return _search_group(*args)
+
+
+def sweep(base: GaitProblem, speeds: Sequence[float] = DEFAULT_SPEEDS, cases=CASES, nodes=None,
+          mesh_tol: float | None = 0.01, progress: Callable[[int, int, str], None] | None = None,
+          backward: bool = True, workers: int = 1) -> SweepResult:
+    """Sweep ``speeds`` (m/min) for ``cases`` = (liftoff, ankle) pairs with free step length.
+
+    ``backward=False`` skips the downward pass (quicker, may keep a worse local optimum).
+    ``workers=2`` runs the no-ankle and ankle case groups in two processes; the result is the
+    same as with one (each group is searched the same way; only cross-seeding joins them).
+    """
+    t0 = time.perf_counter()
+    nodes = tuple(nodes or base.nodes)
+    speeds = tuple(float(v) for v in speeds)
+    groups = [tuple(c for c in cases if c[1] == ankle) for ankle in (False, True)]
+    groups = [g for g in groups if g]
+    gaits: dict = {}
+    solves = 0
+    jobs = [(base, speeds, g, nodes, backward, mesh_tol) for g in groups]
+    if workers > 1 and len(groups) > 1:
+        import concurrent.futures as cf
+        import multiprocessing as mp
+
+        with cf.ProcessPoolExecutor(max_workers=min(workers, len(groups)),
+                                    mp_context=mp.get_context("spawn")) as pool:
+            results = list(pool.map(_group_job, jobs))
+    else:
+        results = []
+        for k, job in enumerate(jobs):
+            results.append(_group_job(job))
+            if progress is not None:
+                progress(k + 1, len(jobs) + 1, f"searched {', '.join(case_label(*c) for c in groups[k])}")
+    for gd, n in results:
+        gaits.update(gd)
+        solves += n
     # cross-seeding: where another case found a cheaper gait at the same speed, start from it
     # (ankle torques dropped) — this is how the liftoff-impulse branch reaches the cases whose
     # own continuation stayed on the zero-impulse branch
+    changed = {c: set() for c in cases}
     for c in cases:
         for i, v in enumerate(speeds):
             mine = gaits[c][i]
@@ -164,27 +221,16 @@ def sweep(base: GaitProblem, speeds: Sequence[float] = DEFAULT_SPEEDS, cases=CAS
                     guess, p = as_guess(g, nodes)
                     sol = nlp.solve(pr, guess, p, verify=False)
                 solves += 1
-                mine = _pick(mine, sol)
+                new = _pick(mine, sol)
+                if new is not mine:
+                    changed[c].add(i)
+                mine = new
             gaits[c][i] = mine
-    for liftoff, ankle in cases:
-        prob = [base.with_(speed=v, liftoff=liftoff, ankle=ankle, step_length=None) for v in speeds]
-        best = gaits[(liftoff, ankle)]
-        # verify and mesh-check the kept gaits
-        for i, pr in enumerate(prob):
-            g = best[i]
-            if g is not None and g.success:
-                g = nlp_for(pr, nodes).verify(g)
-                if mesh_tol is not None and g.success:
-                    fine = finer(nodes, 1.5)
-                    guess, p = as_guess(g, fine)
-                    h = nlp_for(pr, fine).solve(pr, guess, p, verify=False)
-                    solves += 1
-                    conv = bool(h.success and abs(h.cost_per_m - g.cost_per_m) < mesh_tol * abs(h.cost_per_m))
-                    hist = ((*nodes, g.cost_per_m),) + (((*fine, h.cost_per_m),) if h.success else ())
-                    g = dataclasses.replace(g, mesh_converged=conv, mesh_history=hist)
-                best[i] = g
-            done += 1
-            if progress is not None:
-                progress(done, total, f"{case_label(liftoff, ankle)} {pr.speed:g} m/min")
-        gaits[(liftoff, ankle)] = best
-    return SweepResult(speeds, tuple(cases), gaits, time.perf_counter() - t0, solves)
+    for c in cases:
+        if changed[c]:
+            gaits[c], n = _verify_case(base, speeds, c, gaits[c], nodes, mesh_tol, only=changed[c])
+            solves += n
+    ordered = {c: gaits[c] for c in cases}
+    if progress is not None:
+        progress(1, 1, "sweep done")
+    return SweepResult(speeds, tuple(cases), ordered, time.perf_counter() - t0, solves)
