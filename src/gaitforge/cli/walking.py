@@ -14,6 +14,7 @@ import sys
 from ..errors import InputError
 from ..io import write_json
 from ._common import add_output_flags, add_set_flag, emit, parse_overrides
+from ._vary import add_vary_flags
 
 
 def _bounds(overrides):
@@ -24,6 +25,19 @@ def _bounds(overrides):
     if bad:
         raise InputError(f"unknown bound {bad[0]!r} (known: {', '.join(sorted(names))})")
     return WalkingBounds(**overrides)
+
+
+def _model_and_bounds(args):
+    """The biped (``None`` = built-in five-link) and its bounds: the model file's ``[bounds]``
+    first, then ``--set`` on top."""
+    overrides = parse_overrides(args.overrides)
+    if args.model is None:
+        return None, _bounds(overrides), {}
+    from ..modelfile import require_walkable, resolve_multibody_model, walking_bound_overrides
+
+    desc = resolve_multibody_model(args.model)
+    require_walkable(desc, args.model)
+    return desc.model, _bounds({**walking_bound_overrides(desc, args.model), **overrides}), dict(desc.walking)
 
 
 def _nodes(n):
@@ -68,9 +82,10 @@ def cmd_walk(args) -> int:
     kw = {}
     if args.nodes is not None:
         kw["nodes"] = _nodes(args.nodes)
-    problem = GaitProblem(speed=args.speed, step_length=_step_length(args.step_length), liftoff=args.liftoff,
-                          ankle=args.ankle, formulation=args.formulation,
-                          bounds=_bounds(parse_overrides(args.overrides)), **kw)
+    model, bounds, hints = _model_and_bounds(args)
+    speed = args.speed if args.speed is not None else float(hints.get("speed", 12.0))
+    problem = GaitProblem(speed=speed, step_length=_step_length(args.step_length), liftoff=args.liftoff,
+                          ankle=args.ankle, formulation=args.formulation, bounds=bounds, model=model, **kw)
     sol = solve_gait(problem, mesh_tol=None if args.no_mesh_refine else args.mesh_tol)
     payload = sol.summary()
     if args.save and sol.success:
@@ -108,13 +123,20 @@ def _render_sweep(d):
 
 
 def cmd_sweep(args) -> int:
+    if args.vary:
+        from ._vary import run_vary
+
+        return run_vary(args)
+    if args.model is not None and _is_oscillation(args.model):
+        raise InputError(f"--model {args.model}: an oscillation model sweeps with --vary NAME=START:STOP:COUNT")
     from ..walking.problem import GaitProblem
     from ..walking.sweep import CASES, sweep
 
     kw = {}
     if args.nodes is not None:
         kw["nodes"] = _nodes(args.nodes)
-    base = GaitProblem(formulation=args.formulation, bounds=_bounds(parse_overrides(args.overrides)), **kw)
+    model, bounds, _ = _model_and_bounds(args)
+    base = GaitProblem(formulation=args.formulation, bounds=bounds, model=model, **kw)
     cases = CASES if args.cases == "all" else tuple(
         c for c in CASES if (("liftoff" if c[0] else "no-liftoff") + ("+ankle" if c[1] else "")) in args.cases.split(","))
     if not cases:
@@ -131,10 +153,21 @@ def cmd_sweep(args) -> int:
         save_figure(figure_step_length(res), f"{args.figures}/fig4_step_length.png")
     emit(payload, args.json, _render_sweep)
     failed = [r for r in payload["rows"] if r.get("cost_per_m") is None]
-    if len(failed) == len(payload["rows"]):
-        print("gaitforge sweep: error: no gait found at any speed", file=sys.stderr)
+    if failed:
+        # a sweep with a hole in it is not a success: say which points, exit 1
+        where = ", ".join(f"{r['case']} at {r['speed_m_per_min']:g} m/min ({r['status']})" for r in failed[:5])
+        more = f" and {len(failed) - 5} more" if len(failed) > 5 else ""
+        print(f"gaitforge sweep: error: {len(failed)} of {len(payload['rows'])} gaits failed: {where}{more}",
+              file=sys.stderr)
         return 1
     return 0
+
+
+def _is_oscillation(spec: str) -> bool:
+    from ..modelfile import load_model
+    from ..oscillation.params import FourLinkParams, TwoLinkParams
+
+    return isinstance(load_model(spec), (TwoLinkParams, FourLinkParams))
 
 
 def _common(p):
@@ -148,7 +181,10 @@ def _common(p):
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("walk", help="one minimum-energy periodic gait of the five-link biped")
-    p.add_argument("--speed", type=float, default=12.0, help="average speed in m/min (default 12)")
+    p.add_argument("--speed", type=float, default=None,
+                   help="average speed in m/min (default: the model file's walking.speed, else 12)")
+    p.add_argument("--model", default=None, metavar="NAME|FILE.toml",
+                   help="five_link (default) or a multibody model file with the five-link layout")
     p.add_argument("--step-length", default="auto", help="'auto' (optimised) or metres")
     p.add_argument("--liftoff", action=argparse.BooleanOptionalAction, default=True,
                    help="allow the liftoff impulse (default on)")
@@ -163,5 +199,11 @@ def register(subparsers) -> None:
     s.add_argument("--speeds", default="6:60:15", help="START:STOP:COUNT or comma list, m/min")
     s.add_argument("--cases", default="all", help="'all' or a comma list of case labels")
     s.add_argument("--figures", metavar="DIR", help="also write Figures 3 and 4 into DIR")
+    s.add_argument("--liftoff", action=argparse.BooleanOptionalAction, default=True,
+                   help="with --vary on a walking model: allow the liftoff impulse (default on)")
+    s.add_argument("--ankle", action=argparse.BooleanOptionalAction, default=False,
+                   help="with --vary on a walking model: allow ankle torques (default off)")
+    s.add_argument("--quiet", action="store_true", help="no per-point progress on stderr (--vary sweeps)")
     _common(s)
+    add_vary_flags(s)
     s.set_defaults(func=cmd_sweep)

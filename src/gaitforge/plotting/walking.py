@@ -105,7 +105,8 @@ def figure_trajectories(sols: dict, kind: str) -> Figure:
     knee heights), ``"torques"`` (Figs. 7–8, joint torques). Stick figures of the first gait
     head the figure; vertical lines mark heel strike.
     """
-    model = _model()
+    first = next(iter(sols.values()))
+    model = first.problem.model if first.problem.model is not None else _model()
     rows = {"hip": 2, "heights": 2, "torques": 3}[kind]
     fig = Figure(figsize=(8, 2.2 + 2.3 * rows))
     gs = fig.add_gridspec(rows + 1, 2 if kind == "torques" else 1, height_ratios=[0.8] + [1] * rows)
@@ -185,7 +186,7 @@ def write_walk_gif(sol, path, steps: int = 2, fps: int = 20) -> None:
     """Write an animated GIF of ``steps`` steps of the gait (legs relabelled each step)."""
     from PIL import Image
 
-    model = _model()
+    model = sol.problem.model if sol.problem.model is not None else _model()
     t, q, *_ = _series(sol)
     frames = []
     n = 24

@@ -109,7 +109,7 @@ class WalkingNLP:
     def __init__(self, problem: GaitProblem, nodes=None, solver="ipopt", options=None):
         self.problem = problem
         self.nodes = tuple(nodes or problem.nodes)
-        self.model = _model()
+        self.model = problem.model if problem.model is not None else _model()
         self.form = formulation_class(problem.formulation)(self.model, problem, self.nodes)
         b = problem.bounds
         self.tr = Transcription(
@@ -216,7 +216,7 @@ _NLP_CACHE: dict = {}
 def nlp_for(problem: GaitProblem, nodes=None, solver="ipopt") -> WalkingNLP:
     """A cached :class:`WalkingNLP` for the problem's structure (speed/liftoff/step are per solve)."""
     nodes = tuple(nodes or problem.nodes)
-    key = (problem.formulation, problem.ankle, nodes, problem.bounds, problem.impulse_weight, solver)
+    key = (problem.formulation, problem.ankle, nodes, problem.bounds, problem.impulse_weight, problem.model, solver)
     if key not in _NLP_CACHE:
         _NLP_CACHE[key] = WalkingNLP(problem, nodes, solver)
     return _NLP_CACHE[key]

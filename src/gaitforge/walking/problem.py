@@ -140,6 +140,8 @@ class GaitProblem:
     impulse_weight : float
         Weight of p2**2 in the cost (eq. 5 uses 1 in SI units).
     bounds : WalkingBounds
+    model : Model or None
+        The biped (``None``: the five-link biped of Table 1).
     """
 
     speed: float = 12.0
@@ -150,6 +152,10 @@ class GaitProblem:
     formulation: str = "full"
     impulse_weight: float = 1.0
     bounds: WalkingBounds = field(default_factory=WalkingBounds)
+    model: object = None
+    """A :class:`~gaitforge.multibody.model.Model` with the five-link layout (torso base, legs
+    ``h1,k1,h2,k2``, feet ``foot1``/``foot2``; e.g. from a model file with other masses), or
+    ``None`` for :func:`gaitforge.models.five_link`."""
 
     def __post_init__(self):
         b = self.bounds
