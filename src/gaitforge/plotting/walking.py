@@ -78,18 +78,25 @@ def _knee_heights(model, q):
     return poses
 
 
-def _stick(ax, model, q, x0=0.0, color="k", alpha=1.0):
+def _stick(ax, model, q, x0=0.0, color="k", alpha=1.0, lw=1.2, colors=None):
+    """A stick figure from the model's own kinematics: body frames (joints), feet, torso top.
+
+    ``colors``: optional ``(torso, leg 1, leg 2)``; legs are the chains ending at foot1/foot2.
+    """
     from .. import multibody as mb
 
-    pts = mb.contact_points(model, q)
-    hip = q[1:3]
-    knees = []
-    for i, leg in enumerate((3, 5)):
-        th = q[0] + q[leg]
-        knees.append(hip + 0.5 * np.array([np.sin(th), -np.cos(th)]))
-    top = hip + 0.72 * np.array([-np.sin(q[0]), np.cos(q[0])])
-    for a, b in ((hip, top), (hip, knees[0]), (knees[0], pts[0]), (hip, knees[1]), (knees[1], pts[1])):
-        ax.plot([a[0] + x0, b[0] + x0], [a[1], b[1]], color=color, alpha=alpha, lw=1.2)
+    poses = np.asarray(mb.body_poses(model, q))  # rows (angle, x, y) of every body frame
+    feet = np.asarray(mb.contact_points(model, q))
+    names = [b.name for b in model.bodies]
+    torso = model.bodies[0]
+    top = poses[0, 1:] + 2.0 * np.array([-np.sin(poses[0, 0]), np.cos(poses[0, 0])]) * torso.com[1]
+    c_torso, c1, c2 = colors or (color, color, color)
+    ax.plot([poses[0, 1] + x0, top[0] + x0], [poses[0, 2], top[1]], color=c_torso, alpha=alpha, lw=2.2 * lw,
+            solid_capstyle="round")
+    for i, c in ((1, c1), (2, c2)):
+        chain = [poses[names.index(n), 1:] for n in (f"thigh{i}", f"shank{i}") if n in names]
+        pts = np.array(chain + [feet[list(model.contact_names).index(f"foot{i}")]])
+        ax.plot(pts[:, 0] + x0, pts[:, 1], color=c, alpha=alpha, lw=lw, marker="o", ms=2.5 * lw)
 
 
 def _model():
@@ -182,28 +189,41 @@ def figure_sensitivity(study: dict, parameter: str = "r_max") -> Figure:
     return fig
 
 
-def write_walk_gif(sol, path, steps: int = 2, fps: int = 20) -> None:
-    """Write an animated GIF of ``steps`` steps of the gait (legs relabelled each step)."""
+def write_walk_gif(sol, path, steps: int = 3, fps: int = 20) -> None:
+    """Write an animated GIF of ``steps`` steps of the gait (legs relabelled each step).
+
+    Each leg keeps its colour (blue, red) across steps, the hip's path is traced.
+    """
     from PIL import Image
 
     model = sol.problem.model if sol.problem.model is not None else _model()
     t, q, *_ = _series(sol)
     frames = []
-    n = 24
+    n = 30
     tt = np.linspace(0, 1, n, endpoint=False)
+    hip_path = []
+    span = steps * sol.step_length
     for s in range(steps):
         for ti in tt:
-            qi = np.array([np.interp(ti, t, q[:, j]) for j in range(7)])
+            qi = np.array([np.interp(ti, t, q[:, j]) for j in range(q.shape[1])])
+            colors = ("k", "tab:blue", "tab:red")
             if s % 2 == 1:
-                qi = qi[[0, 1, 2, 5, 6, 3, 4]]
-            fig = Figure(figsize=(4, 3), dpi=60)
+                colors = ("k", "tab:red", "tab:blue")
+            x0 = s * sol.step_length
+            hip_path.append((qi[1] + x0, qi[2]))
+            fig = Figure(figsize=(6.4, 3.6), dpi=80)
             ax = fig.add_subplot(111)
-            _stick(ax, model, qi, x0=s * sol.step_length)
-            ax.axhline(0, color="0.5")
-            ax.set_xlim(-0.8, 0.8 + steps * sol.step_length)
-            ax.set_ylim(-0.05, 1.9)
+            ax.axhline(0, color="0.4", lw=1)
+            hp = np.array(hip_path)
+            ax.plot(hp[:, 0], hp[:, 1], color="0.6", lw=0.8, ls=":")
+            _stick(ax, model, qi, x0=x0, lw=2.0, colors=colors)
+            ax.set_xlim(-0.9, 0.9 + span)
+            ax.set_ylim(-0.05, 1.85)
             ax.set_aspect("equal")
-            ax.set_title(f"{sol.problem.speed:g} m/min, {sol.problem.case}", fontsize=8)
+            ax.set_xlabel("x (m)")
+            ax.set_title(f"five-link minimum-energy gait, {sol.problem.speed:g} m/min ({sol.problem.case}): "
+                         f"step {sol.step_length:.3f} m, {sol.step_time:.3f} s", fontsize=8)
+            fig.tight_layout()
             canvas = FigureCanvasAgg(fig)
             canvas.draw()
             buf = np.asarray(canvas.buffer_rgba())
