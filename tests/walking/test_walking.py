@@ -73,7 +73,10 @@ def test_cost_and_periodicity_recomputed_outside_the_nlp(small_sweep):
     assert _simpson_cost(g) == pytest.approx(g.cost_per_m, rel=1e-9)
     # periodicity: relabelled end state, pushed through the liftoff impulse, is the start state
     end, start = g.phases[1], g.phases[0]
-    q, v = relabel(end.q[-1], end.v[-1], g.step_length)
+    # (the end velocity is first projected onto the double-support contact, which removes the
+    # Baumgarte drift velocity; see FullFormulation.boundary)
+    v_end, _ = mb.impact_map(model, end.q[-1], end.v[-1], ["foot1", "foot2"])
+    q, v = relabel(end.q[-1], v_end, g.step_length)
     v_plus, _ = liftoff_jump(model, q, v, g.impulse)
     np.testing.assert_allclose(q, start.q[0], atol=1e-7)
     np.testing.assert_allclose(v_plus, start.v[0], atol=1e-6)
@@ -189,3 +192,24 @@ def test_parallel_sweep_gives_the_serial_result():
     b = sweep(GaitProblem(nodes=COARSE), workers=2, **kw)
     for c in a.cases:
         np.testing.assert_array_equal(a.costs(c), b.costs(c))
+
+
+def test_formulations_agree_at_high_speed():
+    # Regression test of the 40 m/min gap: full coordinates used to converge to 1386 here
+    # against the reduced formulation's 1281 (8 % apart), because without the liftoff impulse
+    # its liftoff conditions (stance impulse in the friction cone, rear foot leaving the
+    # ground) constrained the sign of the Baumgarte drift velocity at the end of double support
+    # (multipliers ~2e3), a condition that is identically zero in exact contact. On this (15, 6)
+    # mesh the two now differ by 0.4 % (discretisation in different coordinates; 1279.3/1280.6
+    # on (23, 9), 1281.4 full on (34, 14)); 1 % separates that from the old modelling gap.
+    from gaitforge.walking.continuation import as_guess
+    from gaitforge.walking.gait import nlp_for
+
+    nodes = (15, 6)
+    full = multistart(GaitProblem(speed=40.0, liftoff=False, nodes=nodes), max_starts=1)
+    pr = GaitProblem(speed=40.0, liftoff=False, formulation="reduced", nodes=nodes)
+    g, p = as_guess(full)
+    red = nlp_for(pr).solve(pr, g, p)
+    assert full.success and red.success
+    assert full.cost_per_m == pytest.approx(red.cost_per_m, rel=0.01)
+    assert full.step_length == pytest.approx(red.step_length, rel=0.05)

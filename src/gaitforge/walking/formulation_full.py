@@ -244,8 +244,17 @@ class FullFormulation:
         out.append(Boundary(ca.vertcat(xs[:NQ] - xe[:NQ], xs[NQ:] - v_plus), np.zeros(2 * NQ), np.zeros(2 * NQ),
                             "continuity through heel strike"))
         # periodicity with relabelled legs, through the liftoff impulse (section 3.6)
+        # The Baumgarte-stabilised contact leaves an O(h^4) contact velocity at the end of double
+        # support. Without p2 the liftoff conditions below (stance impulse in the cone, rear foot
+        # leaving the ground) are then conditions on the *sign of that discretisation error*
+        # (identically zero in exact contact, as in the reduced formulation); with multipliers
+        # of order 1e3 they forced a different, 5-10 % dearer gait above 35 m/min. Projecting
+        # the end velocity onto the double-support contact manifold (an inelastic projection
+        # with both feet held, which changes nothing for an exact contact) makes them conditions
+        # on the impulse p2 alone, the same as in the reduced formulation.
         xd = double.x[-1]
-        qr, vr = relabel(xd[:NQ], xd[NQ:], p[0])
+        vd, _ = mb.impact_map(model, xd[:NQ], xd[NQ:], ["foot1", "foot2"])
+        qr, vr = relabel(xd[:NQ], vd, p[0])
         v0, imp0 = liftoff_jump(model, qr, vr, p[1])
         imp0 = ca.reshape(imp0, -1, 1)
         x0 = single.x[0]
