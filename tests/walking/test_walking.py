@@ -167,14 +167,15 @@ def test_cli_bad_input_exits_2(capsys):
 def test_reduced_and_full_formulations_agree():
     # Two transcriptions of the same optimal control problem: the paper's reduced dynamics
     # (polar hip, IK stance leg, no drift) and full coordinates with implicit, Baumgarte-
-    # stabilised contact. Both discretise with Hermite-Simpson on the (10, 4) mesh but in
-    # different states, so their optima differ by discretisation error only: measured 0.1 %
-    # at 12 m/min; 1 % would flag a modelling difference (a wrong impact, a missing constraint).
+    # stabilised contact. Both discretise with Hermite-Simpson but in different states, so
+    # their optima differ by discretisation error only: at 12 m/min 1.3 % on (10, 4), 0.4 % on
+    # (15, 6), 0.1 % on (23, 9) (converging to the same cost); 1 % on (15, 6) would flag a
+    # modelling difference (a wrong impact, a missing or spurious constraint).
     from gaitforge.walking.continuation import as_guess
     from gaitforge.walking.gait import nlp_for
 
-    full = multistart(GaitProblem(speed=12.0, liftoff=False), max_starts=1)
-    pr = GaitProblem(speed=12.0, liftoff=False, formulation="reduced")
+    full = multistart(GaitProblem(speed=12.0, liftoff=False, nodes=(15, 6)), max_starts=1)
+    pr = GaitProblem(speed=12.0, liftoff=False, formulation="reduced", nodes=(15, 6))
     g, p = as_guess(full)
     red = nlp_for(pr).solve(pr, g, p)
     assert full.success and red.success

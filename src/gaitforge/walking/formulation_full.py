@@ -306,7 +306,9 @@ class FullFormulation:
             xs_ = ca.SX.sym("x", 2 * NQ)
             us_ = ca.SX.sym("u", self.nu[i])
             F = ca.Function("f", [xs_, us_], [f(xs_, us_, ca.DM(p), ca.DM(s))])
-            out.append(lambda x, u, F=F: np.asarray(F(x, u)).reshape(-1))
+            fn = lambda x, u, F=F: np.asarray(F(x, u)).reshape(-1)  # noqa: E731
+            fn.casadi = F  # lets verify.reintegrate_intervals integrate all intervals at once
+            out.append(fn)
         return out
 
     def contact_forces(self, xs, us, p, s, zs=None):

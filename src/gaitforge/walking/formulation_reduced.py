@@ -225,7 +225,10 @@ class ReducedFormulation:
         out = []
         for double in (False, True):
             F = self._dyn_fn(double)
-            out.append(lambda x, u, F=F: np.asarray(F(x, u, p)[0]).reshape(-1))
+            fn = lambda x, u, F=F: np.asarray(F(x, u, p)[0]).reshape(-1)  # noqa: E731
+            xs_, us_ = ca.SX.sym("x", F.size1_in(0)), ca.SX.sym("u", F.size1_in(1))
+            fn.casadi = ca.Function("f", [xs_, us_], [F(xs_, us_, ca.DM(np.asarray(p, float)))[0]])
+            out.append(fn)
         return out
 
     def contact_forces(self, xs, us, p, s, zs=None):

@@ -13,6 +13,7 @@ violation including contact drift, interval-by-interval re-integration).
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -156,12 +157,23 @@ class WalkingNLP:
         J0 = self.tr.cost(w0, [v, 1.0])
         s = np.array([v, max(COST_SCALE_FLOOR, abs(J0) if np.isfinite(J0) else 1e3)])
         lbw, ubw = self.bounds_for(problem)
+        key = None
+        if _MEMO is not None:
+            # IPOPT is deterministic: the same NLP from the same start gives the same answer
+            key = (id(self), problem, np.clip(w0, lbw, ubw).tobytes(), s.tobytes(), lbw.tobytes(), ubw.tobytes())
+            if key in _MEMO:
+                hit = _MEMO[key]
+                _MEMO_STATS["hits"] += 1
+                return self.verify(hit) if verify else hit
         self.tr.lbw, saved = lbw, self.tr.lbw
         self.tr.ubw, saved_u = ubw, self.tr.ubw
         try:
             res = self.tr.solve(w0, s)
         finally:
             self.tr.lbw, self.tr.ubw = saved, saved_u
+        if key is not None:
+            _MEMO[key] = self._finish(problem, res, s, False)
+            return self.verify(_MEMO[key]) if verify else _MEMO[key]
         return self._finish(problem, res, s, verify)
 
     def verify(self, sol: GaitSolution) -> GaitSolution:
@@ -211,6 +223,21 @@ def contact_drift(model, phases, step_length) -> float:
 
 
 _NLP_CACHE: dict = {}
+_MEMO: dict | None = None
+_MEMO_STATS = {"hits": 0}
+
+
+@contextmanager
+def solve_memo():
+    """Within this context, a solve repeated on the same NLP from the same start (a sweep's
+    cross-seeding often repeats one) returns the stored result instead of running IPOPT again."""
+    global _MEMO
+    outer = _MEMO
+    _MEMO = {} if outer is None else outer
+    try:
+        yield _MEMO_STATS
+    finally:
+        _MEMO = outer
 
 
 def nlp_for(problem: GaitProblem, nodes=None, solver="ipopt") -> WalkingNLP:

@@ -4,7 +4,9 @@ Energy objectives have several local optima at higher speeds (NOTES), so every c
 outward from a speed near 15 m/min (up, then down) and again downward from the top, each
 point started from its neighbour in that direction (and, for the
 liftoff cases, also from the neighbour with an impulse, and from the no-liftoff gait at the same
-speed), keeping the cheapest verified solution. After the sweep every kept gait is re-solved on a
+speed), keeping the cheapest verified solution. Liftoff cases also reach the top speed by a
+continuation from 12 m/min, and the downward pass follows the impulse branch where it is not
+the best. A start repeated on the same NLP is not re-solved (:func:`.gait.solve_memo`). After the sweep every kept gait is re-solved on a
 1.5x finer mesh; the point is *mesh-converged* when the cost moved by less than ``mesh_tol``.
 """
 
@@ -17,8 +19,8 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from .continuation import as_guess, impulse_branch_start, multistart
-from .gait import GaitSolution, nlp_for
+from .continuation import EASY_SPEED, as_guess, continuation, impulse_branch_start, multistart
+from .gait import GaitSolution, nlp_for, solve_memo
 from .mesh import finer
 from .problem import GaitProblem
 
@@ -123,14 +125,28 @@ def _search_group(base, speeds, cases, nodes, backward, mesh_tol):
                 kick = impulse_branch_start(pr, nodes)
                 solves += 1
                 sol = _pick(sol, kick)
+                # and a continuation in speed from 12 m/min with the impulse free (4 m/min steps):
+                # the kicks above reach the impulse branch only from some neighbours (the fixed
+                # full formulation's cheaper zero-impulse gaits above 40 m/min lead them elsewhere)
+                steps = max(1, int(np.ceil(abs(pr.speed - EASY_SPEED) / 4.0)))
+                cont = continuation(pr, nodes, steps=steps)
+                solves += steps + 2
+                sol = _pick(sol, cont)
             best[i] = sol
             prev = sol if sol.success else prev
         prev = None
+        chain = None     # downward, the impulse branch is followed too where it is not the best
         for i in reversed(range(len(speeds)) if backward else ()):
             if prev is not None:
-                sol = multistart(prob[i], nodes, neighbours=(prev,), max_starts=1, verify=False)
-                solves += 1
+                neigh = [prev] + ([chain] if chain is not None and chain is not prev else [])
+                sol = multistart(prob[i], nodes, neighbours=neigh, max_starts=len(neigh), verify=False)
+                solves += len(neigh)
                 best[i] = _pick(best[i], sol)
+                if liftoff and chain is not None and chain is not prev:
+                    c = multistart(prob[i], nodes, neighbours=(chain,), max_starts=1, verify=False)
+                    chain = c if c.success and c.impulse > 0.5 else None
+                elif liftoff:
+                    chain = sol if sol.success and sol.impulse > 0.5 else None
             prev = best[i] if best[i] is not None and best[i].success else prev
         gaits[(liftoff, ankle)] = best
     for case in cases:
@@ -164,7 +180,8 @@ def _verify_case(base, speeds, case, best, nodes, mesh_tol, only=None):
 
 
 def _group_job(args):
-    return _search_group(*args)
+    with solve_memo():
+        return _search_group(*args)
 
 
 def sweep(base: GaitProblem, speeds: Sequence[float] = DEFAULT_SPEEDS, cases=CASES, nodes=None,
@@ -176,6 +193,11 @@ def sweep(base: GaitProblem, speeds: Sequence[float] = DEFAULT_SPEEDS, cases=CAS
     ``workers=2`` runs the no-ankle and ankle case groups in two processes; the result is the
     same as with one (each group is searched the same way; only cross-seeding joins them).
     """
+    with solve_memo():
+        return _sweep(base, speeds, cases, nodes, mesh_tol, progress, backward, workers)
+
+
+def _sweep(base, speeds, cases, nodes, mesh_tol, progress, backward, workers):
     t0 = time.perf_counter()
     nodes = tuple(nodes or base.nodes)
     speeds = tuple(float(v) for v in speeds)
@@ -202,7 +224,9 @@ def sweep(base: GaitProblem, speeds: Sequence[float] = DEFAULT_SPEEDS, cases=CAS
         solves += n
     # cross-seeding: where another case found a cheaper gait at the same speed, start from it
     # (ankle torques dropped) — this is how the liftoff-impulse branch reaches the cases whose
-    # own continuation stayed on the zero-impulse branch
+    # own continuation stayed on the zero-impulse branch; an impulse-branch gait also seeds a
+    # case that kept a zero-impulse gait even when it costs more there (ankle torques dropped,
+    # it is a different branch that the ankles may make the cheaper one)
     changed = {c: set() for c in cases}
     for c in cases:
         for i, v in enumerate(speeds):
@@ -211,7 +235,8 @@ def sweep(base: GaitProblem, speeds: Sequence[float] = DEFAULT_SPEEDS, cases=CAS
                 g = gaits[other][i]
                 if other == c or g is None or not g.success or (other[0] and not c[0]):
                     continue
-                if mine is not None and mine.success and g.cost_per_m >= mine.cost_per_m:
+                other_branch = mine is not None and mine.success and g.impulse > 0.5 >= mine.impulse
+                if mine is not None and mine.success and g.cost_per_m >= mine.cost_per_m and not other_branch:
                     continue
                 pr = base.with_(speed=v, liftoff=c[0], ankle=c[1], step_length=None)
                 nlp = nlp_for(pr, nodes)

@@ -45,6 +45,8 @@ def reintegrate_intervals(f: Callable[[np.ndarray, np.ndarray], np.ndarray], tim
     times = np.asarray(times, float)
     x = np.asarray(x, float)
     u = np.asarray(u, float)
+    if getattr(f, "casadi", None) is not None and len(times) > 2:
+        return _reintegrate_batched(f.casadi, times, x, u, rtol, atol)
     out = np.empty(len(times) - 1)
     for k in range(len(times) - 1):
         t0, t1 = times[k], times[k + 1]
@@ -61,6 +63,30 @@ def reintegrate_intervals(f: Callable[[np.ndarray, np.ndarray], np.ndarray], tim
             continue
         out[k] = float(np.max(np.abs(sol.y[:, -1] - x[k + 1])))
     return out
+
+
+def _reintegrate_batched(F, times, x, u, rtol, atol):
+    """All intervals at once: each interval's time mapped onto [0, 1], the N systems stacked
+    into one ODE, its right-hand side one vectorised CasADi call (``F.map``) instead of N
+    Python-level integrations. The step-size control then holds every interval to the same
+    tolerances at once (steps as small as the hardest interval needs), so it is at least as
+    accurate as the one-by-one loop."""
+    n = len(times) - 1
+    nx = x.shape[1]
+    spans = np.diff(times)
+    Fm = F.map(n)
+    U0, U1 = u[:-1].T, u[1:].T
+
+    def rhs(tau, y):
+        X = y.reshape(n, nx).T
+        d = np.asarray(Fm(X, (1 - tau) * U0 + tau * U1)) * spans
+        return d.T.reshape(-1)
+
+    sol = solve_ivp(rhs, (0.0, 1.0), x[:-1].reshape(-1), method="DOP853", rtol=rtol, atol=atol)
+    if not sol.success:
+        return np.full(n, np.inf)
+    end = sol.y[:, -1].reshape(n, nx)
+    return np.max(np.abs(end - x[1:]), axis=1)
 
 
 def resimulate(fs: Sequence[Callable], times: Sequence[np.ndarray], xs: Sequence[np.ndarray],
