@@ -6,8 +6,9 @@ point started from its neighbour in that direction (and, for the
 liftoff cases, also from the neighbour with an impulse, and from the no-liftoff gait at the same
 speed), keeping the cheapest verified solution. Liftoff cases also reach the top speed by a
 continuation from 12 m/min, and the downward pass follows the impulse branch where it is not
-the best. A start repeated on the same NLP is not re-solved (:func:`.gait.solve_memo`). After the sweep every kept gait is re-solved on a
-1.5x finer mesh; the point is *mesh-converged* when the cost moved by less than ``mesh_tol``.
+the best. A start repeated on the same NLP is not re-solved (:func:`.gait.solve_memo`). After
+the sweep every kept gait is re-solved on a 1.5x finer mesh; the point is *mesh-converged*
+when the cost moved by less than ``mesh_tol``.
 """
 
 from __future__ import annotations
