@@ -214,3 +214,28 @@ def test_formulations_agree_at_high_speed():
     assert full.success and red.success
     assert full.cost_per_m == pytest.approx(red.cost_per_m, rel=0.01)
     assert full.step_length == pytest.approx(red.step_length, rel=0.05)
+
+
+def test_solve_memo_returns_the_stored_solve_and_batched_resim_matches_the_loop():
+    # A repeated start on the same NLP inside solve_memo is not re-solved (IPOPT is
+    # deterministic, so the stored answer is the answer); outside it, it is solved again.
+    from gaitforge.walking.gait import nlp_for, solve_memo
+    from gaitforge.walking.verify import resimulate
+
+    pr = GaitProblem(speed=12.0, liftoff=False, nodes=COARSE)
+    first = multistart(pr, max_starts=1, verify=False)
+    nlp = nlp_for(pr)
+    with solve_memo() as stats:
+        hits = stats["hits"]
+        a = nlp.solve(pr, w0=first.w, verify=False)
+        b = nlp.solve(pr, w0=first.w, verify=False)
+        assert b is a and stats["hits"] == hits + 1
+    assert nlp.solve(pr, w0=first.w, verify=False) is not a
+    # the stacked, vectorised re-integration gives the interval-by-interval loop's errors
+    p, xs, us = nlp.tr.unpack(a.w)
+    fns = nlp.form.numeric_rhs(p, a.static)
+    times = [ph.t - ph.t[0] for ph in a.phases]
+    batched = resimulate(fns, times, xs, us)
+    loop = resimulate([lambda x, u, f=f: f(x, u) for f in fns], times, xs, us)
+    # both integrate to rtol = atol = 1e-10; the errors they report are ~1e-3
+    np.testing.assert_allclose(batched.per_phase, loop.per_phase, rtol=1e-6, atol=1e-9)
