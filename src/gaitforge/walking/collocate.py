@@ -313,6 +313,9 @@ class Transcription:
             opts = {
                 "ipopt.print_level": 0,
                 "print_time": False,
+                # IPOPT cuts a step back when an iterate leaves the dynamics' domain (NaN from
+                # the inverse kinematics); CasADi's per-evaluation warning about it is noise
+                "show_eval_warnings": False,
                 "ipopt.sb": "yes",
                 "ipopt.tol": 1e-8,
                 "ipopt.constr_viol_tol": 1e-8,
@@ -321,7 +324,7 @@ class Transcription:
                 "ipopt.linear_solver": "mumps",
             }
         elif self.solver_name == "fatrop":
-            opts = {"print_time": False, "structure_detection": "auto",
+            opts = {"print_time": False, "show_eval_warnings": False, "structure_detection": "auto",
                     "fatrop.print_level": 0}
         else:
             raise InputError(f"unknown NLP solver {self.solver_name!r} (use ipopt or fatrop)")
