@@ -45,6 +45,22 @@ def n_controls(ankle: bool, double: bool) -> int:
     return 4 + ((2 if double else 1) if ankle else 0)
 
 
+def _contact_terms(model, contacts, n_ankle, q, v, u):
+    """``M, h, tau, J, J'v, c`` of eq. (1) and (7)-(8) for symbolic ``q, v, u``: ``tau`` maps the
+    hip/knee torques through S and the ankle moments onto the shanks' angles."""
+    M = mb.mass_matrix(model, q)
+    h = mb.bias_forces(model, q, v)
+    tau = ca.mtimes(ca.DM(model.actuation), u[:4])
+    for i in range(n_ankle):
+        tau = tau + mb.body_angle_jacobian(model, q, SHANKS[i]).T * u[4 + i]
+    J = mb.contact_jacobian(model, q, list(contacts))
+    Jdv = mb.contact_bias(model, q, v, list(contacts))
+    pts = mb.contact_points(model, q)
+    c = ca.vertcat(*[ca.vertcat(pts[model.contact_names.index(n), 0], pts[model.contact_names.index(n), 1])
+                     for n in contacts])
+    return M, h, tau, J, Jdv, c
+
+
 @lru_cache(maxsize=16)
 def contact_dynamics(model, contacts: tuple[str, ...], n_ankle: int, alpha: float = BAUMGARTE):
     """``casadi.Function (q, v, u, cref) -> (qdd, f_c)``: eq. (1) + (9) with Baumgarte terms.
@@ -56,16 +72,7 @@ def contact_dynamics(model, contacts: tuple[str, ...], n_ankle: int, alpha: floa
     v = ca.SX.sym("v", NQ)
     u = ca.SX.sym("u", 4 + n_ankle)
     cref = ca.SX.sym("cref", 2 * len(contacts))
-    M = mb.mass_matrix(model, q)
-    h = mb.bias_forces(model, q, v)
-    tau = ca.mtimes(ca.DM(model.actuation), u[:4])
-    for i in range(n_ankle):
-        tau = tau + mb.body_angle_jacobian(model, q, SHANKS[i]).T * u[4 + i]
-    J = mb.contact_jacobian(model, q, list(contacts))
-    Jdv = mb.contact_bias(model, q, v, list(contacts))
-    pts = mb.contact_points(model, q)
-    c = ca.vertcat(*[ca.vertcat(pts[model.contact_names.index(n), 0], pts[model.contact_names.index(n), 1])
-                     for n in contacts])
+    M, h, tau, J, Jdv, c = _contact_terms(model, contacts, n_ankle, q, v, u)
     rhs_c = -Jdv - 2 * alpha * ca.mtimes(J, v) - alpha**2 * (c - cref)
     # Schur complement of [[M, -J^T], [J, 0]]: contact forces from the operational-space inertia
     MiB = ca.solve(M, ca.horzcat(tau - h, J.T))
@@ -105,16 +112,7 @@ def contact_residual(model, contacts: tuple[str, ...], n_ankle: int, alpha: floa
     qdd = ca.SX.sym("qdd", NQ)
     f = ca.SX.sym("f", 2 * len(contacts))
     cref = ca.SX.sym("cref", 2 * len(contacts))
-    M = mb.mass_matrix(model, q)
-    h = mb.bias_forces(model, q, v)
-    tau = ca.mtimes(ca.DM(model.actuation), u[:4])
-    for i in range(n_ankle):
-        tau = tau + mb.body_angle_jacobian(model, q, SHANKS[i]).T * u[4 + i]
-    J = mb.contact_jacobian(model, q, list(contacts))
-    Jdv = mb.contact_bias(model, q, v, list(contacts))
-    pts = mb.contact_points(model, q)
-    c = ca.vertcat(*[ca.vertcat(pts[model.contact_names.index(n), 0], pts[model.contact_names.index(n), 1])
-                     for n in contacts])
+    M, h, tau, J, Jdv, c = _contact_terms(model, contacts, n_ankle, q, v, u)
     r1 = (ca.mtimes(M, qdd) + h - tau - ca.mtimes(J.T, f)) / 100.0
     r2 = (ca.mtimes(J, qdd) + Jdv + 2 * alpha * ca.mtimes(J, v) + alpha**2 * (c - cref)) / 10.0
     return ca.Function("contact_residual", [q, v, u, qdd, f, cref], [ca.vertcat(r1, r2)])
