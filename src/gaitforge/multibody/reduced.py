@@ -34,9 +34,8 @@ import numpy as np
 
 from gaitforge.errors import InputError
 from gaitforge.multibody._backend import CASADI, NUMPY, as_contacts, evaluate, generalized_forces, register
-from gaitforge.multibody.contact import solve_contact
-from gaitforge.multibody.dynamics import crba_list, rnea_list
-from gaitforge.multibody.kinematics import forward_pass, point_bias, point_jacobian_rows, world_columns
+from gaitforge.multibody.contact import contact_terms, solve_contact
+from gaitforge.multibody.kinematics import forward_pass, point_jacobian_rows, world_columns
 
 
 @dataclass(frozen=True)
@@ -232,18 +231,9 @@ def _rda(B, model, contacts, xi, xid, tau, anchors):
     q = _positions(B, rc, xi, anchors)
     v = _velocities(B, rc, q, xi, xid)
     # step 2: the Contact Algorithm (eq. 9-10)
-    fk = forward_pass(B, model, q, v, [0.0] * model.nq, 0.0)  # shared by M, h, J and J̇v
-    M = B.matrix(crba_list(B, model, q, fk), model.nq)
-    h = rnea_list(B, model, q, v, [0.0] * model.nq, fk=fk)
-    cols = world_columns(model, fk)
-    rows, bias = [], []
-    for name in contacts:
-        c = model.contact(name)
-        b = model.body_index(c.body)
-        rows.extend(point_jacobian_rows(model, fk, cols, b, c.position))
-        bias.extend(point_bias(fk, b, c.position))
+    M, h, J, bias = contact_terms(B, model, contacts, q, v)
     rhs = B.vector([t - hh for t, hh in zip(tau, h)])
-    qdd, f = solve_contact(B, M, rhs, B.matrix(rows, model.nq), B.vector(bias), 2 * len(contacts), model.dof_parent)
+    qdd, f = solve_contact(B, M, rhs, J, B.vector(bias), 2 * len(contacts), model.dof_parent)
     qdd = B.tolist(qdd)
     # step 3: read the independent accelerations off qdd (polar coordinates of the hip)
     b0, bx, by = model.q_index[0]
