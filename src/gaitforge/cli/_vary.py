@@ -25,7 +25,7 @@ def add_vary_flags(parser: argparse.ArgumentParser) -> None:
                    help="model to sweep: two-link, four-link, five_link (default) or a model file")
     g.add_argument("--objective", default="torque", help="oscillation models: torque or torque-rate")
     g.add_argument("--workers", type=int, default=None, metavar="N",
-                   help="local worker processes (default: every core)")
+                   help="local worker processes (default: every core; a speed sweep uses at most 2)")
     g.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run the points on an existing Dask distributed cluster (tcp://host:port)")
     g.add_argument("--out", default=None, metavar="DIR",

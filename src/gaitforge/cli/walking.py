@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import sys
 
 from ..errors import InputError
@@ -141,7 +142,11 @@ def cmd_sweep(args) -> int:
         c for c in CASES if (("liftoff" if c[0] else "no-liftoff") + ("+ankle" if c[1] else "")) in args.cases.split(","))
     if not cases:
         raise InputError(f"--cases: none of {args.cases!r} is a case (no-liftoff, no-liftoff+ankle, liftoff, liftoff+ankle)")
-    res = sweep(base, _parse_speeds(args.speeds), cases)
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers must be at least 1, got {args.workers}")
+    # the speed sweep splits into two case groups (no ankle / ankle): two processes at most
+    workers = args.workers if args.workers is not None else min(2, os.cpu_count() or 1)
+    res = sweep(base, _parse_speeds(args.speeds), cases, workers=workers)
     payload = {"rows": res.table(), "total_time_s": res.total_time_s, "solves": res.solves}
     if args.save:
         write_json(args.save, payload)

@@ -134,6 +134,22 @@ class CollocationResult:
     z: list = None        # per phase: (N+1, nz) algebraic knot values
 
 
+WARM_START_OPTIONS = {
+    # a neighbour's multipliers are only useful if IPOPT neither resets them nor pushes the
+    # start far inside its bounds; mu_init near the neighbour's final barrier keeps it on the
+    # neighbour's central path (tested at 13-60 m/min in 3 m/min steps: 164 instead of 265
+    # iterations, same costs; it also follows the neighbour's branch more strictly)
+    "ipopt.warm_start_init_point": "yes",
+    "ipopt.mu_init": 1e-4,
+    "ipopt.warm_start_bound_push": 1e-6,
+    "ipopt.warm_start_bound_frac": 1e-6,
+    "ipopt.warm_start_slack_bound_push": 1e-6,
+    "ipopt.warm_start_slack_bound_frac": 1e-6,
+    "ipopt.warm_start_mult_bound_push": 1e-6,
+}
+"""IPOPT options of :meth:`Transcription.warm_solver`."""
+
+
 def hermite_simpson_defect(f, xk, xk1, uk, uk1, h):
     """Return ``(defect, x_mid, u_mid)`` of one Hermite–Simpson interval (DIRCOL's scheme).
 
@@ -330,6 +346,7 @@ class Transcription:
             raise InputError(f"unknown NLP solver {self.solver_name!r} (use ipopt or fatrop)")
         opts.update(options)
         self.solver = ca.nlpsol("collocation", self.solver_name, nlp, opts)
+        self._nlp, self._opts, self._warm_solver = nlp, opts, None
 
     # ------------------------------------------------------------------ packing
     def pack(self, p, xs, us, zs=None, zms=None) -> np.ndarray:
@@ -391,25 +408,49 @@ class Transcription:
         return float(self._cost_fn(w, s))
 
     # ------------------------------------------------------------------ solving
+    def warm_solver(self):
+        """The same NLP with IPOPT in primal-dual warm-start mode (built on first use).
+
+        IPOPT's options are fixed per solver instance, so a warm start needs a second one; it
+        reuses the first one's derivative functions (``hess_lag``, ``jac_g``, ``grad_f``), so
+        building it costs no second symbolic differentiation.
+        """
+        if self._warm_solver is None:
+            if self.solver_name != "ipopt":
+                raise InputError(f"primal-dual warm starts need ipopt, not {self.solver_name}")
+            opts = dict(self._opts)
+            opts.update(WARM_START_OPTIONS)
+            opts.update(hess_lag=self.solver.get_function("nlp_hess_l"),
+                        jac_g=self.solver.get_function("nlp_jac_g"),
+                        grad_f=self.solver.get_function("nlp_grad_f"))
+            self._warm_solver = ca.nlpsol("collocation_warm", "ipopt", self._nlp, opts)
+        return self._warm_solver
+
     def solve(self, w0, s, lam_g0=None, lam_x0=None) -> CollocationResult:
-        """Solve from the scaled initial guess ``w0`` with static parameters ``s``."""
+        """Solve from the scaled initial guess ``w0`` with static parameters ``s``.
+
+        With multipliers ``lam_g0`` and ``lam_x0`` (those of a neighbouring solve of this
+        transcription) IPOPT starts primal-dual from them with a small barrier parameter
+        (:data:`WARM_START_OPTIONS`): a continuation step then takes about half the iterations.
+        """
         args = dict(x0=np.clip(w0, self.lbw, self.ubw), p=np.asarray(s, float).reshape(-1),
                     lbx=self.lbw, ubx=self.ubw, lbg=self.lbg, ubg=self.ubg)
-        if lam_g0 is not None:
+        solver = self.solver
+        if lam_g0 is not None and lam_x0 is not None:
             args["lam_g0"] = lam_g0
-        if lam_x0 is not None:
             args["lam_x0"] = lam_x0
+            solver = self.warm_solver()
         t0 = time.perf_counter()
         try:
-            sol = self.solver(**args)
+            sol = solver(**args)
         except RuntimeError as exc:  # evaluation errors (NaN in dynamics) surface here
-            stats = self.solver.stats()
+            stats = solver.stats()
             elapsed = time.perf_counter() - t0
             w = np.asarray(w0, float)
             return self._result(w, s, False, f"error: {exc}".splitlines()[0][:120],
                                 int(stats.get("iter_count", 0) or 0), elapsed, None, None)
         elapsed = time.perf_counter() - t0
-        stats = self.solver.stats()
+        stats = solver.stats()
         w = np.asarray(sol["x"]).reshape(-1)
         status = str(stats.get("return_status", "unknown"))
         success = bool(stats.get("success", False))

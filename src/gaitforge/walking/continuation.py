@@ -47,14 +47,21 @@ def _better(a: GaitSolution | None, b: GaitSolution) -> GaitSolution:
     return a if a is not None else b
 
 
-def starts_for(problem: GaitProblem, nodes, neighbours=(), nlp=None):
-    """Initial guesses ``(guess, p, w0)`` to try: neighbouring solutions first (their decision
-    vector itself when solved on the same transcription), then default guesses."""
+def starts_for(problem: GaitProblem, nodes, neighbours=(), nlp=None, dual=False):
+    """Initial guesses ``(guess, p, warm)`` to try: neighbouring solutions first, then default
+    guesses. A neighbour solved on the same transcription starts from its own decision vector
+    (``warm``), primal only, or with ``dual`` primal-dual from its multipliers too.
+
+    A primal start re-enters IPOPT's barrier at the default height and may leave the
+    neighbour's branch for a cheaper one; a primal-dual start takes about half the iterations
+    but stays on the neighbour's branch: use it to *follow* a branch.
+    """
     out = []
-    for sol in neighbours:
+    duals = list(dual) if isinstance(dual, (list, tuple)) else [dual] * len(neighbours)
+    for sol, d in zip(neighbours, duals):
         if sol is not None and sol.success:
             if nlp is not None and nlp.same_structure(sol) and problem.step_length is None:
-                out.append((None, None, sol.w))
+                out.append((None, None, (sol, d and sol.lam_g is not None)))
                 continue
             g, p = as_guess(sol, nodes)
             p1 = problem.step_length if problem.step_length is not None else p[0]
@@ -78,17 +85,21 @@ def starts_for(problem: GaitProblem, nodes, neighbours=(), nlp=None):
 
 
 def multistart(problem: GaitProblem, nodes=None, neighbours=(), max_starts=None, stop_on_first=False,
-               verify=True, solver="ipopt") -> GaitSolution:
+               verify=True, solver="ipopt", dual=False) -> GaitSolution:
     """Solve from every start of :func:`starts_for`; return the best (verified) solution."""
     nodes = tuple(nodes or problem.nodes)
     nlp = nlp_for(problem, nodes, solver)
     best = None
-    starts = starts_for(problem, nodes, neighbours, nlp)
+    starts = starts_for(problem, nodes, neighbours, nlp, dual=dual)
     if max_starts:
         starts = starts[:max_starts]
     total_time, total_iter = 0.0, 0
-    for g, p, w0 in starts:
-        if w0 is None and not problem.liftoff:
+    for g, p, neighbour in starts:
+        w0 = warm = None
+        if neighbour is not None:
+            nb, with_duals = neighbour
+            warm, w0 = (nb, None) if with_duals else (None, nb.w)
+        elif not problem.liftoff:
             # a cold start converges far faster with the impulse free (measured at 13.7 m/min:
             # 44 instead of 423 iterations); its optimum then warm-starts the impulse-free problem
             relaxed = nlp.solve(problem.with_(liftoff=True), g, p, verify=False)
@@ -96,7 +107,7 @@ def multistart(problem: GaitProblem, nodes=None, neighbours=(), max_starts=None,
             total_iter += relaxed.iterations
             if relaxed.success:
                 g, p, w0 = None, None, relaxed.w
-        sol = nlp.solve(problem, g, p, verify=False, w0=w0)
+        sol = nlp.solve(problem, g, p, verify=False, w0=w0, warm=warm)
         total_time += sol.solve_time_s
         total_iter += sol.iterations
         best = _better(best, sol)
@@ -105,6 +116,34 @@ def multistart(problem: GaitProblem, nodes=None, neighbours=(), max_starts=None,
     if best.success and verify:
         best = nlp.verify(best)
     return dataclasses.replace(best, total_solve_time_s=total_time, total_iterations=total_iter)
+
+
+def overshoot_continuation(problem: GaitProblem, nodes=None, overshoot: float = 0.2,
+                           step: float = 4.0) -> GaitSolution:
+    """Continue in speed past ``problem.speed`` to ``(1 + overshoot)`` times it, then back.
+
+    The way up is :func:`continuation` (primal starts, free to change branch); the way back
+    follows the branch it ended on with primal-dual starts. Energy-optimal gaits have several
+    branches at high speed and the impulse branch (long steps, strong liftoff push) is reached
+    by continuation only from above: at 50 m/min the plain continuation ends at 1794 N^2 m s/m
+    without impulse, this one at 1515 with a 12.5 N s push (mesh (10, 4)).
+    """
+    nodes = tuple(nodes or problem.nodes)
+    top = problem.speed * (1.0 + overshoot)
+    sol = continuation(problem.with_(speed=top), nodes, steps=max(1, int(np.ceil(abs(top - EASY_SPEED) / step))))
+    if not sol.success:
+        return sol
+    t, it = sol.total_solve_time_s or sol.solve_time_s, sol.total_iterations or sol.iterations
+    back = max(1, int(np.ceil((top - problem.speed) / step)))
+    for v in np.linspace(top, problem.speed, back + 1)[1:]:
+        sol = multistart(problem.with_(speed=float(v)), nodes, neighbours=(sol,), max_starts=1,
+                         verify=False, dual=True)
+        t, it = t + sol.total_solve_time_s, it + sol.total_iterations
+        if not sol.success:
+            break
+    if sol.success:
+        sol = nlp_for(problem, nodes).verify(sol)
+    return dataclasses.replace(sol, total_solve_time_s=t, total_iterations=it)
 
 
 def continuation(problem: GaitProblem, nodes=None, steps: int = 4) -> GaitSolution:
@@ -162,6 +201,11 @@ def solve_gait(problem: GaitProblem, mesh_tol: float | None = 0.01, max_levels: 
         t_total += c.total_solve_time_s or c.solve_time_s
         it_total += c.total_iterations or c.iterations
         sol = _better(sol, c)
+        if problem.liftoff and problem.step_length is None and problem.speed > EASY_SPEED:
+            o = overshoot_continuation(problem, problem.nodes)
+            t_total += o.total_solve_time_s or o.solve_time_s
+            it_total += o.total_iterations or o.iterations
+            sol = _better(sol, o)
     if sol.success and not np.isfinite(sol.resim_error):
         sol = nlp_for(problem, problem.nodes, solver).verify(sol)
     sol = dataclasses.replace(sol, total_solve_time_s=t_total, total_iterations=it_total)

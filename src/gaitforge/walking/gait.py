@@ -20,7 +20,7 @@ from functools import lru_cache
 import numpy as np
 
 from .. import multibody as mb
-from ..errors import SolverError
+from ..errors import InputError, SolverError
 from .collocate import Transcription
 from .formulation_full import FullFormulation
 from .problem import GaitProblem
@@ -66,6 +66,9 @@ class GaitSolution:
     total_solve_time_s: float | None = None
     """IPOPT time summed over every start, relaxation and mesh level that led here."""
     total_iterations: int | None = None
+    lam_g: np.ndarray = field(default=None, repr=False)
+    """IPOPT's constraint and bound multipliers (of the problem scaled by ``static[1]``)."""
+    lam_x: np.ndarray = field(default=None, repr=False)
 
     def summary(self) -> dict:
         """The JSON-able summary the CLI prints (keys fixed by the issue)."""
@@ -140,9 +143,20 @@ class WalkingNLP:
                 and pr.ankle == self.problem.ankle and pr.formulation == self.problem.formulation
                 and pr.bounds == self.problem.bounds and pr.impulse_weight == self.problem.impulse_weight)
 
-    def solve(self, problem: GaitProblem, guess_phases=None, p_guess=None, verify=True, w0=None) -> GaitSolution:
+    def solve(self, problem: GaitProblem, guess_phases=None, p_guess=None, verify=True, w0=None,
+              warm: GaitSolution | None = None) -> GaitSolution:
         """Solve from a full-coordinate guess ``[(q, v, u6), (q, v, u6)]`` and ``(p1, p2)``, or
-        from a scaled decision vector ``w0`` of this transcription (a warm start)."""
+        from a scaled decision vector ``w0`` of this transcription (a primal warm start), or
+        from a solution ``warm`` of this transcription, primal and dual: its multipliers (and,
+        unless a guess or ``w0`` is given, its decision vector) start IPOPT in warm-start mode
+        (the continuation step of a sweep)."""
+        duals = None
+        if warm is not None:
+            if not self.same_structure(warm) or warm.lam_g is None:
+                raise InputError("a primal-dual warm start needs a solution of the same transcription")
+            duals = (warm.lam_g, warm.lam_x, warm.static[1])
+            if w0 is None and guess_phases is None:
+                w0 = warm.w
         if w0 is None:
             p0 = np.array([p_guess[0], p_guess[1] if problem.liftoff else 0.0])
             xs, us, zs = self.form.from_full(guess_phases, p0)
@@ -157,10 +171,15 @@ class WalkingNLP:
         J0 = self.tr.cost(w0, [v, 1.0])
         s = np.array([v, max(COST_SCALE_FLOOR, abs(J0) if np.isfinite(J0) else 1e3)])
         lbw, ubw = self.bounds_for(problem)
+        lam_g0 = lam_x0 = None
+        if duals is not None:
+            # IPOPT minimises J / s[1]: the multipliers scale with 1 / s[1]
+            lam_g0, lam_x0 = duals[0] * (duals[2] / s[1]), duals[1] * (duals[2] / s[1])
         key = None
         if _MEMO is not None:
             # IPOPT is deterministic: the same NLP from the same start gives the same answer
-            key = (id(self), problem, np.clip(w0, lbw, ubw).tobytes(), s.tobytes(), lbw.tobytes(), ubw.tobytes())
+            key = (id(self), problem, np.clip(w0, lbw, ubw).tobytes(), s.tobytes(), lbw.tobytes(), ubw.tobytes(),
+                   None if duals is None else (lam_g0.tobytes(), lam_x0.tobytes()))
             if key in _MEMO:
                 hit = _MEMO[key]
                 _MEMO_STATS["hits"] += 1
@@ -168,7 +187,7 @@ class WalkingNLP:
         self.tr.lbw, saved = lbw, self.tr.lbw
         self.tr.ubw, saved_u = ubw, self.tr.ubw
         try:
-            res = self.tr.solve(w0, s)
+            res = self.tr.solve(w0, s, lam_g0, lam_x0)
         finally:
             self.tr.lbw, self.tr.ubw = saved, saved_u
         if key is not None:
@@ -207,7 +226,8 @@ class WalkingNLP:
             status=res.status, iterations=res.iterations, solve_time_s=res.solve_time_s,
             cost_per_m=res.objective, step_length=float(p[0]), impulse=float(p[1]),
             step_time=float(p[0] / problem.speed_si), max_violation=max(res.max_violation, drift),
-            contact_drift=drift, resim_error=resim, phases=phases, w=res.w, static=np.asarray(s, float))
+            contact_drift=drift, resim_error=resim, phases=phases, w=res.w, static=np.asarray(s, float),
+            lam_g=res.lam_g, lam_x=res.lam_x)
 
 
 def contact_drift(model, phases, step_length) -> float:

@@ -2,13 +2,17 @@
 
 Energy objectives have several local optima at higher speeds (NOTES), so every case is swept
 outward from a speed near 15 m/min (up, then down) and again downward from the top, each
-point started from its neighbour in that direction (and, for the
-liftoff cases, also from the neighbour with an impulse, and from the no-liftoff gait at the same
-speed), keeping the cheapest verified solution. Liftoff cases also reach the top speed by a
-continuation from 12 m/min, and the downward pass follows the impulse branch where it is not
-the best. A start repeated on the same NLP is not re-solved (:func:`.gait.solve_memo`). After
-the sweep every kept gait is re-solved on a 1.5x finer mesh; the point is *mesh-converged*
-when the cost moved by less than ``mesh_tol``.
+point started from its neighbour in that direction (and, for the liftoff cases, also from the
+no-liftoff gait at the same speed and from the neighbour with an impulse kick), keeping the
+cheapest verified solution. Neighbour starts are primal-dual (:func:`.continuation.starts_for`):
+they follow a branch; the kicks, a long-step strong-impulse start at the top speed and a
+continuation from 12 m/min are primal and explore. Then each case is restarted from the other
+cases' gaits where those bound it (:func:`_cross_seed`). A start repeated on the same NLP is not
+re-solved (:func:`.gait.solve_memo`). Every kept gait is re-solved on a 1.5x finer mesh; the
+point is *mesh-converged* when the cost moved by less than ``mesh_tol``.
+
+With ``workers=2`` the two ankle groups run in two processes that exchange their search
+results for the cross-seeding, with the serial result exactly.
 """
 
 from __future__ import annotations
@@ -32,6 +36,9 @@ ANCHOR_SPEED = 15.0
 """The sweep starts here (m/min): the default guess converges in few iterations near it."""
 
 DEFAULT_SPEEDS = tuple(float(v) for v in np.linspace(6.0, 60.0, 15).round(2))
+
+IMPULSE_BRANCH = 0.5
+"""A gait with a liftoff impulse above this (N s) is on the impulse branch."""
 
 
 def case_label(liftoff: bool, ankle: bool) -> str:
@@ -99,7 +106,10 @@ def _search_group(base, speeds, cases, nodes, backward, mesh_tol):
             neigh = [prev] + [s for s in seeds[i] if s is not None]
             neigh = [n for n in neigh if n is not None and n.success]
             if neigh:
-                sol = multistart(pr, nodes, neighbours=neigh, max_starts=len(neigh), verify=False)
+                # primal-dual from the neighbours: follow their branch (a primal restart here
+                # jumped, above 48 m/min without liftoff, to long-step gaits that exist only on
+                # the coarse mesh: 3-35 % dearer on the 1.5x finer one, docs/walking.md)
+                sol = multistart(pr, nodes, neighbours=neigh, max_starts=len(neigh), verify=False, dual=True)
                 solves += len(neigh)
                 if liftoff:
                     nlp = nlp_for(pr, nodes)
@@ -113,7 +123,7 @@ def _search_group(base, speeds, cases, nodes, backward, mesh_tol):
                         kick = nlp.solve(pr, g, (p[0], max(p[1], 3.0)), verify=False)
                     solves += 1
                     sol = _pick(sol, kick)
-                    chain = kick if kick.success and kick.impulse > 0.5 else None
+                    chain = kick if kick.success and kick.impulse > IMPULSE_BRANCH else None
             else:
                 sol = None
             if sol is None or not sol.success:
@@ -140,14 +150,16 @@ def _search_group(base, speeds, cases, nodes, backward, mesh_tol):
         for i in reversed(range(len(speeds)) if backward else ()):
             if prev is not None:
                 neigh = [prev] + ([chain] if chain is not None and chain is not prev else [])
-                sol = multistart(prob[i], nodes, neighbours=neigh, max_starts=len(neigh), verify=False)
+                sol = multistart(prob[i], nodes, neighbours=neigh, max_starts=len(neigh), verify=False,
+                                 dual=True)
                 solves += len(neigh)
                 best[i] = _pick(best[i], sol)
                 if liftoff and chain is not None and chain is not prev:
-                    c = multistart(prob[i], nodes, neighbours=(chain,), max_starts=1, verify=False)
-                    chain = c if c.success and c.impulse > 0.5 else None
+                    c = multistart(prob[i], nodes, neighbours=(chain,), max_starts=1, verify=False,
+                                   dual=True)
+                    chain = c if c.success and c.impulse > IMPULSE_BRANCH else None
                 elif liftoff:
-                    chain = sol if sol.success and sol.impulse > 0.5 else None
+                    chain = sol if sol.success and sol.impulse > IMPULSE_BRANCH else None
             prev = best[i] if best[i] is not None and best[i].success else prev
         gaits[(liftoff, ankle)] = best
     for case in cases:
@@ -160,6 +172,7 @@ def _verify_case(base, speeds, case, best, nodes, mesh_tol, only=None):
     """Re-simulate and mesh-check the kept gaits of one case (indices ``only``, default all)."""
     best = list(best)
     solves = 0
+    last = None
     for i, v in enumerate(speeds):
         if only is not None and i not in only:
             continue
@@ -171,7 +184,11 @@ def _verify_case(base, speeds, case, best, nodes, mesh_tol, only=None):
         if mesh_tol is not None and g.success:
             fine = finer(nodes, 1.5)
             guess, p = as_guess(g, fine)
-            h = nlp_for(pr, fine).solve(pr, guess, p, verify=False)
+            # the interpolated gait is a good primal start; the previous speed's fine-mesh
+            # multipliers, when on the same branch, a good dual one (11 instead of 17 iterations)
+            duals = last if last is not None and abs(last.impulse - g.impulse) < 1.0 else None
+            h = nlp_for(pr, fine).solve(pr, guess, p, verify=False, warm=duals)
+            last = h if h.success else None
             solves += 1
             conv = bool(h.success and abs(h.cost_per_m - g.cost_per_m) < mesh_tol * abs(h.cost_per_m))
             hist = ((*nodes, g.cost_per_m),) + (((*fine, h.cost_per_m),) if h.success else ())
@@ -180,64 +197,48 @@ def _verify_case(base, speeds, case, best, nodes, mesh_tol, only=None):
     return best, solves
 
 
-def _group_job(args):
-    with solve_memo():
-        return _search_group(*args)
+def seeds(source_case, source: GaitSolution | None, case, mine: GaitSolution | None) -> bool:
+    """Whether the ``source`` gait of ``source_case`` should restart ``case`` (kept: ``mine``).
 
-
-def sweep(base: GaitProblem, speeds: Sequence[float] = DEFAULT_SPEEDS, cases=CASES, nodes=None,
-          mesh_tol: float | None = 0.01, progress: Callable[[int, int, str], None] | None = None,
-          backward: bool = True, workers: int = 1) -> SweepResult:
-    """Sweep ``speeds`` (m/min) for ``cases`` = (liftoff, ankle) pairs with free step length.
-
-    ``backward=False`` skips the downward pass (quicker, may keep a worse local optimum).
-    ``workers=2`` runs the no-ankle and ankle case groups in two processes; the result is the
-    same as with one (each group is searched the same way; only cross-seeding joins them).
+    Cases are ``(liftoff, ankle)``. Yes when ``source_case``'s problem is a restriction of
+    ``case``'s (its gait is feasible for ``case``) and ``source`` is cheaper than ``mine``: the
+    relaxed problem can never be dearer at its optimum. Yes, too, when ``source`` is on the
+    impulse branch and ``mine`` is not (another branch, worth one try). Never from a liftoff
+    case into an impulse-free one.
     """
-    with solve_memo():
-        return _sweep(base, speeds, cases, nodes, mesh_tol, progress, backward, workers)
+    if source_case == case or source is None or not source.success or (source_case[0] and not case[0]):
+        return False
+    if mine is None or not mine.success:
+        return True
+    other_branch = source.impulse > IMPULSE_BRANCH >= mine.impulse
+    restriction = source_case[1] <= case[1]
+    return other_branch or (restriction and source.cost_per_m < mine.cost_per_m)
 
 
-def _sweep(base, speeds, cases, nodes, mesh_tol, progress, backward, workers):
-    t0 = time.perf_counter()
-    nodes = tuple(nodes or base.nodes)
-    speeds = tuple(float(v) for v in speeds)
-    groups = [tuple(c for c in cases if c[1] == ankle) for ankle in (False, True)]
-    groups = [g for g in groups if g]
-    gaits: dict = {}
-    solves = 0
-    jobs = [(base, speeds, g, nodes, backward, mesh_tol) for g in groups]
-    if workers > 1 and len(groups) > 1:
-        import concurrent.futures as cf
-        import multiprocessing as mp
+def _cross_seed(base, speeds, targets, snapshot, nodes, mesh_tol):
+    """Restart each case of ``targets`` from the other cases' gaits of ``snapshot`` at the same
+    speed, where those are cheaper or on the impulse branch; verify what changed.
 
-        with cf.ProcessPoolExecutor(max_workers=min(workers, len(groups)),
-                                    mp_context=mp.get_context("spawn")) as pool:
-            results = list(pool.map(_group_job, jobs))
-    else:
-        results = []
-        for k, job in enumerate(jobs):
-            results.append(_group_job(job))
-            if progress is not None:
-                progress(k + 1, len(jobs) + 1, f"searched {', '.join(case_label(*c) for c in groups[k])}")
-    for gd, n in results:
-        gaits.update(gd)
-        solves += n
-    # cross-seeding: where another case found a cheaper gait at the same speed, start from it
-    # (ankle torques dropped) — this is how the liftoff-impulse branch reaches the cases whose
-    # own continuation stayed on the zero-impulse branch; an impulse-branch gait also seeds a
-    # case that kept a zero-impulse gait even when it costs more there (ankle torques dropped,
-    # it is a different branch that the ankles may make the cheaper one)
-    changed = {c: set() for c in cases}
-    for c in cases:
+    Costs bound each other only where one problem is a restriction of the other: a gait
+    without liftoff impulse (or without ankle torques) is feasible for the case that allows
+    them, so that case can never be dearer at the optimum, and where it is, the restricted
+    gait seeds it. Gaits from the ankle cases are not a bound for the cases without (their
+    ankle torques help); they seed them only when they are on the other branch, the impulse
+    branch, where this case kept a zero-impulse gait (with ankle torques dropped: this is how
+    the impulse branch reaches the cases whose own continuation stayed off it; the ankles may
+    make it the cheaper branch here or there). Liftoff gaits never seed impulse-free cases. Only ``snapshot``
+    (the search results of every case) is read, so the result does not depend on which process
+    seeds which group. Returns ``(gaits of targets, solves)``.
+    """
+    out, solves = {}, 0
+    for c in targets:
+        best = list(snapshot[c])
+        changed = set()
         for i, v in enumerate(speeds):
-            mine = gaits[c][i]
-            for other in cases:
-                g = gaits[other][i]
-                if other == c or g is None or not g.success or (other[0] and not c[0]):
-                    continue
-                other_branch = mine is not None and mine.success and g.impulse > 0.5 >= mine.impulse
-                if mine is not None and mine.success and g.cost_per_m >= mine.cost_per_m and not other_branch:
+            mine = best[i]
+            for other in snapshot:
+                g = snapshot[other][i]
+                if not seeds(other, g, c, mine):
                     continue
                 pr = base.with_(speed=v, liftoff=c[0], ankle=c[1], step_length=None)
                 nlp = nlp_for(pr, nodes)
@@ -249,13 +250,109 @@ def _sweep(base, speeds, cases, nodes, mesh_tol, progress, backward, workers):
                 solves += 1
                 new = _pick(mine, sol)
                 if new is not mine:
-                    changed[c].add(i)
+                    changed.add(i)
                 mine = new
-            gaits[c][i] = mine
-    for c in cases:
-        if changed[c]:
-            gaits[c], n = _verify_case(base, speeds, c, gaits[c], nodes, mesh_tol, only=changed[c])
+            best[i] = mine
+        if changed:
+            best, n = _verify_case(base, speeds, c, best, nodes, mesh_tol, only=changed)
             solves += n
+        out[c] = best
+    return out, solves
+
+
+def _group_worker(job, conn):
+    """One process's share of a parallel sweep: search its case group, hand the result to the
+    parent, receive every group's results, cross-seed its own cases, hand those back."""
+    try:
+        base, speeds, group, nodes, backward, mesh_tol = job
+        with solve_memo():
+            conn.send(("ok", _search_group(*job)))
+            snapshot = conn.recv()
+            conn.send(("ok", _cross_seed(base, speeds, group, snapshot, nodes, mesh_tol)))
+    except BaseException as exc:  # the parent re-raises it; a dead pipe would only hang it
+        import traceback
+
+        conn.send(("error", f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"))
+    finally:
+        conn.close()
+
+
+def _receive(conn, proc):
+    tag, payload = conn.recv()
+    if tag != "ok":
+        raise RuntimeError(f"sweep worker {proc.name} failed: {payload}")
+    return payload
+
+
+def _run_parallel(jobs):
+    """Run :func:`_group_worker` for every job in its own process (spawned: CasADi and IPOPT
+    are not fork-safe). Returns ``(search results, cross-seed results)`` in job order."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("spawn")
+    procs, conns = [], []
+    try:
+        for k, job in enumerate(jobs):
+            parent, child = ctx.Pipe()
+            proc = ctx.Process(target=_group_worker, args=(job, child), name=f"sweep-group-{k}", daemon=True)
+            proc.start()
+            child.close()
+            procs.append(proc)
+            conns.append(parent)
+        searched = [_receive(c, p) for c, p in zip(conns, procs)]
+        snapshot = {}
+        for gaits, _ in searched:
+            snapshot.update(gaits)
+        for c in conns:
+            c.send(snapshot)
+        seeded = [_receive(c, p) for c, p in zip(conns, procs)]
+        for proc in procs:
+            proc.join()
+        return searched, seeded
+    finally:
+        for proc in procs:
+            if proc.is_alive():
+                proc.terminate()
+
+
+def sweep(base: GaitProblem, speeds: Sequence[float] = DEFAULT_SPEEDS, cases=CASES, nodes=None,
+          mesh_tol: float | None = 0.01, progress: Callable[[int, int, str], None] | None = None,
+          backward: bool = True, workers: int = 1) -> SweepResult:
+    """Sweep ``speeds`` (m/min) for ``cases`` = (liftoff, ankle) pairs with free step length.
+
+    ``backward=False`` skips the downward pass (quicker, may keep a worse local optimum).
+    ``workers=2`` runs the no-ankle and ankle case groups in two processes; the result is the
+    same as with one (each group is searched the same way; the cross-seeding reads only the
+    search results of both, exchanged between the processes).
+    """
+    with solve_memo():
+        return _sweep(base, speeds, cases, nodes, mesh_tol, progress, backward, workers)
+
+
+def _sweep(base, speeds, cases, nodes, mesh_tol, progress, backward, workers):
+    t0 = time.perf_counter()
+    nodes = tuple(nodes or base.nodes)
+    speeds = tuple(float(v) for v in speeds)
+    groups = [tuple(c for c in cases if c[1] == ankle) for ankle in (False, True)]
+    groups = [g for g in groups if g]
+    jobs = [(base, speeds, g, nodes, backward, mesh_tol) for g in groups]
+    if workers > 1 and len(groups) > 1:
+        searched, seeded = _run_parallel(jobs)
+    else:
+        searched = []
+        for k, job in enumerate(jobs):
+            searched.append(_search_group(*job))
+            if progress is not None:
+                progress(k + 1, len(jobs) + 1, f"searched {', '.join(case_label(*c) for c in groups[k])}")
+        snapshot = {}
+        for gaits, _ in searched:
+            snapshot.update(gaits)
+        seeded = [_cross_seed(base, speeds, g, snapshot, nodes, mesh_tol) for g in groups]
+    gaits: dict = {}
+    solves = 0
+    for gd, n in searched + seeded:
+        gaits.update(gd)
+        solves += n
     ordered = {c: gaits[c] for c in cases}
     if progress is not None:
         progress(1, 1, "sweep done")
