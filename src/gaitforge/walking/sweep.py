@@ -285,27 +285,32 @@ def _receive(conn, proc):
 
 
 def _run_parallel(jobs):
-    """Run :func:`_group_worker` for every job in its own process (spawned: CasADi and IPOPT
-    are not fork-safe). Returns ``(search results, cross-seed results)`` in job order."""
+    """Run the last job here and every other one in its own process (spawned: CasADi and IPOPT
+    are not fork-safe) through :func:`_group_worker`. The last group (ankle torques) is the
+    heavier one and this process saves the start-up of a new one, which balances the two.
+    Returns ``(search results, cross-seed results)`` in job order."""
     import multiprocessing as mp
 
     ctx = mp.get_context("spawn")
     procs, conns = [], []
     try:
-        for k, job in enumerate(jobs):
+        for k, job in enumerate(jobs[:-1]):
             parent, child = ctx.Pipe()
             proc = ctx.Process(target=_group_worker, args=(job, child), name=f"sweep-group-{k}", daemon=True)
             proc.start()
             child.close()
             procs.append(proc)
             conns.append(parent)
-        searched = [_receive(c, p) for c, p in zip(conns, procs)]
+        mine = _search_group(*jobs[-1])
+        searched = [_receive(c, p) for c, p in zip(conns, procs)] + [mine]
         snapshot = {}
         for gaits, _ in searched:
             snapshot.update(gaits)
         for c in conns:
             c.send(snapshot)
-        seeded = [_receive(c, p) for c, p in zip(conns, procs)]
+        base, speeds, group, nodes, _, mesh_tol = jobs[-1]
+        mine = _cross_seed(base, speeds, group, snapshot, nodes, mesh_tol)
+        seeded = [_receive(c, p) for c, p in zip(conns, procs)] + [mine]
         for proc in procs:
             proc.join()
         return searched, seeded
