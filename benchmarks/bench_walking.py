@@ -101,12 +101,19 @@ def main():
     if os.environ.get("GAITFORGE_BENCH_QUICK"):
         return
     print("\n-- four-case sweep, 15 speeds, mesh (10, 4) + verification + mesh check (target 30 s) --")
-    for workers in (1, 2):
-        t, res = _sweep(workers)
+    # this machine's speed drifts by +-15 % between minutes (shared host): the median of three
+    # runs with two workers is the number to compare with the target
+    for workers, repeats in ((1, 1), (2, 3)):
+        times = []
+        for _ in range(repeats):
+            t, res = _sweep(workers)
+            times.append(t)
         ok = sum(1 for r in res.table() if r.get("cost_per_m") is not None)
         conv = sum(1 for r in res.table() if r.get("mesh_converged"))
-        print(f"workers={workers}: total {t:.1f} s, {res.solves} NLP solves, {ok}/{len(res.table())} solved, "
-              f"{conv} mesh-converged")
+        spread = f" (runs {', '.join(f'{x:.1f}' for x in times)})" if repeats > 1 else ""
+        print(f"workers={workers}: median {statistics.median(times):.1f} s{spread}, {res.solves} NLP solves, "
+              f"{ok}/{len(res.table())} solved, {conv} mesh-converged, "
+              f"ratio to the 30 s target {statistics.median(times) / 30.0:.2f}")
 
 
 if __name__ == "__main__":

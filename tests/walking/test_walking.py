@@ -207,7 +207,10 @@ def test_formulations_agree_at_high_speed():
     from gaitforge.walking.gait import nlp_for
 
     nodes = (15, 6)
-    full = multistart(GaitProblem(speed=40.0, liftoff=False, nodes=nodes), max_starts=1)
+    # one cold start at 40 m/min is at the mercy of rounding (merging common subexpressions in
+    # the NLP moved it from 1275.6 to a 1533.1 local optimum); the best of the three default
+    # step-length starts is how a gait is found from nothing
+    full = multistart(GaitProblem(speed=40.0, liftoff=False, nodes=nodes), max_starts=3)
     pr = GaitProblem(speed=40.0, liftoff=False, formulation="reduced", nodes=nodes)
     g, p = as_guess(full)
     red = nlp_for(pr).solve(pr, g, p)
