@@ -38,12 +38,15 @@ def _one_gait():
             times.append(s.solve_time_s)
             iters.append(s.iterations)
             costs.append(s.cost_per_m)
+        # primal-dual: the 13 m/min solve's multipliers too (how a sweep steps along a branch)
+        duals = [nlp.solve(pr, warm=warm, verify=False) for _ in range(5)]
         s_cold = nlp.solve(pr, *_default(pr, nodes), verify=False)
         err = abs(costs[0] - target) / target
         rows.append({"what": f"12 m/min, mesh {nodes}, NLP {nlp.tr.n_w} vars / {nlp.tr.n_g} cons",
                      "value": f"{statistics.median(times) * 1e3:.0f} ms median (warm, {statistics.median(iters):.0f} it)",
-                     "detail": f"cold {s_cold.solve_time_s * 1e3:.0f} ms/{s_cold.iterations} it {s_cold.status}; "
-                               f"cost {costs[0]:.2f}, {err:.2%} from mesh-converged"})
+                     "detail": f"primal-dual {statistics.median(d.solve_time_s for d in duals) * 1e3:.0f} ms/"
+                               f"{duals[0].iterations} it; cold {s_cold.solve_time_s * 1e3:.0f} ms/{s_cold.iterations} it "
+                               f"{s_cold.status}; cost {costs[0]:.2f}, {err:.2%} from mesh-converged"})
     return rows
 
 
