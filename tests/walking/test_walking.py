@@ -242,3 +242,18 @@ def test_solve_memo_returns_the_stored_solve_and_batched_resim_matches_the_loop(
     loop = resimulate([lambda x, u, f=f: f(x, u) for f in fns], times, xs, us)
     # both integrate to rtol = atol = 1e-10; the errors they report are ~1e-3
     np.testing.assert_allclose(batched.per_phase, loop.per_phase, rtol=1e-6, atol=1e-9)
+
+
+def test_cli_speed_sweep_writes_its_table_and_refuses_zero_workers(tmp_path, capsys):
+    out = tmp_path / "sweep.json"
+    rc = main(["sweep", "--speeds", "12,16", "--cases", "no-liftoff", "--nodes", "6", "--workers", "1",
+               "--json", "--save", str(out)])
+    cap = capsys.readouterr()
+    assert rc == 0, cap.err
+    rows = json.loads(out.read_text())["rows"]
+    assert [r["speed_m_per_min"] for r in rows] == [12.0, 16.0]
+    for r in rows:
+        assert r["cost_per_m"] is not None and r["max_violation"] < MAX_VIOLATION
+        assert r["mesh_history"][0][0] == 6 and r["mesh_converged"] in (True, False)
+    assert main(["sweep", "--speeds", "12,16", "--workers", "0"]) == 2
+    assert "--workers" in capsys.readouterr().err

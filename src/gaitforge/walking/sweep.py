@@ -12,7 +12,7 @@ re-solved (:func:`.gait.solve_memo`). Every kept gait is re-solved on a 1.5x fin
 point is *mesh-converged* when the cost moved by less than ``mesh_tol``.
 
 With ``workers=2`` the two ankle groups run in two processes that exchange their search
-results for the cross-seeding, with the serial result exactly.
+results for the cross-seeding; the result is the serial one, bit for bit.
 """
 
 from __future__ import annotations
@@ -217,18 +217,12 @@ def seeds(source_case, source: GaitSolution | None, case, mine: GaitSolution | N
 
 def _cross_seed(base, speeds, targets, snapshot, nodes, mesh_tol):
     """Restart each case of ``targets`` from the other cases' gaits of ``snapshot`` at the same
-    speed, where those are cheaper or on the impulse branch; verify what changed.
+    speed where :func:`seeds` says so; verify and mesh-check what changed.
 
-    Costs bound each other only where one problem is a restriction of the other: a gait
-    without liftoff impulse (or without ankle torques) is feasible for the case that allows
-    them, so that case can never be dearer at the optimum, and where it is, the restricted
-    gait seeds it. Gaits from the ankle cases are not a bound for the cases without (their
-    ankle torques help); they seed them only when they are on the other branch, the impulse
-    branch, where this case kept a zero-impulse gait (with ankle torques dropped: this is how
-    the impulse branch reaches the cases whose own continuation stayed off it; the ankles may
-    make it the cheaper branch here or there). Liftoff gaits never seed impulse-free cases. Only ``snapshot``
-    (the search results of every case) is read, so the result does not depend on which process
-    seeds which group. Returns ``(gaits of targets, solves)``.
+    Ankle gaits seed the cases without ankles only from the impulse branch (ankle torques
+    dropped): this is how that branch reaches a case whose own continuation stayed off it.
+    Only ``snapshot`` (the search results of every case) is read, so the result does not depend
+    on which process seeds which group. Returns ``(gaits of targets, solves)``.
     """
     out, solves = {}, 0
     for c in targets:
