@@ -188,11 +188,20 @@ def test_reduced_and_full_formulations_agree():
 def test_parallel_sweep_gives_the_serial_result():
     # The case groups (no ankle / ankle) are searched independently in both modes, so two
     # worker processes must reproduce the serial numbers exactly (determinism of reproduce).
+    # Both report one tick per case, speed and pass, the workers' through a queue.
+    from gaitforge.walking.sweep import progress_units
+
     kw = dict(speeds=(12.0, 20.0), nodes=COARSE, mesh_tol=None, backward=False)
-    a = sweep(GaitProblem(nodes=COARSE), workers=1, **kw)
-    b = sweep(GaitProblem(nodes=COARSE), workers=2, **kw)
+    ticks = {1: [], 2: []}
+    a = sweep(GaitProblem(nodes=COARSE), workers=1, progress=lambda *t: ticks[1].append(t), **kw)
+    b = sweep(GaitProblem(nodes=COARSE), workers=2, progress=lambda *t: ticks[2].append(t), **kw)
     for c in a.cases:
         np.testing.assert_array_equal(a.costs(c), b.costs(c))
+    units = progress_units(2, 4, backward=False)
+    for t in ticks.values():
+        assert len(t) == units + 1 and [d for d, _, _ in t[:-1]] == list(range(1, units + 1))
+        assert all(total == units for _, total, _ in t) and t[-1][2] == "sweep done"
+        assert sum("verified" in m for _, _, m in t) == 2 * 4
 
 
 def test_formulations_agree_at_high_speed():

@@ -146,7 +146,12 @@ def cmd_sweep(args) -> int:
         raise InputError(f"--workers must be at least 1, got {args.workers}")
     # the speed sweep splits into two case groups (no ankle / ankle): two processes at most
     workers = args.workers if args.workers is not None else min(2, os.cpu_count() or 1)
-    res = sweep(base, _parse_speeds(args.speeds), cases, workers=workers)
+
+    def progress(done, total, message):
+        if not args.quiet:
+            print(f"[{done}/{total}] {message}", file=sys.stderr, flush=True)
+
+    res = sweep(base, _parse_speeds(args.speeds), cases, workers=workers, progress=progress)
     payload = {"rows": res.table(), "total_time_s": res.total_time_s, "solves": res.solves}
     if args.save:
         write_json(args.save, payload)
@@ -208,7 +213,7 @@ def register(subparsers) -> None:
                    help="with --vary on a walking model: allow the liftoff impulse (default on)")
     s.add_argument("--ankle", action=argparse.BooleanOptionalAction, default=False,
                    help="with --vary on a walking model: allow ankle torques (default off)")
-    s.add_argument("--quiet", action="store_true", help="no per-point progress on stderr (--vary sweeps)")
+    s.add_argument("--quiet", action="store_true", help="no per-point progress on stderr")
     _common(s)
     add_vary_flags(s)
     s.set_defaults(func=cmd_sweep)

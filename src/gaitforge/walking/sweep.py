@@ -82,9 +82,11 @@ def _pick(a, b):
     return a
 
 
-def _search_group(base, speeds, cases, nodes, backward, mesh_tol):
+def _search_group(base, speeds, cases, nodes, backward, mesh_tol, tick=None):
     """Continuation search, verification and mesh check of a group of cases sharing the ankle
-    setting (the unit of work of one process). Returns ``(gaits, solves)``."""
+    setting (the unit of work of one process). ``tick(message)`` is called once per point and
+    pass (:func:`progress_units`). Returns ``(gaits, solves)``."""
+    tick = tick or (lambda message: None)
     gaits: dict = {}
     solves = 0
     for liftoff, ankle in cases:
@@ -145,6 +147,7 @@ def _search_group(base, speeds, cases, nodes, backward, mesh_tol):
                 sol = _pick(sol, cont)
             best[i] = sol
             prev = sol if sol.success else prev
+            tick(_point_message("searched", liftoff, ankle, speeds[i], sol))
         prev = None
         chain = None     # downward, the impulse branch is followed too where it is not the best
         for i in reversed(range(len(speeds)) if backward else ()):
@@ -161,15 +164,28 @@ def _search_group(base, speeds, cases, nodes, backward, mesh_tol):
                 elif liftoff:
                     chain = sol if sol.success and sol.impulse > IMPULSE_BRANCH else None
             prev = best[i] if best[i] is not None and best[i].success else prev
+            tick(_point_message("downward pass", liftoff, ankle, speeds[i], best[i]))
         gaits[(liftoff, ankle)] = best
     for case in cases:
-        gaits[case], n = _verify_case(base, speeds, case, gaits[case], nodes, mesh_tol)
+        gaits[case], n = _verify_case(base, speeds, case, gaits[case], nodes, mesh_tol, tick=tick)
         solves += n
     return gaits, solves
 
 
-def _verify_case(base, speeds, case, best, nodes, mesh_tol, only=None):
+def progress_units(n_speeds: int, n_cases: int, backward: bool) -> int:
+    """How many ticks a sweep reports: per case and speed the first pass, the downward pass
+    (if any) and the verification with its mesh check."""
+    return n_cases * n_speeds * (3 if backward else 2)
+
+
+def _point_message(what, liftoff, ankle, speed, sol):
+    cost = f"{sol.cost_per_m:.1f}" if sol is not None and sol.success else "no gait"
+    return f"{what} {case_label(liftoff, ankle)} at {speed:g} m/min: {cost}"
+
+
+def _verify_case(base, speeds, case, best, nodes, mesh_tol, only=None, tick=None):
     """Re-simulate and mesh-check the kept gaits of one case (indices ``only``, default all)."""
+    tick = tick or (lambda message: None)
     best = list(best)
     solves = 0
     last = None
@@ -179,6 +195,7 @@ def _verify_case(base, speeds, case, best, nodes, mesh_tol, only=None):
         pr = base.with_(speed=v, liftoff=case[0], ankle=case[1], step_length=None)
         g = best[i]
         if g is None or not g.success:
+            tick(_point_message("verified", *case, v, g))
             continue
         g = nlp_for(pr, nodes).verify(g)
         if mesh_tol is not None and g.success:
@@ -194,6 +211,8 @@ def _verify_case(base, speeds, case, best, nodes, mesh_tol, only=None):
             hist = ((*nodes, g.cost_per_m),) + (((*fine, h.cost_per_m),) if h.success else ())
             g = dataclasses.replace(g, mesh_converged=conv, mesh_history=hist)
         best[i] = g
+        tick(_point_message("verified", *case, v, g) + (
+            "" if g.mesh_converged is None else f", mesh {'converged' if g.mesh_converged else 'NOT converged'}"))
     return best, solves
 
 
@@ -254,13 +273,14 @@ def _cross_seed(base, speeds, targets, snapshot, nodes, mesh_tol):
     return out, solves
 
 
-def _group_worker(job, conn):
+def _group_worker(job, conn, ticks=None):
     """One process's share of a parallel sweep: search its case group, hand the result to the
-    parent, receive every group's results, cross-seed its own cases, hand those back."""
+    parent, receive every group's results, cross-seed its own cases, hand those back. Progress
+    messages go to the queue ``ticks`` (its feeder thread never blocks the search)."""
     try:
         base, speeds, group, nodes, backward, mesh_tol = job
         with solve_memo():
-            conn.send(("ok", _search_group(*job)))
+            conn.send(("ok", _search_group(*job, tick=ticks.put if ticks is not None else None)))
             snapshot = conn.recv()
             conn.send(("ok", _cross_seed(base, speeds, group, snapshot, nodes, mesh_tol)))
     except BaseException as exc:  # the parent re-raises it; a dead pipe would only hang it
@@ -278,24 +298,31 @@ def _receive(conn, proc):
     return payload
 
 
-def _run_parallel(jobs):
+def _run_parallel(jobs, tick=None):
     """Run the last job here and every other one in its own process (spawned: CasADi and IPOPT
     are not fork-safe) through :func:`_group_worker`. The last group (ankle torques) is the
     heavier one and this process saves the start-up of a new one, which balances the two.
+    The workers' progress messages reach ``tick`` through a queue read by a thread here.
     Returns ``(search results, cross-seed results)`` in job order."""
     import multiprocessing as mp
+    import threading
 
     ctx = mp.get_context("spawn")
     procs, conns = [], []
+    ticks = ctx.Queue() if tick is not None else None
+    listener = None
+    if ticks is not None:
+        listener = threading.Thread(target=lambda: [tick(m) for m in iter(ticks.get, None)], daemon=True)
+        listener.start()
     try:
         for k, job in enumerate(jobs[:-1]):
             parent, child = ctx.Pipe()
-            proc = ctx.Process(target=_group_worker, args=(job, child), name=f"sweep-group-{k}", daemon=True)
+            proc = ctx.Process(target=_group_worker, args=(job, child, ticks), name=f"sweep-group-{k}", daemon=True)
             proc.start()
             child.close()
             procs.append(proc)
             conns.append(parent)
-        mine = _search_group(*jobs[-1])
+        mine = _search_group(*jobs[-1], tick=tick)
         searched = [_receive(c, p) for c, p in zip(conns, procs)] + [mine]
         snapshot = {}
         for gaits, _ in searched:
@@ -312,6 +339,9 @@ def _run_parallel(jobs):
         for proc in procs:
             if proc.is_alive():
                 proc.terminate()
+        if listener is not None:
+            ticks.put(None)
+            listener.join(timeout=5.0)
 
 
 def sweep(base: GaitProblem, speeds: Sequence[float] = DEFAULT_SPEEDS, cases=CASES, nodes=None,
@@ -328,6 +358,21 @@ def sweep(base: GaitProblem, speeds: Sequence[float] = DEFAULT_SPEEDS, cases=CAS
         return _sweep(base, speeds, cases, nodes, mesh_tol, progress, backward, workers)
 
 
+def _counter(progress, total):
+    """``tick(message)`` -> ``progress(done, total, message)``, safe to call from two threads."""
+    import threading
+
+    lock = threading.Lock()
+    done = [0]
+
+    def tick(message):
+        with lock:
+            done[0] = min(done[0] + 1, total)
+            progress(done[0], total, message)
+
+    return tick
+
+
 def _sweep(base, speeds, cases, nodes, mesh_tol, progress, backward, workers):
     t0 = time.perf_counter()
     nodes = tuple(nodes or base.nodes)
@@ -335,14 +380,12 @@ def _sweep(base, speeds, cases, nodes, mesh_tol, progress, backward, workers):
     groups = [tuple(c for c in cases if c[1] == ankle) for ankle in (False, True)]
     groups = [g for g in groups if g]
     jobs = [(base, speeds, g, nodes, backward, mesh_tol) for g in groups]
+    units = progress_units(len(speeds), len(cases), backward)
+    tick = _counter(progress, units) if progress else None
     if workers > 1 and len(groups) > 1:
-        searched, seeded = _run_parallel(jobs)
+        searched, seeded = _run_parallel(jobs, tick)
     else:
-        searched = []
-        for k, job in enumerate(jobs):
-            searched.append(_search_group(*job))
-            if progress is not None:
-                progress(k + 1, len(jobs) + 1, f"searched {', '.join(case_label(*c) for c in groups[k])}")
+        searched = [_search_group(*job, tick=tick) for job in jobs]
         snapshot = {}
         for gaits, _ in searched:
             snapshot.update(gaits)
@@ -354,5 +397,5 @@ def _sweep(base, speeds, cases, nodes, mesh_tol, progress, backward, workers):
         solves += n
     ordered = {c: gaits[c] for c in cases}
     if progress is not None:
-        progress(1, 1, "sweep done")
+        progress(units, units, "sweep done")
     return SweepResult(speeds, tuple(cases), ordered, time.perf_counter() - t0, solves)
