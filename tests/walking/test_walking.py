@@ -200,7 +200,7 @@ def test_parallel_sweep_gives_the_serial_result():
     units = progress_units(2, 4, backward=False)
     for t in ticks.values():
         assert len(t) == units + 1 and [d for d, _, _ in t[:-1]] == list(range(1, units + 1))
-        assert all(total == units for _, total, _ in t) and t[-1][2] == "sweep done"
+        assert all(total == units for _, total, _ in t) and t[-1][2].startswith("sweep done: 8/8 gaits")
         assert sum("verified" in m for _, _, m in t) == 2 * 4
 
 

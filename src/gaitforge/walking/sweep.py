@@ -195,7 +195,7 @@ def _verify_case(base, speeds, case, best, nodes, mesh_tol, only=None, tick=None
         pr = base.with_(speed=v, liftoff=case[0], ankle=case[1], step_length=None)
         g = best[i]
         if g is None or not g.success:
-            tick(_point_message("verified", *case, v, g))
+            tick(_point_message("verified (before cross-seeding)", *case, v, g))
             continue
         g = nlp_for(pr, nodes).verify(g)
         if mesh_tol is not None and g.success:
@@ -211,7 +211,7 @@ def _verify_case(base, speeds, case, best, nodes, mesh_tol, only=None, tick=None
             hist = ((*nodes, g.cost_per_m),) + (((*fine, h.cost_per_m),) if h.success else ())
             g = dataclasses.replace(g, mesh_converged=conv, mesh_history=hist)
         best[i] = g
-        tick(_point_message("verified", *case, v, g) + (
+        tick(_point_message("verified (before cross-seeding)", *case, v, g) + (
             "" if g.mesh_converged is None else f", mesh {'converged' if g.mesh_converged else 'NOT converged'}"))
     return best, solves
 
@@ -397,5 +397,8 @@ def _sweep(base, speeds, cases, nodes, mesh_tol, progress, backward, workers):
         solves += n
     ordered = {c: gaits[c] for c in cases}
     if progress is not None:
-        progress(units, units, "sweep done")
+        kept = [g for c in cases for g in ordered[c]]
+        ok = sum(1 for g in kept if g is not None and g.success)
+        conv = sum(1 for g in kept if g is not None and g.success and g.mesh_converged)
+        progress(units, units, f"sweep done: {ok}/{len(kept)} gaits after cross-seeding, {conv} mesh-converged")
     return SweepResult(speeds, tuple(cases), ordered, time.perf_counter() - t0, solves)
