@@ -57,11 +57,10 @@ def starts_for(problem: GaitProblem, nodes, neighbours=(), nlp=None, dual=False)
     but stays on the neighbour's branch: use it to *follow* a branch.
     """
     out = []
-    duals = list(dual) if isinstance(dual, (list, tuple)) else [dual] * len(neighbours)
-    for sol, d in zip(neighbours, duals):
+    for sol in neighbours:
         if sol is not None and sol.success:
             if nlp is not None and nlp.same_structure(sol) and problem.step_length is None:
-                out.append((None, None, (sol, d and sol.lam_g is not None)))
+                out.append((None, None, (sol, dual and sol.lam_g is not None)))
                 continue
             g, p = as_guess(sol, nodes)
             p1 = problem.step_length if problem.step_length is not None else p[0]
