@@ -10,7 +10,7 @@ from gaitforge.walking.mesh import refine_until_converged
 from gaitforge.walking.verify import reintegrate_intervals, resimulate
 
 
-def _double_integrator(n, T=1.0, scale=(1.0, 1.0, 1.0)):
+def _double_integrator(n, T=1.0, scale=(1.0, 1.0, 1.0), separated=True):
     ph = PhaseSpec("di", 2, 1, n, lambda x, u, p, s: ca.vertcat(x[1], u[0]), lambda p, s: s[0],
                    [-10, -10], [10, 10], [-100], [100], scale[:2], scale[2:],
                    integrand=lambda x, u, p, s: ca.sumsqr(u))
@@ -19,7 +19,7 @@ def _double_integrator(n, T=1.0, scale=(1.0, 1.0, 1.0)):
         X = tr[0].x
         return [Boundary(ca.vertcat(X[0], X[-1] - ca.DM([1, 0])), np.zeros(4), np.zeros(4), "bc")]
 
-    return Transcription([ph], 0, [], [], [], 1, bnd)
+    return Transcription([ph], 0, [], [], [], 1, bnd, separated=separated)
 
 
 @pytest.mark.parametrize("n", [1, 3, 8])
@@ -148,16 +148,47 @@ def test_hermite_simpson_defect_is_fifth_order_locally_on_an_analytic_ode():
     assert np.all(orders > 4.7) and np.all(orders < 5.3), orders
 
 
-def test_the_solver_uses_the_same_defect_and_the_notes_count_is_right():
+@pytest.mark.parametrize("separated", [True, False])
+def test_the_solver_uses_the_same_defect_and_the_notes_count_is_right(separated):
     # The transcription's constraint vector at the exact cubic solution of the double integrator
-    # is zero in its defect rows (the solver's defects are hermite_simpson_defect's), and its
-    # length is the module Notes' count: N nx defects + the 4 boundary rows.
-    n, T = 5, 1.0
-    tr = _double_integrator(n)
+    # is zero in its defect rows (the solver's defects are hermite_simpson_defect's) and, in the
+    # separated form, in its midpoint-interpolation rows (pack starts the midpoint states at the
+    # cubic's midpoints); its length is the module Notes' count: N nx defects (+ N nx
+    # interpolation rows) + the 4 boundary rows, and w holds (N + 1)(nx + nu) (+ N nx) entries.
+    n, T, nx = 5, 1.0, 2
+    tr = _double_integrator(n, separated=separated)
     t = np.linspace(0, T, n + 1)
     x = np.column_stack([3 * t**2 - 2 * t**3, 6 * t - 6 * t**2])
     u = (6 - 12 * t)[:, None]
-    g = np.asarray(tr._g_fn(tr.pack([], [x], [u]), [T])).reshape(-1)
-    assert tr.n_g == n * 2 + 4 and tr.n_w == (n + 1) * (2 + 1)
-    np.testing.assert_allclose(g[: 2 * n], 0.0, atol=1e-12)
-    assert tr.g_labels[0] == "di: defect interval 0" and tr.g_labels[2 * n] == "bc"
+    g = np.asarray(tr._g_fn(tr.pack([], [x], [u], s=[T]), [T])).reshape(-1)
+    rows = 2 * nx if separated else nx
+    assert tr.n_g == n * rows + 4 and tr.n_w == (n + 1) * (nx + 1) + (n * nx if separated else 0)
+    np.testing.assert_allclose(g[: rows * n], 0.0, atol=1e-12)
+    assert tr.g_labels[0] == "di: defect interval 0" and tr.g_labels[rows * n] == "bc"
+    if separated:
+        assert tr.g_labels[nx] == "di: midpoint interpolation interval 0"
+        # the midpoint states are the exact solution's values at the interval midpoints
+        tm = 0.5 * (t[:-1] + t[1:])
+        xm = tr.midpoint_states(tr.pack([], [x], [u], s=[T]))[0]
+        np.testing.assert_allclose(xm[:, 0], 3 * tm**2 - 2 * tm**3, atol=1e-12)
+
+
+def test_separated_and_compressed_forms_have_the_same_optimum():
+    # Two transcriptions of one problem (the midpoint state a variable, or eliminated) must
+    # reach the same discrete optimum: a second derivation of the solver's NLP. The problem is
+    # nonlinear (a pendulum swung up in fixed time) so that the midpoint matters.
+    def pendulum(separated):
+        ph = PhaseSpec("pend", 2, 1, 8, lambda x, u, p, s: ca.vertcat(x[1], -9.81 * ca.sin(x[0]) + u[0]),
+                       lambda p, s: s[0], [-10, -20], [10, 20], [-50], [50], [1.0, 1.0], [1.0],
+                       integrand=lambda x, u, p, s: ca.sumsqr(u))
+
+        def bnd(tr, p, s):
+            X = tr[0].x
+            return [Boundary(ca.vertcat(X[0], X[-1] - ca.DM([np.pi / 2, 0])), np.zeros(4), np.zeros(4), "bc")]
+
+        return Transcription([ph], 0, [], [], [], 1, bnd, separated=separated)
+
+    results = [pendulum(sep).solve(np.zeros(pendulum(sep).n_w), [1.5]) for sep in (True, False)]
+    assert all(r.success for r in results)
+    assert results[0].objective == pytest.approx(results[1].objective, rel=1e-8)
+    np.testing.assert_allclose(results[0].x[0], results[1].x[0], atol=1e-6)

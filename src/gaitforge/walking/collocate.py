@@ -9,35 +9,44 @@ its own mesh; phases are joined by boundary constraints the caller writes.
 
 Notes
 -----
-Dimensions (per phase ``i``): ``nx`` states, ``nu`` controls, ``N`` intervals (``N + 1`` knots),
-``np`` parameters shared by all phases, ``ns`` static (non-decision) NLP parameters such as the
-average speed. The decision vector is ordered as::
+Dimensions (per phase ``i``): ``nx`` states, ``nu`` controls, ``nz`` algebraic variables
+(implicit dynamics; 0 otherwise), ``N`` intervals (``N + 1`` knots), ``np`` parameters shared by
+all phases, ``ns`` static (non-decision) NLP parameters such as the average speed. In the
+default *separated* form (Betts 2010, *Practical Methods for Optimal Control and Estimation
+Using Nonlinear Programming*, sec. 4.6.6) the midpoint state ``x_m`` of every interval is a
+variable; in the *compressed* form (``separated=False``) it is eliminated. The decision vector
+is ordered as::
 
     w = [ p_1 .. p_np,
-          phase 0: x_0, u_0, x_1, u_1, ..., x_N, u_N,   (knot-major, state before control)
-          phase 1: x_0, u_0, ..., x_N, u_N,
+          phase 0: x_0, u_0, z_0, x_1, u_1, z_1, ..., x_N, u_N, z_N,   (knots, knot-major)
+                   x_m0, z_m0, x_m1, z_m1, ..., x_m(N-1), z_m(N-1),    (interval midpoints)
+          phase 1: ...,
           ... ]
 
-so its length is ``np + sum_i (N_i + 1)(nx_i + nu_i)``. A phase with ``nz`` algebraic
-variables (implicit dynamics) stores ``x_k, u_k, z_k`` at each knot and then the ``N``
-midpoint values ``z_m0 .. z_m(N-1)`` after its last knot, adding ``(2 N + 1) nz`` entries. Every entry is *scaled*: the physical
-value is ``scale * w`` with the per-variable scale vectors of :class:`PhaseSpec` and the
-parameter scale, so that IPOPT sees variables of order one. On interval ``k`` of length
-``h = T_i / N_i`` (``T_i`` the phase duration, a function of the parameters), with
-``f_k = f(x_k, u_k)``::
+(``z`` entries only with ``nz > 0``, ``x_m`` entries only in the separated form), so its length
+is ``np + sum_i [(N_i + 1)(nx_i + nu_i + nz_i) + N_i (s nx_i + nz_i)]`` with ``s`` 1 in the
+separated form and 0 in the compressed one. Every entry is *scaled*: the physical value is
+``scale * w`` with the per-variable scale vectors of :class:`PhaseSpec` and the parameter scale,
+so that IPOPT sees variables of order one. On interval ``k`` of length ``h = T_i / N_i``
+(``T_i`` the phase duration, a function of the parameters), with ``f_k = f(x_k, u_k)``::
 
-    x_m = (x_k + x_{k+1}) / 2 + h (f_k - f_{k+1}) / 8          (cubic at the midpoint)
+    x_c = (x_k + x_{k+1}) / 2 + h (f_k - f_{k+1}) / 8          (cubic at the midpoint)
     u_m = (u_k + u_{k+1}) / 2                                   (linear control)
     0   = x_{k+1} - x_k - h (f_k + 4 f(x_m, u_m) + f_{k+1}) / 6 (Simpson defect)
+    0   = x_m - x_c                                             (separated form only)
 
-The defects are divided by the state scale. The running cost ``L(x, u)`` is integrated by
-Simpson's rule with the same midpoint values, which is exact for ``u^T u`` with linear ``u``.
-One function, :func:`hermite_simpson_defect`, computes ``x_m``, ``u_m`` and the defect for the
-solver and the tests alike.
+(the compressed form evaluates the defect at ``x_m = x_c``). The defects and interpolation rows
+are divided by the state scale. The running cost ``L(x, u)`` is integrated by Simpson's rule
+with the same midpoint values, which is exact for ``u^T u`` with linear ``u``. One function,
+:func:`hermite_simpson_defect`, computes ``x_c``, ``u_m`` and the defect for the solver and the
+tests alike. Both forms have the same solutions; the separated one makes every dynamics
+evaluation a function of one point's variables, so the Hessian CasADi generates is about a
+third the size (docs/walking.md, "Performance").
 
 The constraint vector ``g`` is ordered phase by phase, then the caller's boundary rows::
 
     g = [ phase 0: for k = 0 .. N-1:  defect_k (nx rows),
+                                      midpoint interpolation k (nx rows, separated form),
                                       algebraic residual at midpoint k (nr rows, if nz),
                                       path at midpoint k (npath rows, if path_at_midpoints);
                    for k = 0 .. N:    algebraic residual at knot k (nr rows, if nz),
@@ -45,8 +54,8 @@ The constraint vector ``g`` is ordered phase by phase, then the caller's boundar
           phase 1: ...,
           boundary rows in the order the boundary callable returns them ]
 
-so its length is ``sum_i [N_i nx_i + (2 N_i + 1) nr_i + (N_i m_i + N_i + 1) npath_i] + nb`` with
-``m_i`` 1 when the phase's path constraints hold at the midpoints (else 0), ``nr_i`` the
+so its length is ``sum_i [N_i (1 + s) nx_i + (2 N_i + 1) nr_i + (N_i m_i + N_i + 1) npath_i] + nb``
+with ``m_i`` 1 when the phase's path constraints hold at the midpoints (else 0), ``nr_i`` the
 residual length, ``npath_i`` the path length and ``nb`` the boundary rows. ``g_labels`` names
 every row (``"single: defect interval 3"``).
 """
@@ -170,7 +179,7 @@ WARM_START_OPTIONS = {
 """IPOPT options of :meth:`Transcription.warm_solver`."""
 
 
-def hermite_simpson_defect(f, xk, xk1, uk, uk1, h, zk=None, zk1=None, zm=None, fk=None, fk1=None):
+def hermite_simpson_defect(f, xk, xk1, uk, uk1, h, zk=None, zk1=None, zm=None, fk=None, fk1=None, xm=None):
     """Return ``(defect, x_mid, u_mid)`` of one Hermite–Simpson interval (DIRCOL's scheme).
 
     ``f(x, u)`` (or ``f(x, u, z)`` when algebraic values ``zk``, ``zk1``, ``zm`` at the knots
@@ -186,21 +195,31 @@ def hermite_simpson_defect(f, xk, xk1, uk, uk1, h, zk=None, zk1=None, zm=None, f
     the one implementation :class:`Transcription` uses. ``fk``, ``fk1`` are the knot values of
     ``f`` when the caller has them already (each knot's dynamics then enter the NLP once).
 
+    With ``xm`` given (the *separated* form, Betts 2010, sec. 4.6.6), the midpoint state is a
+    variable of its own: the defect evaluates ``f(xm, u_m)`` and the returned ``x_mid`` is
+    still the cubic's midpoint, which the caller constrains equal to ``xm``. Both forms have
+    the same solutions; the separated one keeps every dynamics evaluation a function of one
+    point's variables, so its derivatives are smaller.
+
     >>> import numpy as np
     >>> f = lambda x, u: np.array([x[1], u[0]])      # double integrator
     >>> d, xm, um = hermite_simpson_defect(f, np.array([0., 0.]), np.array([1., 0.]),
     ...                                    np.array([6.]), np.array([-6.]), 1.0)
     >>> np.allclose(d, 0), xm.tolist(), um.tolist()  # x = 3t^2 - 2t^3 is exact on this mesh
     (True, [0.5, 1.5], [0.0])
+    >>> d2, xc, _ = hermite_simpson_defect(f, np.array([0., 0.]), np.array([1., 0.]),
+    ...                                    np.array([6.]), np.array([-6.]), 1.0, xm=xm)
+    >>> np.allclose(d2, d), np.allclose(xc, xm)      # separated form at the same midpoint
+    (True, True)
     """
     rhs = (lambda x, u, z: f(x, u)) if zm is None and zk is None else f
     fk = rhs(xk, uk, zk) if fk is None else fk
     fk1 = rhs(xk1, uk1, zk1) if fk1 is None else fk1
-    xm = 0.5 * (xk + xk1) + h / 8.0 * (fk - fk1)
+    x_cubic = 0.5 * (xk + xk1) + h / 8.0 * (fk - fk1)
     um = 0.5 * (uk + uk1)
-    fm = rhs(xm, um, zm)
+    fm = rhs(x_cubic if xm is None else xm, um, zm)
     defect = xk1 - xk - h / 6.0 * (fk + 4.0 * fm + fk1)
-    return defect, xm, um
+    return defect, x_cubic, um
 
 
 def simpson(fk, fm, fk1, h):
@@ -250,11 +269,13 @@ class _NLPParts:
         self.labels += [label] * n
 
 
-def _phase_variables(ph: PhaseSpec, nlp: _NLPParts):
-    """Create one phase's knot variables (``x_k, u_k, z_k`` knot-major) and midpoint ``z``.
+def _phase_variables(ph: PhaseSpec, nlp: _NLPParts, separated: bool):
+    """Create one phase's knot variables (``x_k, u_k, z_k`` knot-major), then per interval the
+    midpoint state (separated form only) and the midpoint ``z``.
 
-    Returns the physical ``(X, U, Z, ZM)``: lists of ``N + 1`` knot vectors (``Z`` entries
-    ``None`` without algebraic variables) and ``N`` midpoint algebraic vectors (empty then).
+    Returns the physical ``(X, U, Z, XM, ZM)``: lists of ``N + 1`` knot vectors (``Z`` entries
+    ``None`` without algebraic variables) and of ``N`` midpoint vectors (``XM`` entries None in
+    the compressed form, ``ZM`` entries None without algebraic variables).
     """
     xs, us = np.asarray(ph.x_scale, float), np.asarray(ph.u_scale, float)
     zs = np.asarray(ph.z_scale, float) if ph.nz else np.zeros(0)
@@ -264,39 +285,50 @@ def _phase_variables(ph: PhaseSpec, nlp: _NLPParts):
         U.append(nlp.variable(f"{ph.name}_u{k}", ph.nu, ph.u_lb, ph.u_ub, us))
         zk = nlp.variable(f"{ph.name}_z{k}", ph.nz, ph.z_lb, ph.z_ub, zs)
         Z.append(zk if ph.nz else None)
-    ZM = [nlp.variable(f"{ph.name}_zm{k}", ph.nz, ph.z_lb, ph.z_ub, zs)
-          for k in range(ph.n_intervals if ph.nz else 0)]
-    return X, U, Z, ZM
+    XM, ZM = [], []
+    free = np.full(ph.nx, np.inf)
+    for k in range(ph.n_intervals):
+        # the compressed form leaves the midpoint state unbounded; so does the separated one
+        xm = nlp.variable(f"{ph.name}_xm{k}", ph.nx, -free, free, xs) if separated else None
+        zm = nlp.variable(f"{ph.name}_zm{k}", ph.nz, ph.z_lb, ph.z_ub, zs)
+        XM.append(xm)
+        ZM.append(zm if ph.nz else None)
+    return X, U, Z, XM, ZM
 
 
 def _phase_functions(ph: PhaseSpec, p, s):
     """``f(x, u, z)`` and ``path(x, u, z)`` of a phase with the parameters bound (``path`` None)."""
     if ph.nz:
-        f = lambda x, u, z: ph.dynamics(x, u, p, s, z)
-        path = (lambda x, u, z: ph.path(x, u, p, s, z)) if ph.path else None
+        f = lambda x, u, z: ph.dynamics(x, u, p, s, z)  # noqa: E731
+        path = (lambda x, u, z: ph.path(x, u, p, s, z)) if ph.path else None  # noqa: E731
     else:
-        f = lambda x, u, z: ph.dynamics(x, u, p, s)
-        path = (lambda x, u, z: ph.path(x, u, p, s)) if ph.path else None
+        f = lambda x, u, z: ph.dynamics(x, u, p, s)  # noqa: E731
+        path = (lambda x, u, z: ph.path(x, u, p, s)) if ph.path else None  # noqa: E731
     return f, path
 
 
-def _phase_constraints(ph: PhaseSpec, X, U, Z, ZM, h, p, s, nlp: _NLPParts, cost=0):
+def _phase_constraints(ph: PhaseSpec, X, U, Z, XM, ZM, h, p, s, nlp: _NLPParts, cost=0):
     """Add one phase's constraints to ``nlp`` in the order of the module Notes; return ``cost``
     plus the phase's running cost (accumulated term by term, in mesh order).
 
     Per interval ``k``: the ``nx`` Hermite–Simpson defects (:func:`hermite_simpson_defect`,
-    divided by the state scale), the algebraic residual at the midpoint, the path constraints
-    at the midpoint (if ``path_at_midpoints``); then per knot: the algebraic residual, the path
-    constraints. The cost is the running cost by Simpson's rule on the same midpoints.
+    divided by the state scale), in the separated form the ``nx`` rows ``x_m - cubic midpoint``
+    (same scale), the algebraic residual at the midpoint, the path constraints at the midpoint
+    (if ``path_at_midpoints``); then per knot: the algebraic residual, the path constraints.
+    The cost is the running cost by Simpson's rule on the same midpoints.
     """
     f, pathf = _phase_functions(ph, p, s)
     xs = np.asarray(ph.x_scale, float)
     F = [f(X[k], U[k], Z[k]) for k in range(ph.n_intervals + 1)]
     for k in range(ph.n_intervals):
-        zm = ZM[k] if ph.nz else None
-        d, xm, um = hermite_simpson_defect(lambda x, u, z=None: f(x, u, z), X[k], X[k + 1], U[k], U[k + 1],
-                                           h, zk=Z[k], zk1=Z[k + 1], zm=zm, fk=F[k], fk1=F[k + 1])
+        zm = ZM[k]
+        d, x_cubic, um = hermite_simpson_defect(lambda x, u, z=None: f(x, u, z), X[k], X[k + 1], U[k], U[k + 1], h,
+                                                zk=Z[k], zk1=Z[k + 1], zm=zm, fk=F[k], fk1=F[k + 1], xm=XM[k])
         nlp.constrain(d / xs, 0.0, 0.0, f"{ph.name}: defect interval {k}")
+        xm = x_cubic
+        if XM[k] is not None:
+            xm = XM[k]
+            nlp.constrain((xm - x_cubic) / xs, 0.0, 0.0, f"{ph.name}: midpoint interpolation interval {k}")
         if ph.nz:
             nlp.constrain(ph.residual(xm, um, zm, p, s), 0.0, 0.0, f"{ph.name}: algebraic residual at midpoint {k}")
         if ph.integrand is not None:
@@ -310,6 +342,19 @@ def _phase_constraints(ph: PhaseSpec, X, U, Z, ZM, h, p, s, nlp: _NLPParts, cost
         if pathf is not None:
             nlp.constrain(pathf(X[k], U[k], Z[k]), ph.path_lb, ph.path_ub, f"{ph.name}: path at knot {k}")
     return cost
+
+
+def _cubic_midpoint_function(ph: PhaseSpec, n_params: int, n_static: int) -> ca.Function:
+    """``(x_k, u_k, z_k, x_k1, u_k1, z_k1, p, s) -> x_cubic``: the cubic's midpoint of one
+    interval (to start the separated form's midpoint states from knot values)."""
+    sym = ca.SX.sym
+    xk, uk, zk = sym("xk", ph.nx), sym("uk", ph.nu), sym("zk", ph.nz)
+    xk1, uk1, zk1 = sym("xk1", ph.nx), sym("uk1", ph.nu), sym("zk1", ph.nz)
+    p, s = sym("p", n_params), sym("s", n_static)
+    f, _ = _phase_functions(ph, p, s)
+    h = ph.duration(p, s) / ph.n_intervals
+    x_cubic = 0.5 * (xk + xk1) + h / 8.0 * (f(xk, uk, zk) - f(xk1, uk1, zk1))
+    return ca.Function("cubic_midpoint", [xk, uk, zk, xk1, uk1, zk1, p, s], [x_cubic])
 
 
 def single_threaded_blas() -> None:
@@ -381,12 +426,22 @@ class Transcription:
         The NLP solver (kept as a parameter for CasADi's other interior-point plugins).
     options : dict, optional
         Solver options merged over :data:`IPOPT_OPTIONS`.
+    separated : bool
+        Hermite–Simpson in separated form (default; the midpoint states are variables, see
+        :func:`hermite_simpson_defect`) or compressed (the midpoint eliminated). Same
+        solutions; the separated form's derivatives are a third the size, so it builds and
+        iterates faster (docs/walking.md, "Performance").
+    Attributes
+    ----------
+    build_time_s : float
+        Seconds spent building the NLP and its solver.
     """
 
     def __init__(self, phases, n_params, p_lb, p_ub, p_scale, n_static, boundary,
                  terminal_cost=None, cost_transform=None, objective_scale=1.0,
-                 solver="ipopt", options=None):
+                 solver="ipopt", options=None, separated=True):
         self.phases = tuple(phases)
+        self.separated = bool(separated)
         self.n_params = int(n_params)
         self.n_static = int(n_static)
         self.p_scale = np.asarray(p_scale, float).reshape(-1)
@@ -397,7 +452,9 @@ class Transcription:
         if solver != "ipopt":
             raise InputError(f"unknown NLP solver {solver!r} (use ipopt)")
         self.solver_name = solver
+        t0 = time.perf_counter()
         self._build(boundary, terminal_cost, cost_transform, objective_scale, options or {})
+        self.build_time_s = time.perf_counter() - t0
 
     # ------------------------------------------------------------------ building
     def _build(self, boundary, terminal_cost, cost_transform, objective_scale, options):
@@ -408,10 +465,10 @@ class Transcription:
         trajectories, cost, self._slices = [], 0, []
         for ph in self.phases:
             start = nlp.size
-            X, U, Z, ZM = _phase_variables(ph, nlp)
+            X, U, Z, XM, ZM = _phase_variables(ph, nlp, self.separated)
             self._slices.append((start, nlp.size, ph.nx, ph.nu, ph.n_intervals, ph.nz))
             T = ph.duration(p, s)
-            cost = _phase_constraints(ph, X, U, Z, ZM, T / ph.n_intervals, p, s, nlp, cost)
+            cost = _phase_constraints(ph, X, U, Z, XM, ZM, T / ph.n_intervals, p, s, nlp, cost)
             trajectories.append(Trajectory(X, U, T, Z))
         for bnd in boundary(trajectories, p, s):
             nlp.constrain(bnd.expr, bnd.lb, bnd.ub, bnd.label)
@@ -438,49 +495,83 @@ class Transcription:
         opts = dict(IPOPT_OPTIONS)
         opts.update(options)
         self.solver = ca.nlpsol("collocation", "ipopt", nlp, opts)
-        self._nlp, self._opts, self._warm_solver = nlp, opts, None
+        self._nlp_fn = ca.Function("nlp", [w, s], [nlp["f"], nlp["g"]], ["x", "p"], ["f", "g"])
+        self._opts, self._warm_solver = opts, None
 
     # ------------------------------------------------------------------ packing
-    def pack(self, p, xs, us, zs=None, zms=None) -> np.ndarray:
+    def pack(self, p, xs, us, zs=None, zms=None, s=None, xms=None) -> np.ndarray:
         """Pack physical ``p``, per-phase knot arrays ``xs[i] (N+1, nx)``, ``us[i]`` and (phases
-        with algebraic variables) ``zs[i] (N+1, nz)``, ``zms[i] (N, nz)`` into scaled ``w``."""
+        with algebraic variables) ``zs[i] (N+1, nz)``, ``zms[i] (N, nz)`` into scaled ``w``.
+
+        The separated form's midpoint states are ``xms[i] (N, nx)`` when given, else the cubic's
+        midpoints from the knots when the static parameters ``s`` are given (the interval
+        length depends on them), else the knots' averages.
+        """
         w = np.empty(self.n_w)
         w[: self.n_params] = np.asarray(p, float) / self.p_scale
         for i, (ph, (a, b, nx, nu, n, nz)) in enumerate(zip(self.phases, self._slices)):
-            x = np.asarray(xs[i], float).reshape(n + 1, nx) / np.asarray(ph.x_scale, float)
-            u = np.asarray(us[i], float).reshape(n + 1, nu) / np.asarray(ph.u_scale, float)
-            blocks = [x, u]
-            if nz:
-                zsc = np.asarray(ph.z_scale, float)
-                z = np.zeros((n + 1, nz)) if zs is None else np.asarray(zs[i], float).reshape(n + 1, nz)
-                blocks.append(z / zsc)
-                zm = 0.5 * (z[:-1] + z[1:]) if zms is None else np.asarray(zms[i], float).reshape(n, nz)
-            knots = np.hstack(blocks).reshape(-1)
+            x = np.asarray(xs[i], float).reshape(n + 1, nx)
+            u = np.asarray(us[i], float).reshape(n + 1, nu)
+            z = np.zeros((n + 1, nz)) if zs is None or not nz else np.asarray(zs[i], float).reshape(n + 1, nz)
+            knots = np.hstack([x / np.asarray(ph.x_scale, float), u / np.asarray(ph.u_scale, float),
+                               z / np.asarray(ph.z_scale, float) if nz else z]).reshape(-1)
             w[a:a + knots.size] = knots
+            mids = []
+            if self.separated:
+                xm = (np.asarray(xms[i], float).reshape(n, nx) if xms is not None
+                      else self._cubic_midpoints(i, x, u, z, p, s))
+                mids.append(xm / np.asarray(ph.x_scale, float))
             if nz:
-                w[a + knots.size:b] = (zm / zsc).reshape(-1)
+                zm = 0.5 * (z[:-1] + z[1:]) if zms is None else np.asarray(zms[i], float).reshape(n, nz)
+                mids.append(zm / np.asarray(ph.z_scale, float))
+            if mids:
+                w[a + knots.size:b] = np.hstack(mids).reshape(-1)
         return w
+
+    def _cubic_midpoints(self, i, x, u, z, p, s) -> np.ndarray:
+        """``(N, nx)`` midpoint states of phase ``i`` from its knots (see :meth:`pack`)."""
+        if s is None:
+            return 0.5 * (x[:-1] + x[1:])
+        ph = self.phases[i]
+        fn = _cubic_midpoint_function(ph, self.n_params, self.n_static)
+        mapped = fn.map(ph.n_intervals)
+        xm = mapped(x[:-1].T, u[:-1].T, z[:-1].T, x[1:].T, u[1:].T, z[1:].T,
+                    np.asarray(p, float), np.asarray(s, float).reshape(-1))
+        return np.asarray(xm).T
 
     def unpack(self, w, with_algebraic=False):
         """Inverse of :meth:`pack`: physical ``(p, xs, us)`` (and ``zs, zms`` if asked)."""
         w = np.asarray(w, float).reshape(-1)
         p = w[: self.n_params] * self.p_scale
         xs, us, zs, zms = [], [], [], []
+        nxm = self.separated
         for ph, (a, b, nx, nu, n, nz) in zip(self.phases, self._slices):
             m = (n + 1) * (nx + nu + nz)
             blk = w[a:a + m].reshape(n + 1, nx + nu + nz)
             xs.append(blk[:, :nx] * np.asarray(ph.x_scale, float))
             us.append(blk[:, nx:nx + nu] * np.asarray(ph.u_scale, float))
+            mid = w[a + m:b].reshape(n, nx * nxm + nz)
             if nz:
                 zsc = np.asarray(ph.z_scale, float)
                 zs.append(blk[:, nx + nu:] * zsc)
-                zms.append(w[a + m:b].reshape(n, nz) * zsc)
+                zms.append(mid[:, nx * nxm:] * zsc)
             else:
                 zs.append(np.zeros((n + 1, 0)))
                 zms.append(np.zeros((n, 0)))
         if with_algebraic:
             return p, xs, us, zs, zms
         return p, xs, us
+
+    def midpoint_states(self, w) -> list[np.ndarray]:
+        """The separated form's physical midpoint states ``(N, nx)`` per phase."""
+        if not self.separated:
+            raise ValueError("the compressed form has no midpoint state variables")
+        w = np.asarray(w, float).reshape(-1)
+        out = []
+        for ph, (a, b, nx, nu, n, nz) in zip(self.phases, self._slices):
+            mid = w[a + (n + 1) * (nx + nu + nz):b].reshape(n, nx + nz)
+            out.append(mid[:, :nx] * np.asarray(ph.x_scale, float))
+        return out
 
     def violation(self, w, s, lbw=None, ubw=None) -> float:
         """Largest violation of any constraint or variable bound at scaled ``w`` (constraint
@@ -516,7 +607,7 @@ class Transcription:
             opts.update(hess_lag=self.solver.get_function("nlp_hess_l"),
                         jac_g=self.solver.get_function("nlp_jac_g"),
                         grad_f=self.solver.get_function("nlp_grad_f"))
-            self._warm_solver = ca.nlpsol("collocation_warm", "ipopt", self._nlp, opts)
+            self._warm_solver = ca.nlpsol("collocation_warm", "ipopt", self._nlp_fn, opts)
         return self._warm_solver
 
     def solve(self, w0, s, lam_g0=None, lam_x0=None, lbw=None, ubw=None) -> CollocationResult:

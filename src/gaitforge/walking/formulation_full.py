@@ -45,11 +45,12 @@ def n_controls(ankle: bool, double: bool) -> int:
     return 4 + ((2 if double else 1) if ankle else 0)
 
 
-def _contact_terms(model, contacts, n_ankle, q, v, u):
+def _contact_terms(model, contacts, n_ankle, q, v, u, with_inertia=True):
     """``M, h, tau, J, J'v, c`` of eq. (1) and (7)-(8) for symbolic ``q, v, u``: ``tau`` maps the
-    hip/knee torques through S and the ankle moments onto the shanks' angles."""
-    M = mb.mass_matrix(model, q)
-    h = mb.bias_forces(model, q, v)
+    hip/knee torques through S and the ankle moments onto the shanks' angles (``M``, ``h`` None
+    without ``with_inertia``)."""
+    M = mb.mass_matrix(model, q) if with_inertia else None
+    h = mb.bias_forces(model, q, v) if with_inertia else None
     tau = ca.mtimes(ca.DM(model.actuation), u[:4])
     for i in range(n_ankle):
         tau = tau + mb.body_angle_jacobian(model, q, SHANKS[i]).T * u[4 + i]
@@ -112,8 +113,10 @@ def contact_residual(model, contacts: tuple[str, ...], n_ankle: int, alpha: floa
     qdd = ca.SX.sym("qdd", NQ)
     f = ca.SX.sym("f", 2 * len(contacts))
     cref = ca.SX.sym("cref", 2 * len(contacts))
-    M, h, tau, J, Jdv, c = _contact_terms(model, contacts, n_ankle, q, v, u)
-    r1 = (ca.mtimes(M, qdd) + h - tau - ca.mtimes(J.T, f)) / 100.0
+    _, _, tau, J, Jdv, c = _contact_terms(model, contacts, n_ankle, q, v, u, with_inertia=False)
+    # M qdd + h by the recursive Newton-Euler algorithm (Featherstone (2008), ch. 5): the same
+    # value with fewer operations than the mass matrix times qdd, and so smaller derivatives
+    r1 = (mb.rnea(model, q, v, qdd) - tau - ca.mtimes(J.T, f)) / 100.0
     r2 = (ca.mtimes(J, qdd) + Jdv + 2 * alpha * ca.mtimes(J, v) + alpha**2 * (c - cref)) / 10.0
     return ca.Function("contact_residual", [q, v, u, qdd, f, cref], [ca.vertcat(r1, r2)])
 

@@ -160,7 +160,7 @@ class WalkingNLP:
         if w0 is None:
             p0 = np.array([p_guess[0], p_guess[1] if problem.liftoff else 0.0])
             xs, us, zs = self.form.from_full(guess_phases, p0)
-            w0 = self.tr.pack(p0, xs, us, zs)
+            w0 = self.tr.pack(p0, xs, us, zs, s=[problem.speed_si, 1.0])
         else:
             w0 = np.array(w0, float)
             p0 = w0[:2] * self.tr.p_scale

@@ -163,6 +163,9 @@ class GeneralNLP:
             cost_transform=scale,
             objective_scale=lambda p, s: s[1],
             options=options,
+            # the separated form reaches a dearer local optimum from the inverse-kinematics
+            # guess on some of these problems (docs/walking.md, "Performance"): kept compressed
+            separated=False,
         )
         self._report = _report_functions(self.form)
 
