@@ -32,13 +32,38 @@ class _OneLineParser(argparse.ArgumentParser):
     def error(self, message: str):  # noqa: D401 - argparse's hook
         self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
 
+    def add_subparsers(self, **kwargs):
+        kwargs.setdefault("action", _CommandParsers)
+        return super().add_subparsers(**kwargs)
+
+
+class _CommandParsers(argparse._SubParsersAction):
+    """Sub-command parsers that all take the global flags (``--no-cache``), at any depth.
+
+    Every parser a command module creates with ``add_parser`` gets them here, so no command
+    can forget one and no command module has to add them itself.
+    """
+
+    def add_parser(self, name, **kwargs):
+        from ._common import add_cache_flag
+
+        parser = super().add_parser(name, **kwargs)
+        add_cache_flag(parser)
+        return parser
+
 
 def build_parser() -> argparse.ArgumentParser:
+    # imported here, not at the top: everything main() imports is inside its interrupt handling
+    from ._common import CACHE_HELP, add_cache_flag
+
     parser = _OneLineParser(
         prog="gaitforge",
         description="Natural-oscillation and optimal gaits for biped robots.",
+        epilog=CACHE_HELP,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"gaitforge {__version__}")
+    add_cache_flag(parser, default=False)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
         if info.name.startswith("_"):

@@ -1,4 +1,4 @@
-"""Helpers shared by the sub-commands: ``--set NAME=VALUE`` overrides and output."""
+"""Helpers shared by the sub-commands: ``--set NAME=VALUE`` overrides, output, the cache flag."""
 
 from __future__ import annotations
 
@@ -8,13 +8,40 @@ import math
 import sys
 from typing import Any, Callable
 
+from ..cache import ENV_VAR, Cache
 from ..errors import InputError
 from ..io import to_jsonable
+
+CACHE_HELP = f"""\
+cache:
+  Built solvers and solved gaits are kept in a per-user cache: in the folder
+  ${ENV_VAR} if it is set, else in the platform's cache folder (on
+  Linux $XDG_CACHE_HOME/gaitforge, by default ~/.cache/gaitforge). Every command
+  accepts --no-cache: it then neither reads nor writes the cache.
+  'gaitforge cache info' shows what the cache holds, 'gaitforge cache clear'
+  empties it.
+"""
 
 
 def add_output_flags(parser: argparse.ArgumentParser) -> None:
     """Add ``--json`` (one machine-readable object on stdout)."""
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+
+
+def add_cache_flag(parser: argparse.ArgumentParser, default: object = argparse.SUPPRESS) -> None:
+    """Add ``--no-cache`` (stored as ``args.no_cache``).
+
+    The top-level parser adds it with ``default=False``, every sub-command parser with the
+    default suppressed, so that the flag is accepted before or after the command name and a
+    sub-command that does not see it leaves the top level's value in place.
+    """
+    parser.add_argument("--no-cache", dest="no_cache", action="store_true", default=default,
+                        help=f"neither read nor write the per-user cache (${ENV_VAR}; see 'gaitforge cache info')")
+
+
+def cache_from_args(args: argparse.Namespace) -> Cache:
+    """The cache a command uses: the user's (:meth:`Cache.default`), disabled by ``--no-cache``."""
+    return Cache.default(no_cache=bool(getattr(args, "no_cache", False)))
 
 
 def add_set_flag(parser: argparse.ArgumentParser) -> None:
