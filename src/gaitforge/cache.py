@@ -182,7 +182,8 @@ def _unpack(blob: bytes, key: str) -> bytes:
 
 def _write_atomic(path: Path, blob: bytes) -> None:
     """Write ``blob`` to a temporary file beside ``path``, then rename it over ``path``."""
-    path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+    path.parent.parent.mkdir(mode=0o700, parents=True, exist_ok=True)  # the root: 0700 too
+    path.parent.mkdir(mode=0o700, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.stem[:16]}-", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as fh:
