@@ -108,8 +108,10 @@ def test_a_version_change_changes_every_key(cache, monkeypatch, which):
     if which == "gaitforge":
         monkeypatch.setattr(cache_module, "__version__", "99.0.0")
     elif which == "casadi":
-        real = cache_module.metadata.version
-        monkeypatch.setattr(cache_module.metadata, "version",
+        import importlib.metadata
+
+        real = importlib.metadata.version
+        monkeypatch.setattr(importlib.metadata, "version",
                             lambda name: "9.9.9" if name == "casadi" else real(name))
     elif which == "schema":
         monkeypatch.setattr(cache_module, "SCHEMA_VERSION", cache_module.SCHEMA_VERSION + 1)
@@ -444,3 +446,8 @@ def test_cache_pickles_for_worker_processes(cache):
 
     copy = pickle.loads(pickle.dumps(cache))
     assert copy == cache and copy.writable
+
+
+def test_docs_state_the_header_size():
+    docs = (Path(__file__).resolve().parents[1] / "docs" / "walking.md").read_text(encoding="utf-8")
+    assert f" {cache_module._HEADER.size}-byte header:" in docs

@@ -48,7 +48,6 @@ import struct
 import sys
 import tempfile
 from collections.abc import Callable, Mapping
-from importlib import metadata
 from pathlib import Path, PurePath
 from typing import Any, TypeVar
 
@@ -116,6 +115,8 @@ def environment_versions() -> dict[str, str]:
     >>> sorted(environment_versions())
     ['casadi', 'gaitforge', 'machine', 'python', 'schema']
     """
+    from importlib import metadata  # not at the top: slow to import, and only keys need it
+
     try:
         casadi = metadata.version("casadi")
     except metadata.PackageNotFoundError:
