@@ -7,13 +7,19 @@ the real user cache.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import json
 import os
 import subprocess
 import sys
+import tempfile
+from pathlib import Path
 
 import pytest
 from harness import SRC
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from gaitforge.cache import KNOWN_KINDS, Cache
 from gaitforge.cli import build_parser, main
@@ -151,3 +157,22 @@ def test_help_documents_the_cache(tmp_path):
     run = gaitforge("--help", cache_dir=tmp_path)
     assert run.returncode == 0
     assert "GAITFORGE_CACHE_DIR" in run.stdout and "--no-cache" in run.stdout and "gaitforge cache clear" in run.stdout
+
+
+WORDS = ["info", "clear", "--kind", "solver", "gait", "bogus", "../x", "--json", "--no-cache", "", "-h", "--", "x"]
+
+
+@settings(max_examples=60, deadline=None)
+@given(argv=st.lists(st.sampled_from(WORDS), max_size=5))
+def test_fuzz_cache_command(argv):
+    with tempfile.TemporaryDirectory() as scratch, pytest.MonkeyPatch.context() as patch:
+        patch.setenv("GAITFORGE_CACHE_DIR", scratch)
+        cache = Cache(Path(scratch))
+        cache.put("solver", cache.key("solver", {}), b"x")
+        out, err = io.StringIO(), io.StringIO()
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            code = main(["cache", *argv])
+        assert code in (0, 2), (argv, code, err.getvalue())
+        assert "Traceback" not in err.getvalue()
+        if code == 2:
+            assert err.getvalue().count("\n") == 1, (argv, err.getvalue())
