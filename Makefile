@@ -6,7 +6,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 OUT    ?= results
 
-.PHONY: demo test test-all lint bench readme clean
+.PHONY: demo test test-all lint bench readme starts clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -36,6 +36,11 @@ readme: $(STAMP)
 	cp $(OUT)/khan_chen/khan_chen_figures23/khan_chen_fig3.png docs/img/khan_chen_fig3.png
 	cp $(OUT)/hardt/hardt_sweep/hardt_fig3_energy.png docs/img/hardt_fig3_energy.png
 	cp $(OUT)/hardt/hardt_gaits/hardt_walk_50-frame.png docs/img/hardt_walk-frame.png
+
+# Rewrite the stored starts shipped for the built-in five-link biped (gaitforge.walking.library)
+# from its four-case speed sweep; needed after a change to the walking transcription's layout.
+starts: $(STAMP)
+	$(PY) -m gaitforge.walking.library
 
 bench: $(STAMP)
 	$(PY) benchmarks/run.py

@@ -48,15 +48,15 @@ def codec():
 # --- round trip, disabled cache -------------------------------------------------------------
 
 def test_round_trip_and_miss(cache):
-    key = cache.key("solver", PARTS)
-    assert cache.get("solver", key) is None
+    key = cache.key("start", PARTS)
+    assert cache.get("start", key) is None
     payload = bytes(range(256)) * 1000
-    cache.put("solver", key, payload)
-    assert cache.get("solver", key) == payload
-    assert cache.path("solver", key) == cache.root / "solver" / f"{key}.bin"
+    cache.put("start", key, payload)
+    assert cache.get("start", key) == payload
+    assert cache.path("start", key) == cache.root / "start" / f"{key}.bin"
     assert cache.get("gait", key) is None  # kinds are separate folders
-    cache.put("solver", key, b"")  # an empty payload is a valid entry, not a miss
-    assert cache.get("solver", key) == b""
+    cache.put("start", key, b"")  # an empty payload is a valid entry, not a miss
+    assert cache.get("start", key) == b""
 
 
 def test_disabled_cache_neither_reads_nor_writes(cache):
@@ -89,22 +89,22 @@ def test_malformed_kind_key_or_payload_is_a_programming_error(cache):
 # --- keys -------------------------------------------------------------------------------------
 
 def test_key_changes_with_every_part_and_with_the_kind(cache):
-    base = cache.key("solver", PARTS)
+    base = cache.key("start", PARTS)
     variants = {"model": "seven_link", "mesh": [10, 5], "formulation": "reduced", "liftoff": False,
                 "speed": 12.000000001}
     for name, value in variants.items():
-        assert cache.key("solver", {**PARTS, name: value}) != base, name
-    assert cache.key("solver", {**PARTS, "extra": None}) != base
-    assert cache.key("solver", {k: v for k, v in PARTS.items() if k != "speed"}) != base
+        assert cache.key("start", {**PARTS, name: value}) != base, name
+    assert cache.key("start", {**PARTS, "extra": None}) != base
+    assert cache.key("start", {k: v for k, v in PARTS.items() if k != "speed"}) != base
     assert cache.key("gait", PARTS) != base
     # the same content in another order or container is the same key
-    assert cache.key("solver", dict(reversed(list(PARTS.items())))) == base
-    assert cache.key("solver", {**PARTS, "mesh": (10, 4)}) == base
+    assert cache.key("start", dict(reversed(list(PARTS.items())))) == base
+    assert cache.key("start", {**PARTS, "mesh": (10, 4)}) == base
 
 
 @pytest.mark.parametrize("which", ["gaitforge", "casadi", "schema", "python", "machine"])
 def test_a_version_change_changes_every_key(cache, monkeypatch, which):
-    before = cache.key("solver", PARTS)
+    before = cache.key("start", PARTS)
     if which == "gaitforge":
         monkeypatch.setattr(cache_module, "__version__", "99.0.0")
     elif which == "casadi":
@@ -118,12 +118,12 @@ def test_a_version_change_changes_every_key(cache, monkeypatch, which):
     else:  # sys.implementation.cache_tag also names the .pyc files: not patched, only its entry
         versions = cache_module.environment_versions
         monkeypatch.setattr(cache_module, "environment_versions", lambda: {**versions(), which: "other"})
-    assert cache.key("solver", PARTS) != before
+    assert cache.key("start", PARTS) != before
 
 
 def test_casadi_version_is_read_without_importing_casadi():
     code = ("import sys; from gaitforge.cache import Cache, environment_versions;"
-            "Cache('x').key('solver', {'a': 1}); print(environment_versions()['casadi'], 'casadi' in sys.modules)")
+            "Cache('x').key('start', {'a': 1}); print(environment_versions()['casadi'], 'casadi' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], env={**os.environ, "PYTHONPATH": str(SRC)},
                          capture_output=True, text=True, check=True).stdout.split()
     from importlib.metadata import version
@@ -134,11 +134,11 @@ def test_casadi_version_is_read_without_importing_casadi():
 def test_key_is_the_same_in_a_fresh_interpreter(cache):
     # no id(), hash() or set order may enter a key (string hashing is randomised per process)
     parts = {**PARTS, "names": {"hip", "knee", "ankle", "torso"}}
-    code = (f"from gaitforge.cache import Cache; print(Cache('x').key('solver', {{**{PARTS!r}, "
+    code = (f"from gaitforge.cache import Cache; print(Cache('x').key('start', {{**{PARTS!r}, "
             "'names': {'hip', 'knee', 'ankle', 'torso'}}))")
     out = subprocess.run([sys.executable, "-c", code], env={**os.environ, "PYTHONPATH": str(SRC)},
                          capture_output=True, text=True, check=True).stdout.strip()
-    assert out == cache.key("solver", parts)
+    assert out == cache.key("start", parts)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -148,10 +148,10 @@ class Mesh:
 
 
 def test_key_parts_beyond_json(cache):
-    with_mesh = cache.key("solver", {"mesh": Mesh(10, 4)})
-    assert with_mesh == cache.key("solver", {"mesh": Mesh(10, 4)})
-    assert with_mesh != cache.key("solver", {"mesh": Mesh(10, 5)})
-    assert with_mesh != cache.key("solver", {"mesh": {"intervals": 10, "nodes": 4}})  # the type counts
+    with_mesh = cache.key("start", {"mesh": Mesh(10, 4)})
+    assert with_mesh == cache.key("start", {"mesh": Mesh(10, 4)})
+    assert with_mesh != cache.key("start", {"mesh": Mesh(10, 5)})
+    assert with_mesh != cache.key("start", {"mesh": {"intervals": 10, "nodes": 4}})  # the type counts
     q = np.linspace(0, 1, 7)
     assert cache.key("gait", {"q": q}) == cache.key("gait", {"q": q.copy()})
     assert cache.key("gait", {"q": q}) != cache.key("gait", {"q": q.astype(np.float32)})
@@ -253,7 +253,7 @@ def test_dump_failure_warns_and_returns_the_value_uncached(cache, caplog):
     def dump(v):
         raise RuntimeError("cannot serialise\nan external function")
 
-    assert cache.get_or_build("solver", PARTS, lambda: 42, dump, int) == (42, False)
+    assert cache.get_or_build("start", PARTS, lambda: 42, dump, int) == (42, False)
     [line] = warnings_of(caplog)
     assert "RuntimeError" in line and "\n" not in line
     assert cache.info().total.entries == 0
@@ -279,13 +279,13 @@ def _writer(root: str, key: str, letter: bytes, rounds: int, barrier) -> int:
     cache = Cache(Path(root))
     barrier.wait()
     for _ in range(rounds):
-        cache.put("solver", key, letter * N_PAYLOAD)
+        cache.put("start", key, letter * N_PAYLOAD)
     return int(cache.writable)
 
 
 def _reader(root: str, key: str, barrier, done) -> dict[str, int]:
     """Read the entry until ``done`` is set: how often it was absent, unsound, vanished, sound."""
-    path = Cache(Path(root)).path("solver", key)
+    path = Cache(Path(root)).path("start", key)
     barrier.wait()
     seen = {"absent": 0, "unsound": 0, "vanished": 0, "sound": 0}
     while not done.is_set() and sum(seen.values()) < 100_000:
@@ -300,7 +300,7 @@ def _reader(root: str, key: str, barrier, done) -> dict[str, int]:
 
 
 def test_two_processes_filling_the_same_entry_both_succeed(cache):
-    key = cache.key("solver", PARTS)
+    key = cache.key("start", PARTS)
     ctx = multiprocessing.get_context("spawn")
     manager = ctx.Manager()
     barrier, done = manager.Barrier(3), manager.Event()
@@ -314,8 +314,8 @@ def test_two_processes_filling_the_same_entry_both_succeed(cache):
     # never a torn or mixed file, and once there the entry never vanishes (os.replace)
     assert seen["unsound"] == 0 and seen["vanished"] == 0, seen
     assert seen["sound"] > 0, seen
-    assert cache.get("solver", key) in (b"a" * N_PAYLOAD, b"b" * N_PAYLOAD)
-    assert sorted(p.name for p in (cache.root / "solver").iterdir()) == [f"{key}.bin"]  # no temporary left
+    assert cache.get("start", key) in (b"a" * N_PAYLOAD, b"b" * N_PAYLOAD)
+    assert sorted(p.name for p in (cache.root / "start").iterdir()) == [f"{key}.bin"]  # no temporary left
 
 
 # --- unwritable cache -------------------------------------------------------------------------------
@@ -342,8 +342,8 @@ signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write past the limit then fai
 resource.setrlimit(resource.RLIMIT_FSIZE, (65536, 65536))
 cache = Cache(Path(sys.argv[1]))
 small = cache.get_or_build("gait", {"n": 1}, lambda: b"s" * 100, bytes, bytes)
-big = cache.get_or_build("solver", {"n": 2}, lambda: b"b" * 200000, bytes, bytes)
-again = cache.get_or_build("solver", {"n": 3}, lambda: b"c" * 300000, bytes, bytes)
+big = cache.get_or_build("start", {"n": 2}, lambda: b"b" * 200000, bytes, bytes)
+again = cache.get_or_build("start", {"n": 3}, lambda: b"c" * 300000, bytes, bytes)
 print(json.dumps([small[1], len(big[0]), len(again[0]), cache.writable]))
 """
 
@@ -383,27 +383,27 @@ def test_a_read_only_cache_still_serves_its_entries(tmp_path, monkeypatch, caplo
 # --- info, clear, default location -------------------------------------------------------------------
 
 def test_info_counts_and_sizes_and_clear(cache):
-    sizes = {"solver": [10, 2000, 0], "gait": [7]}
+    sizes = {"start": [10, 2000, 0], "gait": [7]}
     for kind, lengths in sizes.items():
         for i, n in enumerate(lengths):
             cache.put(kind, cache.key(kind, {"i": i}), b"x" * n)
     cache.put("mykind", cache.key("mykind", {}), b"abc")
     (cache.root / "notes.txt").write_text("a user's file")
-    (cache.root / "solver" / "README").write_text("not an entry")
-    (cache.root / "solver" / f".{'0' * 16}-abc_12.tmp").write_bytes(b"left by a killed process")
+    (cache.root / "start" / "README").write_text("not an entry")
+    (cache.root / "start" / f".{'0' * 16}-abc_12.tmp").write_bytes(b"left by a killed process")
 
     info = cache.info()
-    on_disk = {k: sum(p.stat().st_size for p in (cache.root / k).glob("*.bin")) for k in ["solver", "gait", "mykind"]}
+    on_disk = {k: sum(p.stat().st_size for p in (cache.root / k).glob("*.bin")) for k in ["start", "gait", "mykind"]}
     assert info.root == cache.root and set(info.kinds) == {*KNOWN_KINDS, "mykind"}
     assert {k: (u.entries, u.size_bytes) for k, u in info.kinds.items()} == {
-        "solver": (3, on_disk["solver"]), "gait": (1, on_disk["gait"]), "mykind": (1, on_disk["mykind"])}
-    assert on_disk["solver"] == 2010 + 3 * cache_module._HEADER.size
+        "start": (3, on_disk["start"]), "gait": (1, on_disk["gait"]), "mykind": (1, on_disk["mykind"])}
+    assert on_disk["start"] == 2010 + 3 * cache_module._HEADER.size
     assert (info.total.entries, info.total.size_bytes) == (5, sum(on_disk.values()))
 
-    assert cache.clear("solver") == 3
-    assert cache.info().kinds["solver"].entries == 0 and (cache.root / "solver" / "README").exists()
-    assert not list((cache.root / "solver").glob(".*.tmp"))
-    assert cache.clear("solver") == 0
+    assert cache.clear("start") == 3
+    assert cache.info().kinds["start"].entries == 0 and (cache.root / "start" / "README").exists()
+    assert not list((cache.root / "start").glob(".*.tmp"))
+    assert cache.clear("start") == 0
     assert cache.clear() == 2
     assert cache.info().total.entries == 0
     assert (cache.root / "notes.txt").exists()  # only files named like entries are removed
@@ -435,10 +435,10 @@ def test_default_location(monkeypatch, tmp_path):
 
 
 def test_entries_are_private_to_the_user(cache):
-    key = cache.key("solver", PARTS)
-    cache.put("solver", key, b"code the next run executes")
-    assert cache.path("solver", key).stat().st_mode & 0o077 == 0
-    assert (cache.root / "solver").stat().st_mode & 0o077 == 0
+    key = cache.key("start", PARTS)
+    cache.put("start", key, b"code the next run executes")
+    assert cache.path("start", key).stat().st_mode & 0o077 == 0
+    assert (cache.root / "start").stat().st_mode & 0o077 == 0
 
 
 def test_cache_pickles_for_worker_processes(cache):

@@ -1,4 +1,4 @@
-"""A per-user on-disk cache for expensive, deterministic builds (built solvers, solved gaits).
+"""A per-user on-disk cache for expensive, deterministic results (solved gaits, stored starts).
 
 An entry is one file, ``root/<kind>/<key>.bin``: a fixed header (magic bytes, file-format
 version, the key, payload length, SHA-256 of the payload) followed by the payload bytes. The
@@ -58,7 +58,7 @@ from . import __version__
 SCHEMA_VERSION = 1
 """Part of every key: raise it when the meaning of a payload changes within one gaitforge version."""
 
-KNOWN_KINDS: tuple[str, ...] = ("gait", "solver")
+KNOWN_KINDS: tuple[str, ...] = ("gait", "start")
 """The kinds gaitforge itself writes (``gaitforge cache info`` lists them even when empty)."""
 
 ENV_VAR = "GAITFORGE_CACHE_DIR"
@@ -145,6 +145,13 @@ def _canonical(obj: Any) -> Any:
 
 def _dumps(obj: Any) -> str:
     return json.dumps(obj, sort_keys=True, separators=(",", ":"), ensure_ascii=True, default=_canonical)
+
+
+def canonical_json(obj: Any) -> str:
+    """The canonical JSON text :meth:`Cache.key` hashes (sorted keys, no spaces; dataclasses,
+    enums, bytes, sets and NumPy arrays as in the key), for callers that need a digest of the
+    same parts without the versions (e.g. a table shipped with the package)."""
+    return _dumps(obj)
 
 
 def _check(kind: str, key: str | None = None) -> None:

@@ -32,11 +32,11 @@ def gaitforge(*argv: str, cache_dir) -> subprocess.CompletedProcess:
 
 
 def fill(cache: Cache) -> dict[str, int]:
-    """Two solver entries and one gait entry; the bytes of each kind on disk."""
+    """Two start entries and one gait entry; the bytes of each kind on disk."""
     for i, n in enumerate([100, 5000]):
-        cache.put("solver", cache.key("solver", {"i": i}), b"s" * n)
+        cache.put("start", cache.key("start", {"i": i}), b"s" * n)
     cache.put("gait", cache.key("gait", {"speed": 12.0}), b"g" * 42)
-    return {kind: sum(p.stat().st_size for p in (cache.root / kind).glob("*.bin")) for kind in ("solver", "gait")}
+    return {kind: sum(p.stat().st_size for p in (cache.root / kind).glob("*.bin")) for kind in ("start", "gait")}
 
 
 def test_info_json_and_clear_in_a_subprocess(tmp_path):
@@ -46,18 +46,18 @@ def test_info_json_and_clear_in_a_subprocess(tmp_path):
     assert run.returncode == 0, run.stderr
     info = json.loads(run.stdout)
     assert info["root"] == str(cache.root) and info["enabled"] is True
-    assert info["kinds"] == {"solver": {"entries": 2, "bytes": size["solver"]},
+    assert info["kinds"] == {"start": {"entries": 2, "bytes": size["start"]},
                              "gait": {"entries": 1, "bytes": size["gait"]}}
-    assert info["total"] == {"entries": 3, "bytes": size["solver"] + size["gait"]}
+    assert info["total"] == {"entries": 3, "bytes": size["start"] + size["gait"]}
 
     text = gaitforge("cache", "info", cache_dir=cache.root)
     assert text.returncode == 0 and str(cache.root) in text.stdout
-    assert [line.split()[:2] for line in text.stdout.splitlines()[2:]] == [["gait", "1"], ["solver", "2"],
+    assert [line.split()[:2] for line in text.stdout.splitlines()[2:]] == [["gait", "1"], ["start", "2"],
                                                                           ["total", "3"]]
 
-    run = gaitforge("cache", "clear", "--kind", "solver", cache_dir=cache.root)
-    assert run.returncode == 0 and run.stdout == f"removed 2 solver entries from {cache.root}\n"
-    assert cache.info().kinds["solver"].entries == 0 and cache.info().kinds["gait"].entries == 1
+    run = gaitforge("cache", "clear", "--kind", "start", cache_dir=cache.root)
+    assert run.returncode == 0 and run.stdout == f"removed 2 start entries from {cache.root}\n"
+    assert cache.info().kinds["start"].entries == 0 and cache.info().kinds["gait"].entries == 1
     run = gaitforge("cache", "clear", "--json", cache_dir=cache.root)
     assert run.returncode == 0 and json.loads(run.stdout) == {"root": str(cache.root), "kind": None, "removed": 1}
     assert cache.info().total.entries == 0
@@ -159,7 +159,7 @@ def test_help_documents_the_cache(tmp_path):
     assert "GAITFORGE_CACHE_DIR" in run.stdout and "--no-cache" in run.stdout and "gaitforge cache clear" in run.stdout
 
 
-WORDS = ["info", "clear", "--kind", "solver", "gait", "bogus", "../x", "--json", "--no-cache", "", "-h", "--", "x"]
+WORDS = ["info", "clear", "--kind", "start", "gait", "bogus", "../x", "--json", "--no-cache", "", "-h", "--", "x"]
 
 
 @settings(max_examples=60, deadline=None)
@@ -168,7 +168,7 @@ def test_fuzz_cache_command(argv):
     with tempfile.TemporaryDirectory() as scratch, pytest.MonkeyPatch.context() as patch:
         patch.setenv("GAITFORGE_CACHE_DIR", scratch)
         cache = Cache(Path(scratch))
-        cache.put("solver", cache.key("solver", {}), b"x")
+        cache.put("start", cache.key("start", {}), b"x")
         out, err = io.StringIO(), io.StringIO()
         with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
             code = main(["cache", *argv])

@@ -20,8 +20,8 @@ from gaitforge.cli import main
 
 SRC = str(Path(__file__).resolve().parents[2] / "src")
 
-# A walk at 30 m/min runs for about 30 s on this machine (NLP builds, three mesh levels, the
-# continuation), so an exit within the bound below can only come from the interrupt. The bound
+# A walk at 30 m/min without stored starts runs for about 15 s on this machine (NLP builds, the
+# continuations, two mesh levels), so an exit within the bound below can only come from the interrupt. The bound
 # allows for the NLP build in progress (CasADi's C++ code checks no signals; up to a few
 # seconds on the loaded 2-core machine) plus one IPOPT iteration.
 INTERRUPT_BOUND_S = 8.0
@@ -57,7 +57,9 @@ def _interrupt(argv, delay, tmp_path, group=False):
 
 def test_sigint_stops_walk_with_130_and_no_file(tmp_path):
     save = tmp_path / "gait.json"
-    code, elapsed, out, err = _interrupt(["walk", "--speed", "30", "--json", "--save", str(save)], 4.0, tmp_path)
+    # --no-cache and a friction coefficient no stored start was solved with: the full search
+    argv = ["walk", "--speed", "30", "--set", "friction=0.7", "--no-cache", "--json", "--save", str(save)]
+    code, elapsed, out, err = _interrupt(argv, 4.0, tmp_path)
     assert code == 130, err
     assert elapsed < INTERRUPT_BOUND_S
     assert out == "" and "interrupted" in err

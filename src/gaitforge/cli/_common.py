@@ -14,7 +14,7 @@ from ..io import to_jsonable
 
 CACHE_HELP = f"""\
 cache:
-  Built solvers and solved gaits are kept in a per-user cache: in the folder
+  Solved gaits (results and starts for nearby speeds) are kept in a per-user cache: in the folder
   ${ENV_VAR} if it is set, else in the platform's cache folder (on
   Linux $XDG_CACHE_HOME/gaitforge, by default ~/.cache/gaitforge). Every command
   accepts --no-cache: it then neither reads nor writes the cache.

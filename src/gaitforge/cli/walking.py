@@ -99,7 +99,9 @@ def _render_walk(d):
 
 def cmd_walk(args) -> int:
     from ..walking.continuation import solve_gait
+    from ..walking.library import GaitLibrary
     from ..walking.problem import GaitProblem
+    from ._common import cache_from_args
     from .walking_general import cmd_walk_general, wants_general  # general biped path
 
     if wants_general(args):
@@ -115,7 +117,9 @@ def cmd_walk(args) -> int:
     problem = GaitProblem(speed=speed, step_length=_step_length(args.step_length), liftoff=args.liftoff,
                           ankle=args.ankle, formulation=args.formulation, bounds=bounds, model=model, **kw)
     _single_threaded_blas()
-    sol = solve_gait(problem, mesh_tol=None if args.no_mesh_refine else args.mesh_tol)
+    # remembered results and stored starts (gaitforge.walking.library) in the user's cache
+    library = GaitLibrary(cache_from_args(args))
+    sol = solve_gait(problem, mesh_tol=None if args.no_mesh_refine else args.mesh_tol, library=library)
     code = report_gait(args, sol, _render_walk, "phases")
     if code:
         return code

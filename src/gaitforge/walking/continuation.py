@@ -197,12 +197,49 @@ def impulse_branch_start(problem: GaitProblem, nodes, cache: SolverCache | None 
 
 
 def solve_gait(problem: GaitProblem, mesh_tol: float | None = 0.01, max_levels: int = 3,
-               solver="ipopt", cache: SolverCache | None = None) -> GaitSolution:
+               solver="ipopt", cache: SolverCache | None = None, library=None) -> GaitSolution:
     """A gait for ``problem`` from the default guesses (falling back on continuation in speed).
 
     With ``mesh_tol`` the mesh is refined (x1.5 intervals) until the cost changes by less than
-    ``mesh_tol``; the result records its mesh history and whether it converged.
+    ``mesh_tol``; the result records its mesh history and whether it converged. With a
+    :class:`~.library.GaitLibrary`, a remembered result of this very solve is returned as is,
+    and a stored start within the library's radius replaces the search on the coarse mesh
+    (:func:`search_gait`) when it converges; the result is then remembered and its coarse
+    gait stored as a start.
     """
+    if library is not None:
+        hit = library.recall(problem, mesh_tol, max_levels, solver)
+        if hit is not None:
+            return hit
+    cache = cache or SolverCache()
+    sol = library_start(problem, library, solver, cache) if library is not None else None
+    if sol is None:
+        sol = search_gait(problem, solver, cache)
+    if library is not None:
+        library.add_start(sol)
+    result = refine_mesh(problem, sol, mesh_tol, max_levels, solver, cache)
+    if library is not None:
+        library.remember(result, mesh_tol, max_levels, solver)
+    return result
+
+
+def library_start(problem: GaitProblem, library, solver="ipopt", cache: SolverCache | None = None):
+    """The better verified solve from the library's nearest stored starts below and above the
+    speed, or None (no start within its radius, or every such solve failed)."""
+    nlp = nlp_for(problem, problem.nodes, solver, cache)
+    best, t, it = None, 0.0, 0
+    for _, w in library.starts_for(problem, problem.nodes, nlp.tr.n_w):
+        sol = nlp.solve(problem, w0=w, verify=False)
+        t, it = t + sol.solve_time_s, it + sol.iterations
+        best = better(best, sol)
+    if best is None or not best.success:
+        return None
+    return dataclasses.replace(nlp.verify(best), total_solve_time_s=t, total_iterations=it, start="stored start")
+
+
+def search_gait(problem: GaitProblem, solver="ipopt", cache: SolverCache | None = None) -> GaitSolution:
+    """The search on the problem's own mesh: two default starts, the impulse branch, and the
+    continuations in speed from an easy gait when the speed is far from it."""
     cache = cache or SolverCache()
     sol = multistart(problem, problem.nodes, solver=solver, max_starts=2, cache=cache)
     t_total, it_total = sol.total_solve_time_s, sol.total_iterations
@@ -229,7 +266,12 @@ def solve_gait(problem: GaitProblem, mesh_tol: float | None = 0.01, max_levels: 
             sol = better(sol, o)
     if sol.success and not np.isfinite(sol.resim_error):
         sol = nlp_for(problem, problem.nodes, solver, cache).verify(sol)
-    sol = dataclasses.replace(sol, total_solve_time_s=t_total, total_iterations=it_total)
+    return dataclasses.replace(sol, total_solve_time_s=t_total, total_iterations=it_total)
+
+
+def refine_mesh(problem: GaitProblem, sol: GaitSolution, mesh_tol: float | None = 0.01, max_levels: int = 3,
+                solver="ipopt", cache: SolverCache | None = None) -> GaitSolution:
+    """Re-solve on 1.5x finer meshes until the cost per metre moves by less than ``mesh_tol``."""
     if not sol.success or mesh_tol is None:
         return sol
     history = [(sol.nodes[0], sol.nodes[1], sol.cost_per_m)]
@@ -251,4 +293,4 @@ def solve_gait(problem: GaitProblem, mesh_tol: float | None = 0.01, max_levels: 
             converged = True
             break
     return dataclasses.replace(current, mesh_converged=converged, mesh_history=tuple(history),
-                               total_solve_time_s=total_t, total_iterations=total_it)
+                               total_solve_time_s=total_t, total_iterations=total_it, start=sol.start)

@@ -68,6 +68,10 @@ class GaitSolution:
     lam_g: np.ndarray = field(default=None, repr=False)
     """IPOPT's constraint and bound multipliers (of the problem scaled by ``static[1]``)."""
     lam_x: np.ndarray = field(default=None, repr=False)
+    start: str = "search"
+    """Where the coarse-mesh solve started: ``"search"`` (the default starts and continuations),
+    ``"stored start"`` (a :class:`~.library.GaitLibrary` start) or ``"remembered"`` (the whole
+    result recalled from the library)."""
 
     def summary(self) -> dict:
         """The JSON-able summary the CLI prints (its keys are part of the CLI's JSON output)."""
@@ -80,7 +84,7 @@ class GaitSolution:
             "step_length": self.step_length, "step_time": self.step_time, "impulse": self.impulse,
             "max_violation": self.max_violation, "contact_drift": self.contact_drift,
             "resim_error": self.resim_error, "mesh_converged": self.mesh_converged,
-            "mesh_history": [list(m) for m in self.mesh_history],
+            "mesh_history": [list(m) for m in self.mesh_history], "start": self.start,
         }
 
 

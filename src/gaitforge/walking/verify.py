@@ -14,7 +14,14 @@ from dataclasses import dataclass
 from typing import Callable, Sequence
 
 import numpy as np
-from scipy.integrate import solve_ivp
+
+
+def _solve_ivp():
+    """SciPy's ``solve_ivp``, imported on first use: ``scipy.integrate`` takes longer to import
+    than a remembered gait takes to load (docs/walking.md, "Cache")."""
+    from scipy.integrate import solve_ivp
+
+    return solve_ivp
 
 
 @dataclass(frozen=True)
@@ -57,7 +64,7 @@ def reintegrate_intervals(f: Callable[[np.ndarray, np.ndarray], np.ndarray], tim
             a = (t - t0) / span if span > 0 else 0.0
             return np.asarray(f(y, (1 - a) * u0 + a * u1), float).reshape(-1)
 
-        sol = solve_ivp(rhs, (t0, t1), x[k], method="DOP853", rtol=rtol, atol=atol)
+        sol = _solve_ivp()(rhs, (t0, t1), x[k], method="DOP853", rtol=rtol, atol=atol)
         if not sol.success:
             out[k] = np.inf
             continue
@@ -82,7 +89,7 @@ def _reintegrate_batched(F, times, x, u, rtol, atol):
         d = np.asarray(Fm(X, (1 - tau) * U0 + tau * U1)) * spans
         return d.T.reshape(-1)
 
-    sol = solve_ivp(rhs, (0.0, 1.0), x[:-1].reshape(-1), method="DOP853", rtol=rtol, atol=atol)
+    sol = _solve_ivp()(rhs, (0.0, 1.0), x[:-1].reshape(-1), method="DOP853", rtol=rtol, atol=atol)
     if not sol.success:
         return np.full(n, np.inf)
     end = sol.y[:, -1].reshape(n, nx)

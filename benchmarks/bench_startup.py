@@ -1,0 +1,120 @@
+"""Time to a gait as a user pays it: whole ``gaitforge walk --json`` processes, and the levers.
+
+Whole processes (medians of 3, each in a fresh interpreter) with a scratch cache folder:
+
+* ``first``: an empty cache (the first run after an install; the shipped stored starts apply);
+* ``remembered``: the same command again (the result recalled from the cache);
+* ``new speed``: another speed after the first (a stored start from the cache or the package);
+* ``--no-cache``: neither reads nor writes the cache (the shipped starts still apply).
+
+Levers in one process: the NLP build (15, 6) of the Hermite–Simpson transcription in
+separated form against the compressed one (Hessian size, build seconds), and CasADi's
+serialisation of the built solver (bytes, load seconds) — measured, not used, since loading
+took longer than building.
+
+Run: ``python benchmarks/run.py startup``. Targets (issue "Sub-second gait design"): walk at
+12 m/min <= 1.0 s after the first run, <= 3 s on the first; any speed <= 1.5 s after the first.
+The machine's load average is printed, since timings on a shared machine are inflated by it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+from _harness import print_table
+
+
+def _walk(cache_dir: str, speed: float, *extra: str) -> tuple[float, dict]:
+    env = dict(os.environ, GAITFORGE_CACHE_DIR=cache_dir)
+    t0 = time.perf_counter()
+    out = subprocess.run([sys.executable, "-m", "gaitforge", "walk", "--speed", str(speed), "--json", *extra],
+                         env=env, capture_output=True, text=True, check=True)
+    return time.perf_counter() - t0, json.loads(out.stdout)
+
+
+def _whole_processes(repeats: int = 3) -> list[dict]:
+    rows = {"first (empty cache), 12 m/min": [], "remembered, 12 m/min": [], "new speed 30 m/min": [],
+            "new speed 50 m/min": [], "--no-cache, 12 m/min": []}
+    last = {}
+    for _ in range(repeats):
+        with tempfile.TemporaryDirectory() as d:
+            for label, speed, extra in (("first (empty cache), 12 m/min", 12, ()), ("remembered, 12 m/min", 12, ()),
+                                        ("new speed 30 m/min", 30, ()), ("new speed 50 m/min", 50, ()),
+                                        ("--no-cache, 12 m/min", 12, ("--no-cache",))):
+                t, doc = _walk(d, speed, *extra)
+                rows[label].append(t)
+                last[label] = doc
+    return [{"run": label, "median_s": f"{statistics.median(ts):.2f}", "runs": ", ".join(f"{t:.2f}" for t in ts),
+             "cost_per_m": f"{last[label]['cost_per_m']:.3f}", "start": last[label].get("start", "")}
+            for label, ts in rows.items()]
+
+
+def _levers() -> list[dict]:
+    import casadi as ca
+
+    from gaitforge.walking import collocate
+    from gaitforge.walking.gait import WalkingNLP
+    from gaitforge.walking.problem import GaitProblem
+
+    rows, original = [], collocate.Transcription.__init__
+    for separated in (True, False):
+        def init(self, *a, _sep=separated, **kw):
+            kw["separated"] = _sep
+            original(self, *a, **kw)
+
+        collocate.Transcription.__init__ = init
+        try:
+            t0 = time.perf_counter()
+            nlp = WalkingNLP(GaitProblem(speed=12.0), (15, 6))
+            build = time.perf_counter() - t0
+        finally:
+            collocate.Transcription.__init__ = original
+        hess = nlp.tr.solver.get_function("nlp_hess_l").n_instructions()
+        row = {"transcription (15, 6)": "separated" if separated else "compressed", "build_s": f"{build:.2f}",
+               "hessian_instructions": hess, "n_w": nlp.tr.n_w}
+        if separated:
+            t0 = time.perf_counter()
+            blob = nlp.tr.solver.serialize()
+            t1 = time.perf_counter()
+            ca.Function.deserialize(blob)
+            row["serialised"] = f"{len(blob) / 1e6:.0f} MB, save {t1 - t0:.2f} s, load {time.perf_counter() - t1:.2f} s"
+        rows.append(row)
+    return rows
+
+
+def _warm_started_gait() -> dict:
+    """A primal-dual warm-started solve (0.2 m/min from a solved neighbour, transcription built),
+    with its verification: the library call a continuation makes."""
+    from _harness import median_seconds
+
+    from gaitforge.walking.continuation import multistart
+    from gaitforge.walking.gait import SolverCache, nlp_for
+    from gaitforge.walking.problem import GaitProblem
+
+    cache = SolverCache()
+    base = multistart(GaitProblem(speed=12.0), cache=cache)
+    nlp = nlp_for(GaitProblem(speed=12.2), cache=cache)
+    sol = nlp.solve(GaitProblem(speed=12.2), warm=base)
+    t = median_seconds(lambda: nlp.solve(GaitProblem(speed=12.2), warm=base), repeat=7)
+    return {"case": "warm-started gait (12 -> 12.2 m/min, verified)", "median_s": f"{t:.3f}",
+            "iterations": sol.iterations, "ratio to 30 ms target": f"{t / 0.030:.2f}"}
+
+
+def main() -> None:
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    print("-- whole `gaitforge walk --json` processes, medians of 3 (targets 1.0 s remembered, 3 s first) --")
+    print_table(_whole_processes(), ["run", "median_s", "runs", "cost_per_m", "start"])
+    print("\n-- in the library --")
+    print_table([_warm_started_gait()], ["case", "median_s", "iterations", "ratio to 30 ms target"])
+    print("\n-- levers, one process --")
+    print_table(_levers(), ["transcription (15, 6)", "build_s", "hessian_instructions", "n_w", "serialised"])
+
+
+if __name__ == "__main__":
+    main()
