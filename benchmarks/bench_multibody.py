@@ -12,8 +12,8 @@ from __future__ import annotations
 import time
 
 import numpy as np
-
 from _harness import median_seconds, print_table
+
 from gaitforge import multibody as mb
 from gaitforge.models import five_link
 from gaitforge.multibody import _backend, codegen
@@ -58,6 +58,73 @@ def _construction_times(model):
     return rows, total
 
 
+def _per_call_rows(model, contacts, q, v, u, tau):
+    """Rows of µs per call (dynamics, Jacobian) for one support case, and the check line."""
+    label = "single support" if len(contacts) == 1 else "double support"
+    f = mb.casadi_function(model, "constrained_dynamics", contacts)
+    t0 = time.perf_counter()
+    fj = codegen.jacobian_function(f)
+    jac_build = time.perf_counter() - t0
+    cf = codegen.compiled(model, "constrained_dynamics", contacts)
+    t0 = time.perf_counter()
+    cfj = codegen.compiled(model, "constrained_dynamics", contacts, jacobian=True)
+    compile_j = time.perf_counter() - t0
+    # the Jacobian functions take (q, v, tau); chain tau = S u for the u columns
+    S = model.actuation
+
+    def vm_jac():
+        J = np.array(fj(q, v, tau))
+        return np.hstack([J[:, :14], J[:, 14:] @ S])
+
+    def c_jac():
+        J = np.array(cfj(q, v, tau))
+        return np.hstack([J[:, :14], J[:, 14:] @ S])
+
+    J_np = _numpy_jacobian(model, q, v, u, contacts)
+    err = np.abs(J_np - vm_jac()).max()
+    qdd_np = mb.constrained_dynamics(model, q, v, u, contacts)[0]
+    errc = np.abs(np.array(cf(q, v, tau)[0]).ravel() - qdd_np).max()
+    compiled_name = "compiled" if cf.compiled else "NOT compiled: " + cf.message
+    timings = [
+        ("NumPy (recursive, Python floats)", lambda: mb.constrained_dynamics(model, q, v, u, contacts),
+         lambda: _numpy_jacobian(model, q, v, u, contacts)),
+        ("CasADi Function (SX, VM)", lambda: f(q, v, tau), vm_jac),
+        (f"CasADi generated C ({compiled_name})", lambda: cf(q, v, tau), c_jac),
+    ]
+    rows = []
+    for name, fd, jac in timings:
+        numpy_route = "NumPy" in name
+        rows.append({
+            "case": label, "variant": name,
+            "dynamics µs": f"{1e6 * median_seconds(fd, repeat=7, number=50 if numpy_route else 200):.1f}",
+            "Jacobian µs": f"{1e6 * median_seconds(jac, repeat=5, number=5 if numpy_route else 50):.1f}",
+        })
+    rows += _batched_rows(label, (("CasADi Function (SX, VM)", f, fj),
+                                  ("CasADi generated C", cf.function, cfj.function)), q, v, tau)
+    check = (f"{label}: Jacobian SX build {1e3 * jac_build:.0f} ms ({fj.n_instructions()} instructions), "
+             f"C compile of the Jacobian {compile_j:.1f} s (cached afterwards); "
+             f"complex-step vs AD Jacobian max diff {err:.2e}; C vs NumPy qdd max diff {errc:.2e}")
+    return rows, check
+
+
+def _batched_rows(label, variants, q, v, tau, n_states=1000):
+    """µs per state when a batch of states is evaluated in one call (Function.map).
+
+    The Python-level calls are dominated by argument conversion; a batch shows the evaluation
+    cost itself.
+    """
+    Q, V, T = (np.tile(x[:, None], (1, n_states)) for x in (q, v, tau))
+    rows = []
+    for name, fn, fjac in variants:
+        fm, fjm = fn.map(n_states, "serial"), fjac.map(n_states, "serial")
+        rows.append({
+            "case": label, "variant": f"{name}, batched x{n_states} (per state)",
+            "dynamics µs": f"{1e6 * median_seconds(lambda fm=fm: fm(Q, V, T), repeat=5) / n_states:.2f}",
+            "Jacobian µs": f"{1e6 * median_seconds(lambda fjm=fjm: fjm(Q, V, T), repeat=5) / n_states:.2f}",
+        })
+    return rows
+
+
 def main() -> None:
     model = five_link()
     rows, total = _construction_times(model)
@@ -68,56 +135,9 @@ def main() -> None:
     tau = model.actuation @ u
     results = []
     for contacts in (("foot1",), ("foot1", "foot2")):
-        label = "single support" if len(contacts) == 1 else "double support"
-        f = mb.casadi_function(model, "constrained_dynamics", contacts)
-        t0 = time.perf_counter()
-        fj = codegen.jacobian_function(f)
-        jac_build = time.perf_counter() - t0
-        cf = codegen.compiled(model, "constrained_dynamics", contacts)
-        t0 = time.perf_counter()
-        cfj = codegen.compiled(model, "constrained_dynamics", contacts, jacobian=True)
-        compile_j = time.perf_counter() - t0
-        # the Jacobian functions take (q, v, tau); chain tau = S u for the u columns
-        S = model.actuation
-
-        def vm_jac():
-            J = np.array(fj(q, v, tau))
-            return np.hstack([J[:, :14], J[:, 14:] @ S])
-
-        def c_jac():
-            J = np.array(cfj(q, v, tau))
-            return np.hstack([J[:, :14], J[:, 14:] @ S])
-
-        J_np = _numpy_jacobian(model, q, v, u, contacts)
-        err = np.abs(J_np - vm_jac()).max()
-        errc = np.abs(np.array(cf(q, v, tau)[0]).ravel() - mb.constrained_dynamics(model, q, v, u, contacts)[0]).max()
-        timings = [
-            ("NumPy (recursive, Python floats)", lambda: mb.constrained_dynamics(model, q, v, u, contacts),
-             lambda: _numpy_jacobian(model, q, v, u, contacts)),
-            ("CasADi Function (SX, VM)", lambda: f(q, v, tau), vm_jac),
-            (f"CasADi generated C ({'compiled' if cf.compiled else 'NOT compiled: ' + cf.message})",
-             lambda: cf(q, v, tau), c_jac),
-        ]
-        for name, fd, jac in timings:
-            results.append({
-                "case": label, "variant": name,
-                "dynamics µs": f"{1e6 * median_seconds(fd, repeat=7, number=200 if 'NumPy' not in name else 50):.1f}",
-                "Jacobian µs": f"{1e6 * median_seconds(jac, repeat=5, number=50 if 'NumPy' not in name else 5):.1f}",
-            })
-        # The Python-level calls above are dominated by argument conversion; evaluating a batch
-        # of N states in one call (Function.map) shows the evaluation cost itself.
-        N = 1000
-        Q, V, T = (np.tile(x[:, None], (1, N)) for x in (q, v, tau))
-        for name, fn, fjac in (("CasADi Function (SX, VM)", f, fj), ("CasADi generated C", cf.function, cfj.function)):
-            fm, fjm = fn.map(N, "serial"), fjac.map(N, "serial")
-            results.append({
-                "case": label, "variant": f"{name}, batched x{N} (per state)",
-                "dynamics µs": f"{1e6 * median_seconds(lambda: fm(Q, V, T), repeat=5) / N:.2f}",
-                "Jacobian µs": f"{1e6 * median_seconds(lambda: fjm(Q, V, T), repeat=5) / N:.2f}",
-            })
-        print(f"\n{label}: Jacobian SX build {1e3 * jac_build:.0f} ms ({fj.n_instructions()} instructions), "
-              f"C compile of the Jacobian {compile_j:.1f} s (cached afterwards); "
-              f"complex-step vs AD Jacobian max diff {err:.2e}; C vs NumPy qdd max diff {errc:.2e}")
+        case_rows, check = _per_call_rows(model, contacts, q, v, u, tau)
+        results += case_rows
+        print("\n" + check)
     print("\nConstrained forward dynamics (q, v, u) -> (qdd, f_c), five-link, medians:")
     print_table(results, ["case", "variant", "dynamics µs", "Jacobian µs"])
     print(f"\nsymbolic construction total: {1e3 * total:.0f} ms")

@@ -42,10 +42,12 @@ def _one_gait():
         duals = [nlp.solve(pr, warm=warm, verify=False) for _ in range(5)]
         s_cold = nlp.solve(pr, *_default(pr, nodes), verify=False)
         err = abs(costs[0] - target) / target
+        dual_ms = statistics.median(d.solve_time_s for d in duals) * 1e3
         rows.append({"what": f"12 m/min, mesh {nodes}, NLP {nlp.tr.n_w} vars / {nlp.tr.n_g} cons",
-                     "value": f"{statistics.median(times) * 1e3:.0f} ms median (warm, {statistics.median(iters):.0f} it)",
-                     "detail": f"primal-dual {statistics.median(d.solve_time_s for d in duals) * 1e3:.0f} ms/"
-                               f"{duals[0].iterations} it; cold {s_cold.solve_time_s * 1e3:.0f} ms/{s_cold.iterations} it "
+                     "value": f"{statistics.median(times) * 1e3:.0f} ms median "
+                              f"(warm, {statistics.median(iters):.0f} it)",
+                     "detail": f"primal-dual {dual_ms:.0f} ms/{duals[0].iterations} it; "
+                               f"cold {s_cold.solve_time_s * 1e3:.0f} ms/{s_cold.iterations} it "
                                f"{s_cold.status}; cost {costs[0]:.2f}, {err:.2%} from mesh-converged"})
     return rows
 

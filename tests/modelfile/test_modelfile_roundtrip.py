@@ -13,8 +13,15 @@ from gaitforge import multibody as mb
 from gaitforge.cli import main
 from gaitforge.errors import InputError
 from gaitforge.modelfile import (
-    Bounds, MultibodyDescription, builtin_models, dump_model, example_path, load_model,
-    loads_model, resolve_multibody_model, walking_bound_overrides,
+    Bounds,
+    MultibodyDescription,
+    builtin_models,
+    dump_model,
+    example_path,
+    load_model,
+    loads_model,
+    resolve_multibody_model,
+    walking_bound_overrides,
 )
 from gaitforge.models import compass_gait, five_link, seven_link
 

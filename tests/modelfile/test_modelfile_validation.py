@@ -64,7 +64,8 @@ CASES = {
     "inertia and shape": (COMPASS, lambda d: body(d, "leg2").update(inertia=0.2),
                           "body 'leg2': give exactly one of inertia (kg m^2) or shape = { length, radius } (m)"),
     "neither inertia nor shape": (COMPASS, lambda d: body(d, "leg2").pop("shape"),
-                                  "body 'leg2': give exactly one of inertia (kg m^2) or shape = { length, radius } (m)"),
+                                  "body 'leg2': give exactly one of inertia (kg m^2) "
+                                  "or shape = { length, radius } (m)"),
     "body key typo": (COMPASS, lambda d: body(d, "leg2").update(mas=5.0),
                       "body 'leg2': unknown key 'mas' (did you mean 'mass'?)"),
     "model key typo": (COMPASS, lambda d: d["model"].update(gravty=9.81),
@@ -86,7 +87,8 @@ CASES = {
                                                            coordinates=["a", "b", "c"]),
                   "[[body]]: the bodies must form one connected tree: exactly one body has parent 'world', "
                   "found 2 (leg1, leg2)"),
-    "floating below the root": (COMPASS, lambda d: body(d, "leg2").update(joint="floating", coordinates=["a", "b", "c"]),
+    "floating below the root": (COMPASS,
+                                lambda d: body(d, "leg2").update(joint="floating", coordinates=["a", "b", "c"]),
                                 "body 'leg2': a floating joint must attach to 'world', not to 'leg1'"),
     "world is reserved": (COMPASS, lambda d: body(d, "hip").update(name="world"),
                           "body 'world': name 'world' is reserved for the fixed world frame"),
@@ -114,7 +116,8 @@ CASES = {
                          "[model]: actuated coordinate 'knee' is not a coordinate of the model "
                          "(coordinates: phi, x, y, h)"),
     "actuated part of a floating joint": (COMPASS, lambda d: d["model"].update(actuated=["phi"]),
-                                          "body 'leg1': actuate all coordinates of its floating joint or none, got phi"),
+                                          "body 'leg1': actuate all coordinates of its floating joint "
+                                          "or none, got phi"),
     "torque bound on a passive joint": (COMPASS, lambda d: d["bounds"]["torque"].update(phi=10.0),
                                         "bounds.torque.phi: 'phi' is not an actuated coordinate (actuated: h)"),
     "negative torque bound": (COMPASS, lambda d: d["bounds"]["torque"].update(h=-5.0),
@@ -148,9 +151,11 @@ CASES = {
     "missing family": (COMPASS, lambda d: d["model"].pop("family"), "[model]: family is required"),
     # oscillation family
     "osc negative mass": (TWO, lambda d: d["parameters"].update(m=-1.0),
-                          "parameters: parameter m=-1.0 is outside (0, 1000] kg: up to a tonne: a legged robot, not a vehicle"),
+                          "parameters: parameter m=-1.0 is outside (0, 1000] kg: "
+                          "up to a tonne: a legged robot, not a vehicle"),
     "osc eps not below 1": (TWO, lambda d: d["parameters"].update(eps=1.5),
-                            "parameters: parameter eps=1.5 is outside (0, 0.5]: the contact spring compresses at most half the leg"),
+                            "parameters: parameter eps=1.5 is outside (0, 0.5]: "
+                            "the contact spring compresses at most half the leg"),
     "osc thigh mass beyond the thigh": (FOUR, lambda d: d["parameters"].update(b=0.75),
                                         "parameters: parameter b=0.75 must not exceed the thigh length l/2=0.5"),
     "osc nan": (FOUR, lambda d: d["parameters"].update(k_o=float("nan")),

@@ -20,7 +20,8 @@ def test_two_link_matrices_match_symbolic_lagrangian():
     q1, q2, v1, v2 = sp.symbols("q1 q2 v1 v2")
     g, c = 2 * p.g_o, p.l / 2
     # point mass at l/2 on each leg, absolute angles from the downward vertical
-    T = sum(sp.Rational(1, 2) * p.m * ((c * sp.cos(q) * v) ** 2 + (c * sp.sin(q) * v) ** 2) for q, v in ((q1, v1), (q2, v2)))
+    T = sum(sp.Rational(1, 2) * p.m * ((c * sp.cos(q) * v) ** 2 + (c * sp.sin(q) * v) ** 2)
+            for q, v in ((q1, v1), (q2, v2)))
     V = sum(-p.m * g * c * sp.cos(q) for q in (q1, q2)) + sp.Rational(1, 2) * p.k_o * (q1 - q2) ** 2
     J_ref, KG_ref = _linearise(T, V, [q1, q2], [v1, v2])
     J, K, G = linear_matrices(p)

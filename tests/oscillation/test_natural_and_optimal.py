@@ -4,7 +4,6 @@ import dataclasses
 
 import numpy as np
 import pytest
-from scipy import linalg
 
 from gaitforge.errors import InputError
 from gaitforge.oscillation.natural_oscillation import natural_oscillation, stiffness
@@ -19,7 +18,7 @@ from gaitforge.oscillation.optimal_gait import (
     stationary_frequency,
 )
 from gaitforge.oscillation.params import FourLinkParams, TwoLinkParams
-from gaitforge.oscillation.studies import TABLE_III_PAPER, table_iii
+from gaitforge.oscillation.studies import table_iii
 
 
 @pytest.fixture(scope="module")

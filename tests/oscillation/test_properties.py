@@ -15,12 +15,12 @@ from gaitforge.oscillation.params import FourLinkParams, TwoLinkParams, make_par
 
 
 @settings(max_examples=25, deadline=None)
-@given(frac=st.floats(0.05, 0.99), eps=st.floats(0.01, 0.2), gamma=st.floats(100.0, 1e5), l=st.floats(0.3, 2.0))
-def test_df_fft_equals_bessel_closed_form(frac, eps, gamma, l):
-    p = TwoLinkParams(m=5.0, l=l, eps=eps, gamma=gamma, alpha=0.5)
+@given(frac=st.floats(0.05, 0.99), eps=st.floats(0.01, 0.2), gamma=st.floats(100.0, 1e5), length=st.floats(0.3, 2.0))
+def test_df_fft_equals_bessel_closed_form(frac, eps, gamma, length):
+    p = TwoLinkParams(m=5.0, l=length, eps=eps, gamma=gamma, alpha=0.5)
     a = frac * math.acos(1 - eps)
     N = describing_matrix(p, np.array([a, -a], dtype=complex))[0, 0]
-    ref = contact_df_full_stance(a, gamma, l, eps)
+    ref = contact_df_full_stance(a, gamma, length, eps)
     assert abs(N - ref) <= 2e-5 * abs(ref) + 1e-9
 
 

@@ -20,7 +20,7 @@ from .. import models as mb_models
 from ..errors import InputError
 from ..multibody.model import Model
 from ..oscillation.params import MODELS as OSC_MODELS
-from ..oscillation.params import Params, TwoLinkParams, FourLinkParams, make_params
+from ..oscillation.params import FourLinkParams, Params, TwoLinkParams, make_params
 from . import multibody_file, oscillation_file
 from .checks import Source, show
 from .multibody_file import MultibodyDescription
@@ -190,7 +190,8 @@ def load_model(spec: str, overrides: Mapping[str, Any] | None = None) -> Params 
 def load_oscillation_params(spec: str, overrides: Mapping[str, Any] | None = None) -> Params:
     """:func:`load_model` for the Khan & Chen commands: refuses a multibody model in one line."""
     if isinstance(spec, str) and not is_model_file(spec) and _builtin_key(spec) is None:
-        raise InputError(f"unknown model {spec!r} (choose {' or '.join(OSC_MODELS)}, or an oscillation .toml model file)")
+        choices = " or ".join(OSC_MODELS)
+        raise InputError(f"unknown model {spec!r} (choose {choices}, or an oscillation .toml model file)")
     out = load_model(spec, overrides)
     if not isinstance(out, (TwoLinkParams, FourLinkParams)):
         raise InputError(f"{spec}: is a multibody model; this command needs an oscillation model "
@@ -228,7 +229,8 @@ def dump_model(model_or_params: Params | Model | MultibodyDescription, name: str
         obj = MultibodyDescription(obj)
     if isinstance(obj, MultibodyDescription):
         return multibody_file.dump(obj)
-    raise TypeError(f"dump_model expects oscillation parameters, a Model or a MultibodyDescription, got {type(obj).__name__}")
+    raise TypeError("dump_model expects oscillation parameters, a Model or a MultibodyDescription, "
+                    f"got {type(obj).__name__}")
 
 
 def loads_model(text: str, source: str = "<text>", overrides: Mapping[str, Any] | None = None

@@ -41,8 +41,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
-from ..multibody.model import JOINT_DOF, Body, ContactPoint, Joint, Model, ellipsoid_inertia
 from ..errors import InputError
+from ..multibody.model import JOINT_DOF, Body, ContactPoint, Joint, Model, ellipsoid_inertia
 from .checks import Source, show
 from .toml_text import key_value
 
@@ -150,8 +150,8 @@ def _read_body(entry: Mapping[str, Any], i: int, src: Source) -> dict[str, Any]:
     else:
         shape = src.table(entry["shape"], f"{where}: shape")
         src.keys(shape, SHAPE_KEYS, f"{where}: shape")
-        length = src.number(src.require(shape, "length", f"{where}: shape"), where, "shape.length", positive=True, unit="m")
-        radius = src.number(src.require(shape, "radius", f"{where}: shape"), where, "shape.radius", positive=True, unit="m")
+        length, radius = (src.number(src.require(shape, key, f"{where}: shape"), where, f"shape.{key}",
+                                     positive=True, unit="m") for key in ("length", "radius"))
         inertia = ellipsoid_inertia(mass, length, radius)
         if not (math.isfinite(inertia) and inertia > 0):
             src.fail(where, f"shape gives inertia {inertia!r}; it must be a positive finite number")
@@ -331,7 +331,8 @@ def read(doc: Mapping[str, Any], src: Source) -> MultibodyDescription:
         names.add(cname)
         body = src.string(src.require(e, "body", where), where, "body")
         if body not in {b["name"] for b in bodies}:
-            src.fail(where, f"body {body!r} is not a body of the model (bodies: {', '.join(b['name'] for b in bodies)})")
+            names = ", ".join(b["name"] for b in bodies)
+            src.fail(where, f"body {body!r} is not a body of the model (bodies: {names})")
         contacts.append(ContactPoint(cname, body, src.pair(e.get("position", [0.0, 0.0]), where, "position")))
     built = tuple(
         Body(b["name"], b["parent"], Joint(b["type"], b["coordinates"], b["position"], b["angle"], b["axis"],

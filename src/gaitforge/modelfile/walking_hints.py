@@ -67,10 +67,10 @@ def require_walkable(desc: MultibodyDescription, source: str = "model") -> None:
 
     >>> from gaitforge.modelfile import load_model
     >>> require_walkable(load_model("five_link", {"torso_mass": 30}))
-    >>> require_walkable(load_model("compass_gait"), "cg.toml")
+    >>> require_walkable(load_model("compass_gait"), "cg.toml")  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    gaitforge.errors.InputError: cg.toml: the walking problem needs the five-link kinematics: bodies torso, thigh1, shank1, thigh2, shank2 (this model has leg1, hip, leg2)
+    gaitforge.errors.InputError: cg.toml: the walking ... bodies ... (this model has leg1, hip, leg2)
     """
     from ..models import five_link
 

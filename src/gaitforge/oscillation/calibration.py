@@ -64,17 +64,17 @@ def model_values(x, samples: int = SAMPLES) -> dict:
     from .optimal_gait import GaitProblem, cost_curve, stationary_frequency
     from .params import FourLinkParams, TwoLinkParams
 
-    l, m, m1, eps, alpha = (float(v) for v in x)
+    length, m, m1, eps, alpha = (float(v) for v in x)
     out = {}
     for k in (50.0, 100.0):
-        p = TwoLinkParams(m=m, l=l, eps=eps, alpha=alpha, k_o=k)
+        p = TwoLinkParams(m=m, l=length, eps=eps, alpha=alpha, k_o=k)
         out[f"omega_n two-link k_o={k:g}"] = natural_oscillation(p, samples=samples).omega_n
         if k == 50.0:
             prob = GaitProblem.of(p)
             w = stationary_frequency(prob, None, samples)
             out["min torque cost two-link k_o=50"] = float(cost_curve(prob, "torque", [w], None, samples)[0])
     for k in (250.0, 500.0):
-        nat = natural_oscillation(FourLinkParams(m1=m1, l=l, eps=eps, k_o=k), samples=samples)
+        nat = natural_oscillation(FourLinkParams(m1=m1, l=length, eps=eps, k_o=k), samples=samples)
         out[f"omega_n four-link k_o={k:g}"] = nat.omega_n
         if k == 250.0:
             out["beta_n four-link k_o=250"] = nat.beta_n

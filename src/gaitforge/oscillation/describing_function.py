@@ -73,39 +73,50 @@ def contact_fundamental_quad(p: Params, qhat) -> np.ndarray:
     """
     qhat = np.asarray(qhat, dtype=complex)
     out = np.zeros(qhat.size, dtype=complex)
-
-    def qv(theta):
-        rot = np.exp(1j * theta)
-        return np.real(qhat * rot), np.real(1j * qhat * rot)
-
-    grid = np.linspace(0, 2 * np.pi, 721)
     for i, j in contact_coordinates(p):
-
-        def kinks(theta, i=i, j=j):
-            q, v = qv(theta)
-            return v[i], foot_height(p, q[i], q[j]) - p.eps * p.l
-
-        vals = np.array([kinks(t) for t in grid])
-        cuts = [0.0, 2 * np.pi]
-        for col in range(2):
-            s = vals[:, col]
-            for a in np.nonzero(np.sign(s[:-1]) * np.sign(s[1:]) < 0)[0]:
-                cuts.append(optimize.brentq(lambda t, col=col: kinks(t)[col], grid[a], grid[a + 1], xtol=1e-14))
-        cuts = np.unique(cuts)
+        cuts = _switch_angles(p, qhat, i, j)
 
         def torque_i(theta, i=i):
-            q, v = qv(theta)
+            q, v = _phasor_state(qhat, theta)
             return contact_torque(p, q, v)[i]
 
-        def piecewise(weight):
-            return sum(integrate.quad(lambda t: torque_i(t) * weight(t), a, b, epsabs=1e-12, epsrel=1e-12)[0]
-                       for a, b in zip(cuts[:-1], cuts[1:]))
-
-        out[i] = (piecewise(np.cos) - 1j * piecewise(np.sin)) / np.pi
+        re, im = (_piecewise_integral(torque_i, weight, cuts) for weight in (np.cos, np.sin))
+        out[i] = (re - 1j * im) / np.pi
     return out
 
 
-def contact_df_full_stance(alpha: float, gamma: float, l: float, eps: float) -> float:
+def _phasor_state(qhat: np.ndarray, theta: float) -> tuple[np.ndarray, np.ndarray]:
+    """``q = Re[q̂ e^{jθ}]`` and ``q' / ω = Re[j q̂ e^{jθ}]``, each of shape ``(n,)``."""
+    rot = np.exp(1j * theta)
+    return np.real(qhat * rot), np.real(1j * qhat * rot)
+
+
+def _switch_angles(p: Params, qhat: np.ndarray, i: int, j: int) -> np.ndarray:
+    """Sorted phases in ``[0, 2π]`` where contact ``(i, j)`` switches: ``q_i' = 0`` or the foot
+    crosses the spring's edge ``h = ε l``; located by ``brentq`` between the sign changes on a
+    0.5° grid."""
+
+    def kinks(theta):
+        q, v = _phasor_state(qhat, theta)
+        return v[i], foot_height(p, q[i], q[j]) - p.eps * p.l
+
+    grid = np.linspace(0, 2 * np.pi, 721)
+    vals = np.array([kinks(t) for t in grid])
+    cuts = [0.0, 2 * np.pi]
+    for col in range(2):
+        s = vals[:, col]
+        for a in np.nonzero(np.sign(s[:-1]) * np.sign(s[1:]) < 0)[0]:
+            cuts.append(optimize.brentq(lambda t, col=col: kinks(t)[col], grid[a], grid[a + 1], xtol=1e-14))
+    return np.unique(cuts)
+
+
+def _piecewise_integral(f, weight, cuts: np.ndarray) -> float:
+    """``∫ f(θ) weight(θ) dθ`` over ``[cuts[0], cuts[-1]]``, one ``quad`` per smooth piece."""
+    return sum(integrate.quad(lambda t: f(t) * weight(t), a, b, epsabs=1e-12, epsrel=1e-12)[0]
+               for a, b in zip(cuts[:-1], cuts[1:]))
+
+
+def contact_df_full_stance(alpha: float, gamma: float, length: float, eps: float) -> float:
     """Closed form of the two-link describing function when the spring stays compressed.
 
     If ``alpha <= arccos(1 - eps)`` the foot never leaves the spring while ``c = 1``, so over the
@@ -119,7 +130,7 @@ def contact_df_full_stance(alpha: float, gamma: float, l: float, eps: float) -> 
     """
     if alpha > np.arccos(1 - eps):
         raise ValueError("closed form holds only while the foot stays in contact (alpha <= arccos(1-eps))")
-    return float(gamma * l**2 * (special.j1(2 * alpha) / 2 - (1 - eps) * special.j1(alpha)) / alpha)
+    return float(gamma * length**2 * (special.j1(2 * alpha) / 2 - (1 - eps) * special.j1(alpha)) / alpha)
 
 
 def contact_zone_angle(p: Params) -> float:

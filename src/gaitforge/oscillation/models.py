@@ -12,7 +12,6 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputError
-
 from .params import FourLinkParams, Params, TwoLinkParams
 
 
@@ -61,7 +60,8 @@ def linear_matrices(p: Params) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     try:
         J, K, G = _linear_matrices(p)
     except OverflowError:
-        raise InputError(f"{p.name}: parameters overflow the linearised matrices (a length or mass far out of scale)") from None
+        raise InputError(f"{p.name}: parameters overflow the linearised matrices "
+                         "(a length or mass far out of scale)") from None
     return _checked(p, J, K, G)
 
 
@@ -69,7 +69,8 @@ def _checked(p: Params, J, K, G):
     """Refuse matrices eq. 5 cannot use: non-finite entries, or a J that is not numerically
     positive definite (a mass or length so small that the inertia is lost to round-off)."""
     if not (np.all(np.isfinite(J)) and np.all(np.isfinite(K)) and np.all(np.isfinite(G))):
-        raise InputError(f"{p.name}: parameters give non-finite linearised matrices (a length or mass far out of scale)")
+        raise InputError(f"{p.name}: parameters give non-finite linearised matrices "
+                         "(a length or mass far out of scale)")
     eig = np.linalg.eigvalsh(J)
     if not eig[0] > 1e-12 * eig[-1]:
         raise InputError(
@@ -90,7 +91,8 @@ def _linear_matrices(p: Params):
         if p.mass_layout == "point":
             Jl, Gl = leg_link_matrices(p.m1, half, 0.0, p.m2, p.b, 0.0, half, g)
         else:
-            Jl, Gl = leg_link_matrices(p.m1, half / 2, p.m1 * half**2 / 12, p.m2, half / 2, p.m2 * half**2 / 12, half, g)
+            Jl, Gl = leg_link_matrices(p.m1, half / 2, p.m1 * half**2 / 12,
+                                       p.m2, half / 2, p.m2 * half**2 / 12, half, g)
         # right leg: (thigh R, shank R) order is the mirror of (shank L, thigh L)
         P = np.array([[0.0, 1.0], [1.0, 0.0]])
         J = np.zeros((4, 4))

@@ -249,7 +249,7 @@ def _grid_value(prob, obj, omega_o, beta_o, step, beta_range, samples):
             b, c = None, float(cost_curve(prob, obj, [w], None, samples)[0])
         else:
             r = optimize.minimize_scalar(
-                lambda b: float(cost_curve(prob, obj, [w], b, samples)[0]), bounds=beta_range, method="bounded"
+                lambda b, w=w: float(cost_curve(prob, obj, [w], b, samples)[0]), bounds=beta_range, method="bounded"
             )
             b = float(np.round(r.x, 2))
             c = float(cost_curve(prob, obj, [w], b, samples)[0])

@@ -101,7 +101,7 @@ class TwoLinkParams:
     """
 
     m: float | None = None
-    l: float | None = None
+    l: float | None = None  # noqa: E741 -- Khan & Chen's leg length; a public name (--set l=, model files)
     eps: float | None = None
     gamma: float = 5000.0
     mu: float = 0.5
@@ -136,7 +136,7 @@ class FourLinkParams:
 
     m1: float | None = None
     m2: float = 20.0
-    l: float | None = None
+    l: float | None = None  # noqa: E741 -- Khan & Chen's leg length; a public name (--set l=, model files)
     b: float = 0.25
     eps: float | None = None
     gamma: float = 5000.0

@@ -20,10 +20,9 @@ shank-only forms pump energy into the gait; see ``docs/khan_chen.md``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Callable
-
-import math
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -33,7 +32,8 @@ from .models import contact_coordinates, contact_torque, knee_angles, linear_mat
 from .natural_oscillation import natural_oscillation
 from .params import FourLinkParams, Params
 
-KNEE_MODES = {"off": (0.0, False), "restoring": (-1.0, True), "restoring-shank": (-1.0, False), "printed": (+1.0, False)}
+KNEE_MODES = {"off": (0.0, False), "restoring": (-1.0, True), "restoring-shank": (-1.0, False),
+              "printed": (+1.0, False)}
 """``knee`` option -> (sign of ``F_n``, applied as a joint torque on shank *and* thigh)."""
 _SHANK_THIGH = ((0, 1), (3, 2))
 _EMPTY = np.zeros(0)
@@ -124,7 +124,7 @@ class _System:
     def sliding_columns(self, q, modes):
         """Constraint rows A (q'' · a = 0) and torque columns B of the sliding switches."""
         A, B, which = [], [], []
-        for k, (i, j) in enumerate(self.contacts):
+        for k, (i, _) in enumerate(self.contacts):
             if modes.stance[k] == 0:
                 a = np.zeros(self.n)
                 a[i] = 1.0
@@ -154,14 +154,17 @@ class _System:
     def _smooth_accel(self, t, q, qd, modes):
         """The fast right-hand side with scalar contact torques (no switch sliding)."""
         p, Jinv = self.p, self.Jinv
-        l, gam, epsl = p.l, p.gamma, p.eps * p.l
+        length, gam, epsl = p.l, p.gamma, p.eps * p.l
         qdd = self.A @ np.concatenate([q, qd])
         for k, (i, j) in enumerate(self.contacts):
             if modes.stance[k] < 0:
                 qi = q[i]
-                h = l * (1.0 - math.cos(qi)) if self.two else l - 0.5 * l * (math.cos(qi) + math.cos(q[j]))
+                if self.two:
+                    h = length * (1.0 - math.cos(qi))
+                else:
+                    h = length - 0.5 * length * (math.cos(qi) + math.cos(q[j]))
                 if h < epsl:
-                    qdd = qdd + Jinv[:, i] * (l * math.sin(qi) * gam * (epsl - h))
+                    qdd = qdd + Jinv[:, i] * (length * math.sin(qi) * gam * (epsl - h))
         for k in range(len(self.knees)):
             if modes.knee[k] > 0:
                 qdd = qdd + self.knee_acc[k]
@@ -386,7 +389,8 @@ def summarize(res: SimulationResult, omega_n: float | None = None) -> dict:
     if res.t.size >= 16:
         out["omega_dominant"] = dominant_frequency(res.t, res.q[0])
     half = res.t >= res.t[-1] / 2
-    out["amplitude_first_half"] = np.max(np.abs(res.q[:, ~half]), axis=1) if (~half).any() else np.max(np.abs(res.q), axis=1)
+    first = res.q[:, ~half] if (~half).any() else res.q
+    out["amplitude_first_half"] = np.max(np.abs(first), axis=1)
     out["amplitude_second_half"] = np.max(np.abs(res.q[:, half]), axis=1)
     if res.q.shape[0] == 4:
         x = knee_angles(res.q)

@@ -57,9 +57,10 @@ def _calibration(ctx: Context) -> StageOutput:
                             ["l (m)", "m (kg)", "m1 (kg)", "eps", "alpha_two (rad)", "rms residual"],
                             [[r["l"], r["m"], r["m1"], r["eps"], r["alpha_two"], r["rms_residual"]] for r in prof]))
     text = _calibration_text(cal, c, prof)
+    cache_matches = all(abs(cached[k] - c.values[k]) < 1e-6 * max(1, abs(c.values[k])) for k in cal.UNKNOWNS)
     return StageOutput(tables=tables, comparisons=comps, text=text,
                        raw={"values": c.values, "model": c.model, "residuals": c.residuals, "status": c.status,
-                            "length_profile": prof, "cache_matches": all(abs(cached[k] - c.values[k]) < 1e-6 * max(1, abs(c.values[k])) for k in cal.UNKNOWNS)})
+                            "length_profile": prof, "cache_matches": cache_matches})
 
 
 def _calibration_text(cal, c, prof) -> str:
@@ -111,9 +112,11 @@ def _table_iii(ctx: Context) -> StageOutput:
     comps += [
         Comparison("β_n four-link", 0.61, nominal4.beta_n, fitted=True, tolerance=0.05),
         Comparison("β_o four-link (torque)", 0.61, nominal4.beta_o_torque, tolerance=0.05),
-        Comparison("min torque cost two-link", MIN_COST_PAPER["two-link"], nominal2.cost_torque, "(Nm)²", fitted=True),
+        Comparison("min torque cost two-link", MIN_COST_PAPER["two-link"], nominal2.cost_torque, "(Nm)²",
+                   fitted=True),
         Comparison("min torque cost four-link", MIN_COST_PAPER["four-link"], nominal4.cost_torque, "(Nm)²",
-                   remark="not reproduced: near the optimum the cost is fixed by k_o, ω_n and the mode shape; see text"),
+                   remark="not reproduced: near the optimum the cost is fixed by k_o, ω_n and the mode shape; "
+                          "see text"),
     ]
     text, extra = _table_iii_text(rows, nominal2, nominal4, _samples(ctx))
     table = Table("khan_chen_table3", "Table III: natural vs optimal frequency (rad/s), paper vs gaitforge",
@@ -155,7 +158,8 @@ def _table_iii_text(rows, nominal2, nominal4, samples):
            "*not* below ω_n in every row, against Theorem 4.1 for μ > 0")
         + f" (two-link: ω_o² = ω_n² − μ²/2 holds to {dev2:.1e} rad²/s²); the paper's ω_o are the nearest points "
         f"of a 0.1 rad/s sweep, and our grid values equal {grid_hits} of its {2 * len(rows)}.\n\n"
-        f"Minimum input-torque cost: two-link {nominal2.cost_torque:.2f} (Nm)² (paper {paper2:g}, fitted — it fixes α), "
+        f"Minimum input-torque cost: two-link {nominal2.cost_torque:.2f} (Nm)² "
+        f"(paper {paper2:g}, fitted — it fixes α), "
         f"four-link {nominal4.cost_torque:.2f} (Nm)² vs the paper's {paper4:g} ({100 * rel4:+.0f} %). At the optimum "
         f"û ≈ jωμJz, so the cost ≈ ½ω²μ²‖Jz‖² is set by ω_n, μ, α = {nominal.alpha:g} and the inertia, which "
         f"Table III already pins down. Uniform rods instead of point masses give {rod_cost:.0f} (Nm)² with "
@@ -195,10 +199,13 @@ def _tables_iv_v(ctx: Context) -> StageOutput:
                 ["m1 (kg)", "factor", "α2 ours", "β ours", "ω_n ours"],
                 [[r["m1"], r["factor"], r["alpha2"], r["beta_n"], r["omega_n"]] for r in sh])
     b5 = [r["beta_n"] for r in v] + [r["beta_n"] for r in sh]
-    comps = [Comparison(f"Table IV β, m2={r['m2']:g}", TABLE_IV_PAPER[r["m2"]], r["beta_n"], tolerance=0.05) for r in iv]
-    comps += [Comparison("Table V β min", TABLE_V_RANGE[0], min(b5)), Comparison("Table V β max", TABLE_V_RANGE[1], max(b5))]
+    comps = [Comparison(f"Table IV β, m2={r['m2']:g}", TABLE_IV_PAPER[r["m2"]], r["beta_n"], tolerance=0.05)
+             for r in iv]
+    comps += [Comparison("Table V β min", TABLE_V_RANGE[0], min(b5)),
+              Comparison("Table V β max", TABLE_V_RANGE[1], max(b5))]
     text = _tables_iv_v_text(iv, v, sh)
-    return StageOutput(tables=[t4, t5, t5b], comparisons=comps, text=text, raw={"table4": iv, "table5": v, "shank": sh})
+    return StageOutput(tables=[t4, t5, t5b], comparisons=comps, text=text,
+                       raw={"table4": iv, "table5": v, "shank": sh})
 
 
 def _tables_iv_v_text(iv, v, sh) -> str:
@@ -262,16 +269,18 @@ def _figures_2_3(ctx: Context) -> StageOutput:
         rt = cost_curves(p, "torque-rate", MUS, omegas, beta=tq["beta"], samples=s)
         figs[f"khan_chen_{name}"] = cost_vs_frequency(tq, rt, label)
         raw[label] = {"torque": tq, "torque_rate": rt}
-        wo = [optimal_gait(dataclasses.replace(p, mu=mu), "torque", samples=s, beta_grid=12 if ctx.quick else 40).omega_o
+        beta_grid = 12 if ctx.quick else 40
+        wo = [optimal_gait(dataclasses.replace(p, mu=mu), "torque", samples=s, beta_grid=beta_grid).omega_o
               for mu in MUS]
         for mu, w in zip(MUS, wo):
             rows.append([label, mu, w])
         facts[label] = {"omega_o": wo, "omega_n": natural_oscillation(p, samples=s).omega_n,
                         "rate_at_zero": float(np.max(np.abs(rt["cost"][:, 0]))) if omegas[0] == 0 else None}
-        comps.append(Comparison(f"{label}: ω_o decreasing in μ, → 0 (Theorem 4.1 ii)", "ω_o → 0 as μ → ∞",
-                                f"ω_o = {', '.join(f'{w:.2f}' for w in wo)} for μ = {', '.join(f'{m:g}' for m in MUS)}"))
+        listed = f"ω_o = {', '.join(f'{w:.2f}' for w in wo)} for μ = {', '.join(f'{m:g}' for m in MUS)}"
+        comps.append(Comparison(f"{label}: ω_o decreasing in μ, → 0 (Theorem 4.1 ii)", "ω_o → 0 as μ → ∞", listed))
     ctx.progress(2, 2, "done")
-    table = Table("khan_chen_omega_o_vs_mu", "Optimal (torque) frequency versus damping μ", ["model", "μ (1/s)", "ω_o (rad/s)"], rows)
+    table = Table("khan_chen_omega_o_vs_mu", "Optimal (torque) frequency versus damping μ",
+                  ["model", "μ (1/s)", "ω_o (rad/s)"], rows)
     text = _figures_2_3_text(facts)
     return StageOutput(figures=figs, tables=[table], comparisons=comps, text=text, raw=raw)
 
@@ -308,9 +317,11 @@ def _figure_4(ctx: Context) -> StageOutput:
     s = _samples(ctx)
     n = 121 if ctx.quick else 241
     ctx.progress(0, 2, "two-link surface")
-    two = cost_surface_two_link(TwoLinkParams(), np.linspace(5, 15, n), np.linspace(0.2, 1.2, 21 if ctx.quick else 51), s)
+    two = cost_surface_two_link(TwoLinkParams(), np.linspace(5, 15, n),
+                                np.linspace(0.2, 1.2, 21 if ctx.quick else 51), s)
     ctx.progress(1, 2, "four-link surface")
-    four = cost_surface_four_link(FourLinkParams(), np.linspace(8, 20, n), np.linspace(0.2, 1.2, 51 if ctx.quick else 101), s)
+    four = cost_surface_four_link(FourLinkParams(), np.linspace(8, 20, n),
+                                  np.linspace(0.2, 1.2, 51 if ctx.quick else 101), s)
     ctx.progress(2, 2, "done")
     comps = [Comparison("Fig. 4 four-link minimum: β", 0.61, four["argmin"][1], tolerance=0.05,
                         remark="grid minimum of the (ω, β) surface"),
@@ -357,8 +368,8 @@ def _alpha(ctx: Context) -> StageOutput:
     comps = [Comparison("two-link ω_n over α = 0.1–1.2", "α 'plays no role'", f"{rng2[0]:.2f}–{rng2[1]:.2f} rad/s"),
              Comparison("four-link ω_n over α = 0.1–1.2", "α 'plays no role'", f"{rng4[0]:.2f}–{rng4[1]:.2f} rad/s")]
     text = _alpha_text(two, four)
-    return StageOutput(figures={"khan_chen_omega_vs_alpha": omega_vs_alpha(two, four)}, comparisons=comps, text=text,
-                       raw={"two_link": two, "four_link": four})
+    return StageOutput(figures={"khan_chen_omega_vs_alpha": omega_vs_alpha(two, four)}, comparisons=comps,
+                       text=text, raw={"two_link": two, "four_link": four})
 
 
 def _settled_from(alphas, omegas, within=0.02):
@@ -449,17 +460,19 @@ def _simulation(ctx: Context) -> StageOutput:
         ctx.progress(k, len(cases), label)
         r, s = _simulate_case(p, knee, T)
         results[label], raw[label] = r, s
-        rows.append([label, knee, r.status, r.t_end, s.get("omega_dominant"), s["omega_n"], s.get("relative_frequency_error"),
-                     float(np.max(s["amplitude_first_half"])), float(np.max(s["amplitude_second_half"])),
-                     s.get("max_hyperextension"), r.n_switches])
+        rows.append([label, knee, r.status, r.t_end, s.get("omega_dominant"), s["omega_n"],
+                     s.get("relative_frequency_error"), float(np.max(s["amplitude_first_half"])),
+                     float(np.max(s["amplitude_second_half"])), s.get("max_hyperextension"), r.n_switches])
         if knee == "off":
-            comps.append(Comparison(f"{p.name} undamped: FFT dominant frequency vs ω_n", s["omega_n"], s["omega_dominant"],
-                                    "rad/s", tolerance=0.05, remark="paper: natural oscillation sustained"))
+            comps.append(Comparison(f"{p.name} undamped: FFT dominant frequency vs ω_n", s["omega_n"],
+                                    s["omega_dominant"], "rad/s", tolerance=0.05,
+                                    remark="paper: natural oscillation sustained"))
     ctx.progress(len(cases), len(cases), "done")
     fig = q_of_t({k: results[k] for k in list(results)[:2]})
     fig_k = q_of_t({k: results[k] for k in list(results)[2:]}, t_max=4.0)
     pr = raw["four-link, μ = 0.5, T_k as printed"]
-    comps.append(Comparison("T_k as printed", "knee cap (prevents hyperextension)", f"{pr['status']} at t = {pr['t_end']:.3f} s"))
+    comps.append(Comparison("T_k as printed", "knee cap (prevents hyperextension)",
+                            f"{pr['status']} at t = {pr['t_end']:.3f} s"))
     notes, near = _knee_describing_function_notes()
     comps.append(Comparison("β_n with T_k in the describing function", 0.61, "; ".join(notes),
                             remark="the paper's β_n = 0.61 implies T_k was left out of eq. 4"))
@@ -493,16 +506,20 @@ def _simulation_text(raw, results, notes, near) -> str:
         "SciPy DOP853 with every switch located by a terminal event, and Filippov sliding where both sides "
         "push into a switching surface), started on the natural oscillation q = z_n sin ω_n t.\n\n"
         "Without T_k (the describing-function model) the undamped oscillation "
-        + (f"is sustained for {off['t_end']:g} s" if kept else f"is not sustained ({off['status']} at {off['t_end']:g} s)")
-        + f" at the predicted frequency (four-link FFT {off['omega_dominant']:.3f} vs ω_n {off['omega_n']:.3f} rad/s, "
+        + (f"is sustained for {off['t_end']:g} s" if kept
+           else f"is not sustained ({off['status']} at {off['t_end']:g} s)")
+        + f" at the predicted frequency (four-link FFT {off['omega_dominant']:.3f} "
+        f"vs ω_n {off['omega_n']:.3f} rad/s, "
         f"{100 * off['relative_frequency_error']:+.2f} %); the peak amplitude is {a1:.2f} rad in the first half and "
         f"{a2:.2f} rad in the second, {'above' if a2 > alpha else 'below'} the α = {alpha:g} of the describing "
         f"function. In that gait the knee hyperextends by up to {off['max_hyperextension']:.2f} rad"
         + (" (β_n < 1: the shank swings further than the thigh)" if off["beta_n"] < 1 else "")
         + ", which is what a knee cap should prevent.\n\n"
         f"T_k as printed (+F_n on the shank once q1 ≥ q2) pushes the knee further into hyperextension: the model "
-        f"{_diverges(pr, '')}. With the restoring sign on the shank entry only (eq. 3's layout) it {_diverges(rs, '')}"
-        + (": a torque on one absolute angle is not a joint torque and does work. " if rs["status"] == "diverged" else ". ")
+        f"{_diverges(pr, '')}. With the restoring sign on the shank entry only (eq. 3's layout) it "
+        f"{_diverges(rs, '')}"
+        + (": a torque on one absolute angle is not a joint torque and does work. " if rs["status"] == "diverged"
+           else ". ")
         + f"As a joint torque (−F_n on the shank, +F_n on the thigh; the default 'restoring') the knee cap limits the "
         f"hyperextension to {rc['max_hyperextension_first_2s']:.3f} rad in the first "
         f"{min(2.0, rc['t_end']):g} s and {rc['max_hyperextension']:.3f} rad over {rc['t_end']:g} s with μ = 0.5, "
@@ -516,7 +533,8 @@ def _simulation_text(raw, results, notes, near) -> str:
         "statistics (frequency, amplitude, hyperextension) are reported. With the relay's describing function "
         f"added to N ({'; '.join(notes)}) "
         + ("a fixed point near β = 0.61 remains." if near else
-           "nothing near β = 0.61 survives: the describing-function model omits T_k, as the paper's β_n = 0.61 implies.")
+           "nothing near β = 0.61 survives: the describing-function model omits T_k, "
+           "as the paper's β_n = 0.61 implies.")
     )
 
 

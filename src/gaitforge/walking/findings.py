@@ -19,7 +19,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from .continuation import better, multistart
-from .gait import SolverCache
+from .gait import GaitSolution, SolverCache
 from .problem import GaitProblem
 
 
@@ -98,38 +98,63 @@ def ankle_effect(res, liftoff: bool = False) -> np.ndarray:
     return relative_change(res.costs((liftoff, False)), res.costs((liftoff, True)))
 
 
+def set_r_max(problem: GaitProblem, value: float) -> GaitProblem:
+    """The problem with the leg-length bound ``bounds.r_max`` set to ``value`` (the default
+    modelling choice :func:`sensitivity` varies)."""
+    return problem.with_(bounds=dataclasses.replace(problem.bounds, r_max=float(value)))
+
+
 def sensitivity(base: GaitProblem, values: Sequence[float], speeds: Sequence[float],
                 apply: Callable[[GaitProblem, float], GaitProblem] | None = None,
                 progress=None, backward: bool = True, starts: int = 2) -> dict:
     """Energy curve ``{value: (speeds, costs, steps)}`` for each value of a modelling choice.
 
-    ``apply(problem, value)`` returns the modified problem; the default sets ``bounds.r_max``.
+    ``apply(problem, value)`` returns the modified problem; the default is :func:`set_r_max`.
     Each curve is one continuation sweep upward (neighbour start plus one default start) and
     one downward pass, no-liftoff/no-ankle unless ``base`` says otherwise.
     """
-    if apply is None:
-        apply = lambda pr, val: pr.with_(bounds=dataclasses.replace(pr.bounds, r_max=float(val)))
+    apply = set_r_max if apply is None else apply
     out = {}
     cache = SolverCache()
-    total, done = len(values) * len(speeds), 0
-    for val in values:
-        prob = [apply(base.with_(speed=float(v), step_length=None), val) for v in speeds]
-        best = [None] * len(prob)
-        prev = None
-        for i, pr in enumerate(prob):
-            sol = multistart(pr, neighbours=(prev,) if prev else (), max_starts=starts, verify=False, cache=cache)
-            best[i] = sol
-            prev = sol if sol.success else prev
-            done += 1
+    total = len(values) * len(speeds)
+    for n_val, val in enumerate(values):
+        problems = [apply(base.with_(speed=float(v), step_length=None), val) for v in speeds]
+
+        def report(i, pr, val=val, n_val=n_val):
             if progress:
-                progress(done, total, f"{val} @ {pr.speed:g} m/min")
-        prev = None
-        for i in reversed(range(len(prob)) if backward else ()):
-            if prev is not None:
-                sol = multistart(prob[i], neighbours=(prev,), max_starts=1, verify=False, cache=cache)
-                best[i] = better(best[i], sol)
-            prev = best[i] if best[i].success else prev
+                progress(n_val * len(speeds) + i + 1, total, f"{val} @ {pr.speed:g} m/min")
+
+        best = _sweep_up(problems, starts, cache, report)
+        if backward:
+            best = _sweep_down(problems, best, cache)
         costs = np.array([b.cost_per_m if b.success else np.nan for b in best])
         steps = np.array([b.step_length if b.success else np.nan for b in best])
         out[val] = (np.asarray(speeds, float), costs, steps)
     return out
+
+
+def _sweep_up(problems: Sequence[GaitProblem], starts: int, cache: SolverCache,
+              report: Callable[[int, GaitProblem], None]) -> list[GaitSolution]:
+    """Solve in order, each problem started from the last successful gait and ``starts - 1``
+    default guesses."""
+    best: list[GaitSolution] = []
+    prev: GaitSolution | None = None
+    for i, pr in enumerate(problems):
+        sol = multistart(pr, neighbours=(prev,) if prev else (), max_starts=starts, verify=False, cache=cache)
+        best.append(sol)
+        prev = sol if sol.success else prev
+        report(i, pr)
+    return best
+
+
+def _sweep_down(problems: Sequence[GaitProblem], best: list[GaitSolution],
+                cache: SolverCache) -> list[GaitSolution]:
+    """Resolve in reverse order from the next-faster gait; keep the better of the two."""
+    best = list(best)
+    prev: GaitSolution | None = None
+    for i in reversed(range(len(problems))):
+        if prev is not None:
+            sol = multistart(problems[i], neighbours=(prev,), max_starts=1, verify=False, cache=cache)
+            best[i] = better(best[i], sol) or best[i]
+        prev = best[i] if best[i].success else prev
+    return best
