@@ -119,7 +119,7 @@ def _crossings(a: BranchPoint, b: BranchPoint) -> list[Bifurcation]:
     return out
 
 
-def continue_in_slope(make_stride: Callable[[float], object], slopes: Sequence[float], guess,
+def continue_in_slope(make_stride: Callable[[float], object], slopes: Sequence[float] | np.ndarray, guess,
                       *, period: int = 1, locate: bool = True, progress=None) -> Branch:
     """Follow a gait through ``slopes`` (rad, downhill positive, in the order given).
 
@@ -136,7 +136,9 @@ def continue_in_slope(make_stride: Callable[[float], object], slopes: Sequence[f
     Branch
         Continuation stops at the first slope where Newton fails; ``stopped`` says why.
     """
-    points, bifs, stopped = [], [], ""
+    points: list[BranchPoint] = []
+    bifs: list[Bifurcation] = []
+    stopped = ""
     x = np.asarray(guess, float)
     for i, s in enumerate(slopes):
         if len(points) >= 2:

@@ -33,6 +33,7 @@ from scipy.linalg import null_space
 from scipy.optimize import root
 
 from gaitforge.errors import SolverError
+from gaitforge.hybrid.simulate import StepResult
 
 
 class NoGaitFound(SolverError):
@@ -75,7 +76,7 @@ class PeriodicGait:
     """
 
     x: np.ndarray
-    step: object
+    step: StepResult
     jacobian: np.ndarray
     multipliers: np.ndarray
     residual: float
@@ -156,7 +157,7 @@ def find_periodic_gait(stride, guess, *, tol: float = 1e-10, xtol: float = 1e-8,
         raise NoGaitFound(f"the step from the initial guess failed: {first.reason}")
     route, calls, failure = _jacobian_route(stride, method), [0], [""]
 
-    last_J = [None]
+    last_J: list[np.ndarray | None] = [None]
 
     def fun(x):
         # a failed step gives MINPACK a large finite residual (it then shortens its step)
@@ -172,8 +173,9 @@ def find_periodic_gait(stride, guess, *, tol: float = 1e-10, xtol: float = 1e-8,
         return big, last_J[0] if last_J[0] is not None else -np.eye(len(x))
 
     x = _newton_steps(fun, x0, tol)
-    if x is not None:
-        return _gait(stride, x, last_J[0] + np.eye(len(x)), calls[0])
+    J_last = last_J[0]  # set whenever Newton converged: it needs a step that succeeded
+    if x is not None and J_last is not None:
+        return _gait(stride, x, J_last + np.eye(len(x)), calls[0])
     sol = root(fun, x0, jac=True, method="hybr", options={"xtol": xtol, "maxfev": maxfev})
     x = sol.x
     if not np.all(np.isfinite(x)):

@@ -81,7 +81,7 @@ def parse_saved_gait(doc, source: str = "gait") -> SavedGait:
         if not isinstance(val, (int, float)) or not math.isfinite(val):
             raise InputError(f"{source}: {k!r} must be a finite number, got {val!r}")
         nums[k] = float(val)
-    return SavedGait(tuple(phases), nums["impulse"], nums["step_length"], nums["step_time"],
+    return SavedGait((phases[0], phases[1]), nums["impulse"], nums["step_length"], nums["step_time"],
                      nums["speed_m_per_min"])
 
 
@@ -195,6 +195,7 @@ def knot_monodromy(stride: StrideMap, gait: SavedGait) -> Monodromy:
     """
     from gaitforge.contact_sequence import swap_permutation
     from gaitforge.hybrid.periodic import restricted_multipliers
+    from gaitforge.hybrid.simulate import _controller, _torques
     from gaitforge.hybrid.variational import _jump, lift_jacobian
 
     chart, model, seq = stride.chart, stride.chart.model, stride.sequence
@@ -202,14 +203,14 @@ def knot_monodromy(stride: StrideMap, gait: SavedGait) -> Monodromy:
     x0 = chart.coordinates(gait.phases[0].q[0], gait.phases[0].v[0])
     Phi, defect = lift_jacobian(chart, x0), 0.0
     for i, (_ph, saved) in enumerate(zip(seq.phases, gait.phases)):
-        tr, sens, control = seq.transition(i), comp.phases[i], stride.control[i]
+        tr, sens, control = seq.transition(i), comp.phases[i], _controller(stride.control, i)
         t = saved.t - saved.t[0]
         for k in range(len(t) - 1):
             yk = np.concatenate([saved.q[k], saved.v[k]])
             y, Phi = _interval(sens.rhs, model, control, t[k], t[k + 1], yk, Phi, stride.options)
             defect = max(defect, float(np.max(np.abs(y - np.concatenate([saved.q[k + 1], saved.v[k + 1]])))))
         y = np.concatenate([saved.q[-1], saved.v[-1]])
-        u = control(t[-1], y[:n], y[n:])
+        u = _torques(control, model.nu, t[-1], y[:n], y[n:])
         tau = model.actuation @ u
         if tr.touchdown:
             F = np.concatenate([y[n:], comp.plain[i](y[:n], y[n:], u)[0]])

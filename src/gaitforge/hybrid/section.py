@@ -64,7 +64,8 @@ class SectionChart:
 
     @property
     def base(self) -> tuple[int, int]:
-        return tuple(self.model.q_index[0][1:3])
+        x, y = self.model.q_index[0][1:3]
+        return x, y
 
     @property
     def free(self) -> tuple[int, ...]:
@@ -172,8 +173,9 @@ class StrideMap:
         return section_constraints(self, x, self.section_points)
 
 
-def post_impact_state(stride: StrideMap, x) -> tuple[StepResult, np.ndarray]:
-    """One step from ``x``; the step's result and the section coordinates after it."""
+def post_impact_state(stride: StrideMap, x) -> tuple[StepResult, np.ndarray | None]:
+    """One step from ``x``; the step's result and the section coordinates after it (None when
+    the step failed)."""
     res = stride.step(x)
     nxt = stride.chart.coordinates(res.q_next, res.v_next) if res.ok else None
     return res, nxt

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -81,6 +82,19 @@ def _ahead(s) -> float:
 
 
 @dataclass(frozen=True)
+class _TerminalEvent:
+    """A ``solve_ivp`` event that stops the integration when ``g(t, z)`` crosses zero in
+    ``direction`` (``+1`` rising, ``-1`` falling); SciPy reads the two attributes."""
+
+    g: Callable[[float, np.ndarray], float]
+    direction: float
+    terminal: bool = True
+
+    def __call__(self, t: float, z: np.ndarray) -> float:
+        return self.g(t, z)
+
+
+@dataclass(frozen=True)
 class LimitWalker:
     """Stride map of the limit equations on slope ``gamma`` (rad, downhill positive)."""
 
@@ -107,17 +121,11 @@ class LimitWalker:
             def rhs(t, z):
                 return limit_rhs(z[:4], g)
 
-        def arm(t, z):
-            return _ahead(z) - self.arm_distance
-        arm.terminal, arm.direction = True, 1
-
-        def strike(t, z):
-            return z[2] - 2 * z[0]
-        strike.terminal, strike.direction = True, 1  # phi - 2 theta rising: the foot moves into the ground (theta < 0)
-
-        def fall(t, z):  # the hip reaches the ground: the stance leg lies flat
-            return math.cos(z[0]) - 1e-3
-        fall.terminal, fall.direction = True, -1
+        arm = _TerminalEvent(lambda t, z: _ahead(z) - self.arm_distance, +1)
+        # phi - 2 theta rising: the foot moves into the ground (theta < 0)
+        strike = _TerminalEvent(lambda t, z: z[2] - 2 * z[0], +1)
+        # the hip reaches the ground: the stance leg lies flat
+        fall = _TerminalEvent(lambda t, z: math.cos(z[0]) - 1e-3, -1)
 
         sol = solve_ivp(rhs, (0, self.t_max), z0, "DOP853", events=[arm, fall], rtol=self.rtol, atol=self.atol)
         ts, zs = [sol.t], [sol.y]
@@ -125,7 +133,8 @@ class LimitWalker:
             t0 = sol.t[-1]
             sol = solve_ivp(rhs, (t0, self.t_max), sol.y[:, -1], "DOP853", events=[strike, fall],
                             rtol=self.rtol, atol=self.atol)
-            ts.append(sol.t[1:]), zs.append(sol.y[:, 1:])
+            ts.append(sol.t[1:])
+            zs.append(sol.y[:, 1:])
             status = "ok" if sol.t_events[0].size else ("fell" if sol.t_events[1].size else "timeout")
         else:
             status = "fell" if sol.status == 1 else "timeout"
@@ -146,6 +155,8 @@ class LimitWalker:
                           post[[0, 2]], post[[1, 3]], step, float(t[-1]))
 
     def coordinates_after(self, res: StepResult) -> np.ndarray:
+        if res.q_next is None or res.v_next is None:
+            raise ValueError(f"no section coordinates after a step that ended {res.status!r}")
         return np.array([res.q_next[0], res.v_next[0]])
 
     def __call__(self, x) -> np.ndarray:

@@ -165,15 +165,17 @@ class SimulationOptions:
 
 class BufferedFunction:
     """A one-input, one-output ``casadi.Function`` evaluated through CasADi's zero-copy
-    buffer (``Function.buffer``): about 9 µs a call instead of about 40 µs through the
-    ordinary Python call, which converts its arguments to and from ``DM``."""
+    buffer (``Function.buffer``), skipping the ordinary Python call's conversion of its
+    arguments to and from ``DM``, which dominates at this size."""
 
     def __init__(self, f: ca.Function):
         self.function = f
         self._in, self._out = np.zeros(f.size1_in(0)), np.zeros(f.size1_out(0))
         self._buffer, self._eval = f.buffer()
-        self._buffer.set_arg(0, memoryview(self._in))
-        self._buffer.set_res(0, memoryview(self._out))
+        # CasADi's stubs ask for the C size argument that the Python binding takes from the
+        # buffer, and NumPy's stubs for Python 3.11 do not declare the buffer protocol
+        self._buffer.set_arg(0, memoryview(self._in))  # type: ignore[call-arg, arg-type]
+        self._buffer.set_res(0, memoryview(self._out))  # type: ignore[call-arg, arg-type]
 
     def __call__(self, x) -> np.ndarray:
         self._in[:] = x
@@ -192,7 +194,7 @@ class PhaseFunctions:
     S: np.ndarray
     n_forces: int
     n_points: int
-    call: BufferedFunction = field(repr=False, compare=False, default=None)
+    call: BufferedFunction = field(repr=False, compare=False)
 
     def __call__(self, q, v, u):
         tau = self.S @ u if self.S.shape[1] else np.zeros(self.nq)
@@ -378,8 +380,10 @@ def _phase_result(model, fns, contacts, control, t, y, kind, point) -> PhaseResu
 
 
 def _base_position_index(model: Model) -> tuple[int, int] | None:
-    root = model.bodies[0]
-    return model.q_index[0][1:3] if root.joint.type == "floating" else None
+    if model.bodies[0].joint.type != "floating":
+        return None
+    x, y = model.q_index[0][1:3]
+    return x, y
 
 
 def _describe_failure(res: PhaseResult, phase_name: str, t_offset: float) -> str:
@@ -424,7 +428,10 @@ def simulate_step(model: Model, q0, v0, sequence: ContactSequence, control=None,
     q, v = np.asarray(q0, float).copy(), np.asarray(v0, float).copy()
     anchor = sequence.phases[0].contacts[0]
     start = contact_points(model, q)[model.contact_names.index(anchor)]
-    phases, pre, post, elapsed = [], [], [], 0.0
+    phases: list[PhaseResult] = []
+    pre: list[tuple[np.ndarray, np.ndarray]] = []  # (q, v) before each impact
+    post: list[tuple[np.ndarray, np.ndarray]] = []  # and after it
+    elapsed = 0.0
     for i, ph in enumerate(sequence.phases):
         tr = sequence.transition(i)
         fixed = None if durations is None else durations[i]

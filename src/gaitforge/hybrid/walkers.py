@@ -26,6 +26,7 @@ the hip, hip mass m_H).
 from __future__ import annotations
 
 import math
+from typing import Callable
 
 from gaitforge.contact_sequence import ContactSequence, instantaneous_transfer
 from gaitforge.errors import InputError
@@ -92,4 +93,4 @@ def walker_sequence() -> ContactSequence:
     return instantaneous_transfer("foot1", "foot2", LEG_SWAP)
 
 
-WALKERS = {"simplest_walker": simplest_walker, "goswami_compass": goswami_compass}
+WALKERS: dict[str, Callable[[], Model]] = {"simplest_walker": simplest_walker, "goswami_compass": goswami_compass}

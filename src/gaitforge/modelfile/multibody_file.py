@@ -331,8 +331,8 @@ def read(doc: Mapping[str, Any], src: Source) -> MultibodyDescription:
         names.add(cname)
         body = src.string(src.require(e, "body", where), where, "body")
         if body not in {b["name"] for b in bodies}:
-            names = ", ".join(b["name"] for b in bodies)
-            src.fail(where, f"body {body!r} is not a body of the model (bodies: {names})")
+            known = ", ".join(b["name"] for b in bodies)
+            src.fail(where, f"body {body!r} is not a body of the model (bodies: {known})")
         contacts.append(ContactPoint(cname, body, src.pair(e.get("position", [0.0, 0.0]), where, "position")))
     built = tuple(
         Body(b["name"], b["parent"], Joint(b["type"], b["coordinates"], b["position"], b["angle"], b["axis"],
@@ -349,7 +349,8 @@ def read(doc: Mapping[str, Any], src: Source) -> MultibodyDescription:
 
 def _body_lines(b: Body) -> list[str]:
     j = b.joint
-    rows = [("name", b.name, None), ("parent", b.parent or WORLD, None), ("joint", j.type, None)]
+    rows: list[tuple[str, Any, str | None]] = [("name", b.name, None), ("parent", b.parent or WORLD, None),
+                                               ("joint", j.type, None)]
     if j.coordinates:
         rows.append(("coordinates", list(j.coordinates), None))
     rows.append(("position", list(j.position), "m, joint in the parent frame"))

@@ -86,8 +86,8 @@ def compile_function(f: ca.Function, directory: str | os.PathLike | None = None,
 def jacobian_function(f: ca.Function) -> ca.Function:
     """A function of the same inputs returning d(all outputs stacked)/d(all inputs stacked)."""
     ins = [ca.SX.sym(f.name_in(i), f.size_in(i)) for i in range(f.n_in())]
-    outs = f(*ins)
-    outs = outs if isinstance(outs, tuple) else (outs,)
+    called = f(*ins)
+    outs = called if isinstance(called, tuple) else (called,)
     J = ca.jacobian(ca.vertcat(*[ca.vec(o) for o in outs]), ca.vertcat(*[ca.vec(i) for i in ins]))
     return ca.Function(f"{f.name()}_jac", ins, [J], [f.name_in(i) for i in range(f.n_in())], ["jac"])
 

@@ -253,10 +253,10 @@ def _validate(model: Model) -> None:
         if len(j.coordinates) != j.ndof:
             raise InputError(f"body {b.name!r}: a {j.type} joint needs {j.ndof} coordinate name(s), "
                              f"got {len(j.coordinates)}")
-        for c in j.coordinates:
-            if not isinstance(c, str) or not c or c in coords:
-                raise InputError(f"body {b.name!r}: coordinate name {c!r} is empty or used twice")
-            coords.add(c)
+        for coord in j.coordinates:
+            if not isinstance(coord, str) or not coord or coord in coords:
+                raise InputError(f"body {b.name!r}: coordinate name {coord!r} is empty or used twice")
+            coords.add(coord)
         if not (_finite(b.mass) and b.mass > 0):
             raise InputError(f"body {b.name!r}: mass must be positive, got {b.mass!r}")
         if not (_finite(b.inertia) and b.inertia > 0):

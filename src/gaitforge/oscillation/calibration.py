@@ -77,7 +77,7 @@ def model_values(x, samples: int = SAMPLES) -> dict:
         nat = natural_oscillation(FourLinkParams(m1=m1, l=length, eps=eps, k_o=k), samples=samples)
         out[f"omega_n four-link k_o={k:g}"] = nat.omega_n
         if k == 250.0:
-            out["beta_n four-link k_o=250"] = nat.beta_n
+            out["beta_n four-link k_o=250"] = nat.four_link_beta()
     return out
 
 

@@ -34,6 +34,12 @@ class NaturalOscillation:
     residual: float
     """``‖(K+G-N - σJ) z‖ / ‖(K+G) z‖``: how well ``z`` solves eq. 5 (round-off when found)."""
 
+    def four_link_beta(self) -> float:
+        """``β_n`` of a four-link mode; the two-link mode ``[1, -1]`` has none (ValueError)."""
+        if self.beta_n is None:
+            raise ValueError("the two-link natural oscillation has no beta (its mode shape is [1, -1])")
+        return self.beta_n
+
 
 def stiffness(p: Params, beta: float | None = None, samples: int = DEFAULT_SAMPLES, knee_sign: float = 0.0):
     """``(J, K_o + G_o - N, N)`` with ``N`` evaluated on the mode shape of ``beta``.
@@ -65,7 +71,7 @@ def shaped_eigenpairs(p: Params, beta: float | None = None, samples: int = DEFAU
         w, V = linalg.eig(S, J)
     else:
         w, V = linalg.eigh(S.real, J)
-    out = []
+    out: list[tuple[float, float | None, np.ndarray]] = []
     for k in range(len(w)):
         v = np.asarray(V[:, k], dtype=complex)
         if abs(v[0]) < 1e-12 * np.linalg.norm(v):

@@ -313,7 +313,8 @@ def optimal_gait(
     prob = GaitProblem.of(p)
     omegas = np.arange(0.0, omega_max + grid_step / 2, grid_step)
     two = isinstance(p, TwoLinkParams)
-    betas = [None] if two else list(np.linspace(*beta_range, beta_grid))
+    beta_values = np.linspace(*beta_range, beta_grid)
+    betas: list[float | None] = [None] if two else [float(b) for b in beta_values]
     surface = np.array([cost_curve(prob, obj, omegas, b, samples) for b in betas])
     bi, wi = _best_grid_point(p, obj, surface, omega_max)
     w_min = grid_step if obj.trivial_at_zero else 0.0
@@ -321,8 +322,8 @@ def optimal_gait(
         omega_o, cost = _polish_two_link(p, prob, obj, omegas, wi, surface, samples)
         beta_o = None
     else:
-        omega_o, beta_o, cost = _polish(prob, obj, omegas[wi], betas[bi], grid_step, w_min, omega_max,
-                                        betas[1] - betas[0], beta_range, samples)
+        omega_o, beta_o, cost = _polish(prob, obj, omegas[wi], float(beta_values[bi]), grid_step, w_min, omega_max,
+                                        float(beta_values[1] - beta_values[0]), beta_range, samples)
     grid_w, bgrid, grid_cost = _grid_value(prob, obj, omega_o, beta_o, grid_step, beta_range, samples)
     z, N = prob.shape_and_n(beta_o, samples)
     u = input_phasor(prob, omega_o, z, N)

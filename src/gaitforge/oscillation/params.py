@@ -28,8 +28,13 @@ from .calibrated import calibrated_values
 MASS_LAYOUTS = ("point", "rod")
 SPRING_LAYOUTS = ("relative", "grounded")
 
-_LOST_TWO = ("m", "l", "eps", "alpha")
-_LOST_FOUR = ("m1", "l", "eps")
+
+
+def _calibrated(key: str) -> Any:
+    """A dataclass field whose default is the calibrated value ``key`` of ``calibration.json``,
+    read when a parameter set is built without it (never at import)."""
+    return dataclasses.field(default_factory=lambda: calibrated_values()[key])
+
 
 @dataclass(frozen=True)
 class Domain:
@@ -89,7 +94,8 @@ def _validate(p: Any) -> None:
 
 @dataclass(frozen=True)
 class TwoLinkParams:
-    """Two-link (compass) biped, eq. 2. ``None`` means "take the calibrated value".
+    """Two-link (compass) biped, Khan & Chen, eq. (2); ``m``, ``l``, ``eps``, ``alpha`` left out
+    take the calibrated values.
 
     >>> p = TwoLinkParams(m=5.0, l=1.0, eps=0.05, alpha=0.7)
     >>> p.k_o, p.gamma, p.g_o
@@ -100,21 +106,18 @@ class TwoLinkParams:
     gaitforge.errors.InputError: parameter m=-1.0 is outside (0, 1000] kg: up to a tonne: a legged robot, not a vehicle
     """
 
-    m: float | None = None
-    l: float | None = None  # noqa: E741 -- Khan & Chen's leg length; a public name (--set l=, model files)
-    eps: float | None = None
+    m: float = _calibrated("m")
+    l: float = _calibrated("l")  # noqa: E741 -- Khan & Chen's leg length; a public name (--set l=, model files)
+    eps: float = _calibrated("eps")
     gamma: float = 5000.0
     mu: float = 0.5
     k_o: float = 50.0
     g_o: float = 4.9
-    alpha: float | None = None
+    alpha: float = _calibrated("alpha_two")
     mass_layout: str = "point"
     spring_layout: str = "relative"
 
     def __post_init__(self) -> None:
-        for name in _LOST_TWO:
-            if getattr(self, name) is None:
-                object.__setattr__(self, name, calibrated_values()[{"alpha": "alpha_two"}.get(name, name)])
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
             if isinstance(v, int) and not isinstance(v, bool):
@@ -127,18 +130,19 @@ class TwoLinkParams:
 
 @dataclass(frozen=True)
 class FourLinkParams:
-    """Four-link biped with knees, eq. 3; ``q = (shank L, thigh L, thigh R, shank R)``.
+    """Four-link biped with knees, Khan & Chen, eq. (3); ``q = (shank L, thigh L, thigh R, shank R)``;
+    ``m1``, ``l``, ``eps`` left out take the calibrated values.
 
     >>> p = FourLinkParams(m1=1.36, l=1.0, eps=0.05)
     >>> p.m2, p.b, p.alpha, p.F_n, p.k_o
     (20.0, 0.25, 0.789, 800.0, 250.0)
     """
 
-    m1: float | None = None
+    m1: float = _calibrated("m1")
     m2: float = 20.0
-    l: float | None = None  # noqa: E741 -- Khan & Chen's leg length; a public name (--set l=, model files)
+    l: float = _calibrated("l")  # noqa: E741 -- Khan & Chen's leg length; a public name (--set l=, model files)
     b: float = 0.25
-    eps: float | None = None
+    eps: float = _calibrated("eps")
     gamma: float = 5000.0
     mu: float = 0.5
     F_n: float = 800.0
@@ -149,9 +153,6 @@ class FourLinkParams:
     spring_layout: str = "relative"
 
     def __post_init__(self) -> None:
-        for name in _LOST_FOUR:
-            if getattr(self, name) is None:
-                object.__setattr__(self, name, calibrated_values()[name])
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
             if isinstance(v, int) and not isinstance(v, bool):

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -93,7 +93,9 @@ class _System:
         self.n = J.shape[0]
         self.contacts = contact_coordinates(p)
         self.ksign, self.joint = KNEE_MODES[knee]
-        self.knees = _SHANK_THIGH if (isinstance(p, FourLinkParams) and self.ksign != 0.0) else ()
+        four = isinstance(p, FourLinkParams)
+        self.knees = _SHANK_THIGH if (four and self.ksign != 0.0) else ()
+        self.F_n = p.F_n if isinstance(p, FourLinkParams) else 0.0  # the two-link model has no knee
         # fast path (no sliding switch): q'' = A [q; q'] + J⁻¹ (T_c + T_k + u), scalars for the torques
         self.A = self.Jinv @ np.hstack([-self.KG, -p.mu * J])
         self.two = not isinstance(p, FourLinkParams)
@@ -104,9 +106,9 @@ class _System:
     def _knee_vector(self, i: int, j: int) -> np.ndarray:
         """The relay torque of one knee when on: ``±F_n`` on the shank (and ``∓F_n`` on the thigh)."""
         b = np.zeros(self.n)
-        b[i] = self.ksign * self.p.F_n
+        b[i] = self.ksign * self.F_n
         if self.joint:
-            b[j] = -self.ksign * self.p.F_n
+            b[j] = -self.ksign * self.F_n
         return b
 
     def base_forces(self, t, q, qd, modes):
@@ -337,7 +339,9 @@ def simulate(
     y = _initial_state(p, n, q0, qdot0)
     modes = _initial_modes(sys_, y)
     grid = np.arange(0.0, duration + 0.5 / sample_rate, 1.0 / sample_rate)
-    ts, ys, events = [], [], []
+    ts: list[np.ndarray] = []
+    ys: list[np.ndarray] = []
+    events: list[tuple] = []  # (t, kind, k, what): every switch, in order
     t, status, n_slides = 0.0, "completed", 0
     while t < duration:
         if len(events) > max_events:
@@ -384,8 +388,8 @@ def dominant_frequency(t, x) -> float:
 
 def summarize(res: SimulationResult, omega_n: float | None = None) -> dict:
     """Numbers a report needs: dominant frequency, amplitudes, knee hyperextension, switches."""
-    out = {"status": res.status, "t_end": res.t_end, "knee": res.knee, "switches": res.n_switches,
-           "slides": res.n_slides}
+    out: dict[str, Any] = {"status": res.status, "t_end": res.t_end, "knee": res.knee,
+                           "switches": res.n_switches, "slides": res.n_slides}
     if res.t.size >= 16:
         out["omega_dominant"] = dominant_frequency(res.t, res.q[0])
     half = res.t >= res.t[-1] / 2

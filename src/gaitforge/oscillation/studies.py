@@ -71,8 +71,9 @@ def beta_study(m2_values=(10.0, 15.0, 20.0, 25.0, 30.0), keep_inertia: bool = Tr
         b = base.b * np.sqrt(base.m2 / m2) if keep_inertia else base.b
         p = dataclasses.replace(base, m2=float(m2), b=float(b))
         nat = natural_oscillation(p, samples=samples)
-        out.append({"m2": float(m2), "b": float(b), "alpha1": p.alpha, "alpha2": p.alpha * nat.beta_n,
-                    "beta_n": nat.beta_n, "omega_n": nat.omega_n, "thigh_inertia": float(m2 * b * b)})
+        beta_n = nat.four_link_beta()
+        out.append({"m2": float(m2), "b": float(b), "alpha1": p.alpha, "alpha2": p.alpha * beta_n,
+                    "beta_n": beta_n, "omega_n": nat.omega_n, "thigh_inertia": float(m2 * b * b)})
     return out
 
 
@@ -84,7 +85,8 @@ def shank_mass_study(factors=(0.5, 0.75, 1.0, 1.5, 2.0), base: FourLinkParams | 
     for f in factors:
         p = dataclasses.replace(base, m1=base.m1 * f)
         nat = natural_oscillation(p, samples=samples)
-        out.append({"m1": p.m1, "factor": float(f), "alpha2": p.alpha * nat.beta_n, "beta_n": nat.beta_n,
+        beta_n = nat.four_link_beta()
+        out.append({"m1": p.m1, "factor": float(f), "alpha2": p.alpha * beta_n, "beta_n": beta_n,
                     "omega_n": nat.omega_n})
     return out
 

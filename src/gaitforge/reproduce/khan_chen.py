@@ -110,8 +110,8 @@ def _table_iii(ctx: Context) -> StageOutput:
     nominal4 = [r for r in rows if r.model == "four-link" and r.k_o == 250.0][0]
     nominal2 = [r for r in rows if r.model == "two-link" and r.k_o == 50.0][0]
     comps += [
-        Comparison("β_n four-link", 0.61, nominal4.beta_n, fitted=True, tolerance=0.05),
-        Comparison("β_o four-link (torque)", 0.61, nominal4.beta_o_torque, tolerance=0.05),
+        Comparison("β_n four-link", 0.61, _four_link(nominal4.beta_n), fitted=True, tolerance=0.05),
+        Comparison("β_o four-link (torque)", 0.61, _four_link(nominal4.beta_o_torque), tolerance=0.05),
         Comparison("min torque cost two-link", MIN_COST_PAPER["two-link"], nominal2.cost_torque, "(Nm)²",
                    fitted=True),
         Comparison("min torque cost four-link", MIN_COST_PAPER["four-link"], nominal4.cost_torque, "(Nm)²",
@@ -124,6 +124,13 @@ def _table_iii(ctx: Context) -> StageOutput:
                    "ω_o rate paper", "ω_o rate ours", "grid", "β_n", "β_o"], trows)
     return StageOutput(tables=[table], comparisons=comps, text=text,
                        raw={"rows": [dataclasses.asdict(r) for r in rows], **extra})
+
+
+def _four_link(beta: float | None) -> float:
+    """A four-link row's β (the two-link rows have none)."""
+    if beta is None:
+        raise ValueError("a four-link result without beta")
+    return beta
 
 
 def _table_iii_text(rows, nominal2, nominal4, samples):
@@ -255,14 +262,15 @@ MUS = (0.5, 2.0, 5.0, 10.0, 20.0)
 def _figures_2_3(ctx: Context) -> StageOutput:
     from ..oscillation.natural_oscillation import natural_oscillation
     from ..oscillation.optimal_gait import optimal_gait
-    from ..oscillation.params import FourLinkParams, TwoLinkParams
+    from ..oscillation.params import FourLinkParams, Params, TwoLinkParams
     from ..oscillation.studies import cost_curves
     from ..plotting.oscillation import cost_vs_frequency
 
     s = _samples(ctx)
     omegas = np.linspace(0.0, 30.0, 151 if ctx.quick else 601)
     figs, raw, comps, rows, facts = {}, {}, [], [], {}
-    models = (("fig2", TwoLinkParams(), "two-link"), ("fig3", FourLinkParams(), "four-link"))
+    models: tuple[tuple[str, Params, str], ...] = (("fig2", TwoLinkParams(), "two-link"),
+                                                   ("fig3", FourLinkParams(), "four-link"))
     for k, (name, p, label) in enumerate(models):
         ctx.progress(k, 2, f"{label} cost curves")
         tq = cost_curves(p, "torque", MUS, omegas, samples=s)
@@ -548,6 +556,7 @@ def _figure_5(ctx: Context) -> StageOutput:
     p = FourLinkParams(mu=0.0)
     ctx.progress(0, 1, "four-link gait")
     nat = natural_oscillation(p)
+    beta_n = nat.four_link_beta()
     T = 2 * np.pi / nat.omega_n
     r = simulate(p, duration=3 * T, knee="off", sample_rate=200.0 if ctx.quick else 400.0)
     ctx.progress(1, 1, "done")
@@ -559,15 +568,15 @@ def _figure_5(ctx: Context) -> StageOutput:
     jogger = thigh_deg / shank_deg
     comps = [Comparison("Muybridge jogger β (thigh/shank amplitude)", round(jogger, 3), ratio,
                         remark=f"paper: measured from photographs ({shank_deg}°, {thigh_deg}°); ours: amplitude ratio "
-                               f"of the simulated nonlinear gait (the describing-function β_n is {nat.beta_n:.2f})")]
+                               f"of the simulated nonlinear gait (the describing-function β_n is {beta_n:.2f})")]
     writer = gait_animation_writer(p, r.t, r.q, fps=12 if ctx.quick else 25, seconds=(1.0 if ctx.quick else 2.0) * T)
-    side = "above" if ratio > nat.beta_n else "below" if ratio < nat.beta_n else "at"
+    side = "above" if ratio > beta_n else "below" if ratio < beta_n else "at"
     text = (
         "Figure 5: time-lapse of the four-link natural-oscillation gait over one period (simulated, undamped, "
         f"no knee torque) and a GIF animation. Simulated amplitudes: shank {np.degrees(amp[0]):.1f}°, thigh "
         f"{np.degrees(amp[1]):.1f}° (β = {ratio:.2f}); the paper's Muybridge jogger measures {shank_deg}° and "
         f"{thigh_deg}° (β = {jogger:.2f}). The nonlinear gait's amplitude ratio sits {side} the describing-function "
-        f"β_n = {nat.beta_n:.2f}"
+        f"β_n = {beta_n:.2f}"
         + (": the sinusoidal approximation is only first-harmonic." if side != "at" else ".")
         + " Hip fixed, as in the model."
     )

@@ -57,7 +57,7 @@ class ReducedFormulation:
         self.hip = hip_coordinates
         self.n = (5, 3)
         self.nu = (n_controls(problem.ankle, False), n_controls(problem.ankle, True))
-        self._dyn_fns = {}   # per phase, built on first use (owned by this formulation)
+        self._dyn_fns: dict[bool, ca.Function] = {}  # per phase, built on first use (owned by this formulation)
 
     # -------------------------------------------------------------- coordinate handling
     def _polar(self, xi, xid):

@@ -33,6 +33,9 @@ def reintegrate_intervals(f: Callable[[np.ndarray, np.ndarray], np.ndarray], tim
     """Re-integrate each interval ``[t_k, t_{k+1}]`` from ``x[k]`` with ``u`` linear in time.
 
     Returns the max-norm deviation of the integrated end state from ``x[k + 1]`` per interval.
+    ``times`` is ``(N+1,)``, ``x`` ``(N+1, nx)``, ``u`` ``(N+1, nu)``. When ``f`` carries a
+    ``casadi`` attribute (a CasADi Function of the same ``(x, u)``), all intervals are
+    integrated at once (:func:`_reintegrate_batched`).
 
     >>> import numpy as np
     >>> t = np.linspace(0, 1, 5)
@@ -45,8 +48,9 @@ def reintegrate_intervals(f: Callable[[np.ndarray, np.ndarray], np.ndarray], tim
     times = np.asarray(times, float)
     x = np.asarray(x, float)
     u = np.asarray(u, float)
-    if getattr(f, "casadi", None) is not None and len(times) > 2:
-        return _reintegrate_batched(f.casadi, times, x, u, rtol, atol)
+    batched = getattr(f, "casadi", None)  # the same (x, u) -> x' as a CasADi Function, if attached
+    if batched is not None and len(times) > 2:
+        return _reintegrate_batched(batched, times, x, u, rtol, atol)
     out = np.empty(len(times) - 1)
     for k in range(len(times) - 1):
         t0, t1 = times[k], times[k + 1]
