@@ -446,19 +446,36 @@ def simulate_step(model: Model, q0, v0, sequence: ContactSequence, control=None,
                               tuple(pre), tuple(post))
         elapsed += res.duration
         q, v = res.q[-1].copy(), res.v[-1].copy()
-        held = tuple(c for c in ph.contacts if c not in tr.release) + tr.touchdown
         if tr.touchdown:
             pre.append((q.copy(), v.copy()))
-            v = np.asarray(impact_map(model, q, v, held)[0], float).ravel()
+        v = _transition_velocity(model, q, v, ph.contacts, tr, 0.0 if impulses is None else impulses[i])
+        if tr.touchdown:
             post.append((q.copy(), v.copy()))
-        if tr.release and impulses is not None and impulses[i]:
-            v = np.asarray(liftoff_velocity_jump(model, q, v, tr.release[0], impulses[i], held), float).ravel()
-    q, v = q[list(perm)], v[list(perm)]
+    q, v, step = _swap_legs(model, q[list(perm)], v[list(perm)], anchor, start, ground)
+    return StepResult("ok", "", tuple(phases), tuple(pre), tuple(post), q, v, step, elapsed)
+
+
+def _swap_legs(model: Model, q, v, anchor: str, start, ground: Ground):
+    """``(q, v, step)`` after the leg swap: ``step`` is how far the anchor point moved; on a
+    ground that looks the same everywhere the floating base is shifted back by it, so that a
+    periodic gait returns to its own state."""
     step = contact_points(model, q)[model.contact_names.index(anchor)] - start
     base = _base_position_index(model)
     if base is not None and ground.translation_invariant:
         q[list(base)] -= step
-    return StepResult("ok", "", tuple(phases), tuple(pre), tuple(post), q, v, step, elapsed)
+    return q, v, step
+
+
+def _transition_velocity(model: Model, q, v, contacts: tuple[str, ...], tr, impulse: float) -> np.ndarray:
+    """Velocity after the transition ``tr`` at the end of a phase on ``contacts``: the impact
+    map when points touch down (Hardt et al., eq. 11), then the liftoff impulse along the
+    released leg when ``impulse`` is not 0 (Hardt et al., section 3.4)."""
+    held = tuple(c for c in contacts if c not in tr.release) + tr.touchdown
+    if tr.touchdown:
+        v = np.asarray(impact_map(model, q, v, held)[0], float).ravel()
+    if tr.release and impulse:
+        v = np.asarray(liftoff_velocity_jump(model, q, v, tr.release[0], impulse, held), float).ravel()
+    return v
 
 
 def released_normal_velocity(model: Model, q, v, points: Sequence[str], ground: Ground) -> np.ndarray:
