@@ -46,7 +46,7 @@ _LAGRANGE_CACHE: dict = {}
 
 @pytest.fixture(scope="session")
 def lagrange():
-    """sympy derivation per model name, derived once per session (about 1 s per model)."""
+    """sympy derivation per model name, derived once per session (the slow part of these tests)."""
     from mb_lagrange import derive
 
     def get(name):

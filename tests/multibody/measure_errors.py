@@ -1,6 +1,6 @@
 """Print the worst-case errors of the multibody checks (the numbers quoted in docs/multibody.md).
 
-Run: ``.venv/bin/python tests/multibody/measure_errors.py`` (about 20 s). Same checks, states and
+Run: ``.venv/bin/python tests/multibody/measure_errors.py``. Same checks, states and
 seeds as the tests, reporting the maxima instead of asserting bounds.
 """
 

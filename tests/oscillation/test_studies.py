@@ -97,7 +97,7 @@ def test_figure_stages_build_figures_and_gif(tmp_path):
 
 
 def test_every_stage_runs_quick():
-    """The whole Khan & Chen pipeline in quick mode: outputs are well formed (about 10 s)."""
+    """The whole Khan & Chen pipeline in quick mode: outputs are well formed."""
     from matplotlib.figure import Figure
 
     from gaitforge.io import to_jsonable

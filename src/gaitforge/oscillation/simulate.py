@@ -56,9 +56,9 @@ class SimulationResult:
 
 
 MAX_DURATION = 600.0
-"""Longest simulation accepted (s): 300 000 samples at 500 Hz, about 20 MB of output and a few
-minutes of integration with the knee cap (hundreds of switches per second); ten minutes of
-simulated gait is far beyond what the small-angle model of eq. 2/3 is meant to describe."""
+"""Longest simulation accepted (s): 300 000 samples at 500 Hz, about 20 MB of output, and with
+the knee cap hundreds of switches per second to locate; ten minutes of simulated gait is far
+beyond what the small-angle model of Khan & Chen, eqs. (2)–(3), is meant to describe."""
 SWITCHES_PER_SECOND = 200
 """Chattering guard: more switches than ``20000 + 200 * duration`` stop the run (the knee-cap
 gaits switch about 85 times per simulated second)."""
