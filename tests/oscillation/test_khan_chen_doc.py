@@ -32,6 +32,7 @@ from gaitforge.oscillation.studies import (
     alpha_dependence,
     beta_study,
     cost_surface_four_link,
+    cost_surface_two_link,
     shank_mass_study,
 )
 from gaitforge.reproduce import khan_chen as kc
@@ -59,6 +60,8 @@ def test_section_6_knee_relay_in_the_describing_function():
     b, w = DOC.numbers(r"the only fixed point is `β_n = ([\d.]+)` \(`ω_n = ([\d.]+)` rad/s\)")
     check(b, nk.beta_n, "β_n with the printed relay")
     check(w, nk.omega_n, "ω_n with the printed relay")
+    near = DOC.number(r"leaves no natural oscillation near `β = ([\d.]+)` either way")
+    assert float(near) == cal.PAPER_TARGETS["beta_n four-link k_o=250"]
     assert "with the restoring sign there is none" in DOC.text
     with pytest.raises(InputError):
         natural_oscillation(FourLinkParams(), knee_sign=-1.0)
@@ -88,6 +91,7 @@ def test_section_6_what_the_knee_options_do_to_the_gait(simulations):
     below, first, most, over = DOC.numbers(r"`restoring` cuts the hyperextension to below ([\d.]+) rad for the "
                                            r"first (\d+) s \(`μ = 0.5`\) and to at most ([\d.]+) rad over (\d+) s")
     assert cap["max_hyperextension_first_2s"] < float(below) and float(first) == 2.0
+    assert FourLinkParams().mu == 0.5
     check(most, cap["max_hyperextension"], "knee-cap hyperextension over the run")
     check(over, cap["t_end"], "knee-cap duration")
     pct, fft, wn = DOC.numbers(r"raises the frequency by about (\d+) % \(FFT ([\d.]+) vs ([\d.]+) rad/s\)")
@@ -286,6 +290,10 @@ def test_section_9_amplitude_dependence():
 
 
 def test_section_9_figures_4_and_5():
+    lo, hi = DOC.numbers(r"moves over roughly half its nominal frequency between `α = ([\d.]+)` and ([\d.]+)")
+    two = cost_surface_two_link(TwoLinkParams(), np.linspace(5, 15, 241), np.linspace(float(lo), float(hi), 51))
+    valley = two["omega_min_per_alpha"]
+    assert 0.4 < (valley.max() - valley.min()) / two["nominal"][0] < 0.6  # "roughly half"
     four = cost_surface_four_link(FourLinkParams(), np.linspace(8, 20, 241), np.linspace(0.2, 1.2, 101))
     w, b = DOC.numbers(r"The four-link surface over `\(ω, β\)` has its minimum at `ω = ([\d.]+)`, `β = ([\d.]+)`")
     check(w, four["argmin"][0], "Figure 4 minimum ω")
