@@ -1,20 +1,28 @@
-"""Multibody engine: µs per call of the constrained forward dynamics (Contact Algorithm, eq. 9–10)
+"""Multibody engine: µs per call of the constrained forward dynamics (Contact Algorithm, Hardt et al., eqs. (9)–(10))
 and of its Jacobian, for the five-link biped in single and double support — pure NumPy,
 CasADi Function (virtual machine) and CasADi-generated C — and the symbolic construction time.
 
 Run: ``python benchmarks/run.py multibody`` (or ``make bench``). The NumPy Jacobian is a
 complex-step derivative of the NumPy route (18 complex evaluations); its agreement with
-CasADi's AD Jacobian is printed as a check.
+CasADi's AD Jacobian is printed as a check. ``python benchmarks/bench_multibody.py --write-doc``
+writes one run's numbers into the generated block of docs/multibody.md.
 """
 
 from __future__ import annotations
 
+import os
+import re
+import sys
+import tempfile
 import time
+from datetime import date
+from pathlib import Path
 
 import numpy as np
 from _harness import median_seconds, print_table
 
 from gaitforge import multibody as mb
+from gaitforge.io import write_text
 from gaitforge.models import five_link
 from gaitforge.multibody import _backend, codegen
 
@@ -101,10 +109,16 @@ def _per_call_rows(model, contacts, q, v, u, tau):
         })
     rows += _batched_rows(label, (("CasADi Function (SX, VM)", f, fj),
                                   ("CasADi generated C", cf.function, cfj.function)), q, v, tau)
-    check = (f"{label}: Jacobian SX build {1e3 * jac_build:.0f} ms ({fj.n_instructions()} instructions), "
-             f"C compile of the Jacobian {compile_j:.1f} s (cached afterwards); "
-             f"complex-step vs AD Jacobian max diff {err:.2e}; C vs NumPy qdd max diff {errc:.2e}")
-    return rows, check
+    facts = {"jacobian_build_s": jac_build, "jacobian_instructions": fj.n_instructions(), "compile_s": compile_j,
+             "complex_step_vs_ad": err, "c_vs_numpy": errc, "jacobian_shape": J_np.shape}
+    return rows, facts
+
+
+def _check_line(label: str, facts: dict) -> str:
+    return (f"{label}: Jacobian SX build {1e3 * facts['jacobian_build_s']:.0f} ms "
+            f"({facts['jacobian_instructions']} instructions), C compile of the Jacobian {facts['compile_s']:.1f} s "
+            f"(cached afterwards); complex-step vs AD Jacobian max diff {facts['complex_step_vs_ad']:.2e}; "
+            f"C vs NumPy qdd max diff {facts['c_vs_numpy']:.2e}")
 
 
 def _batched_rows(label, variants, q, v, tau, n_states=1000):
@@ -125,23 +139,77 @@ def _batched_rows(label, variants, q, v, tau, n_states=1000):
     return rows
 
 
-def main() -> None:
+def measure() -> dict:
+    """Construction times, per-call rows and the checks of both support cases."""
     model = five_link()
-    rows, total = _construction_times(model)
-    print("Symbolic construction of the five-link CasADi functions (fresh cache):")
-    print_table(rows, ["function", "build ms", "SX instructions"])
-
+    construction, total = _construction_times(model)
     q, v, u = _state(model)
     tau = model.actuation @ u
-    results = []
+    rows, facts = [], {}
     for contacts in (("foot1",), ("foot1", "foot2")):
-        case_rows, check = _per_call_rows(model, contacts, q, v, u, tau)
-        results += case_rows
-        print("\n" + check)
+        case_rows, facts[contacts] = _per_call_rows(model, contacts, q, v, u, tau)
+        rows += case_rows
+    return {"construction": construction, "total_s": total, "rows": rows, "facts": facts}
+
+
+def main() -> None:
+    m = measure()
+    print("Symbolic construction of the five-link CasADi functions (fresh cache):")
+    print_table(m["construction"], ["function", "build ms", "SX instructions"])
+    for contacts, facts in m["facts"].items():
+        print("\n" + _check_line("single support" if len(contacts) == 1 else "double support", facts))
     print("\nConstrained forward dynamics (q, v, u) -> (qdd, f_c), five-link, medians:")
-    print_table(results, ["case", "variant", "dynamics µs", "Jacobian µs"])
-    print(f"\nsymbolic construction total: {1e3 * total:.0f} ms")
+    print_table(m["rows"], ["case", "variant", "dynamics µs", "Jacobian µs"])
+    print(f"\nsymbolic construction total: {1e3 * m['total_s']:.0f} ms")
+
+
+def doc_block(m: dict) -> str:
+    """The measured part of docs/multibody.md's performance section, from one :func:`measure`."""
+    cores = os.cpu_count() or 1
+    load = os.getloadavg()[0]
+    variants = list(dict.fromkeys(r["variant"] for r in m["rows"]))
+    cell = {(r["case"], r["variant"]): r for r in m["rows"]}
+    lines = [f"Medians of one run on {date.today():%Y-%m-%d}, {cores} cores at load average {load:.1f} "
+             "(timings move with the load, by up to a factor 2 between runs on a shared machine):", "",
+             "| variant | single support: dynamics µs | Jacobian µs | double support: dynamics µs | Jacobian µs |",
+             "|---|---|---|---|---|"]
+    for var in variants:
+        one, two = cell[("single support", var)], cell[("double support", var)]
+        lines.append(f"| {var} | {one['dynamics µs']} | {one['Jacobian µs']} | {two['dynamics µs']} | "
+                     f"{two['Jacobian µs']} |")
+    single, double = m["facts"][("foot1",)], m["facts"][("foot1", "foot2")]
+    both = (single, double)
+    lines += ["", (
+        f"The Jacobians are {single['jacobian_shape'][0]}×{single['jacobian_shape'][1]} (single support) and "
+        f"{double['jacobian_shape'][0]}×{double['jacobian_shape'][1]} (double support). The complex-step "
+        "Jacobian of the NumPy route agrees with CasADi's AD Jacobian to "
+        f"{max(f['complex_step_vs_ad'] for f in both):.1e}, generated C with NumPy to "
+        f"{max(f['c_vs_numpy'] for f in both):.1e}. Symbolic construction of all five-link functions "
+        f"(M, h, contact points, J_c, J̇_c v, forward dynamics, single- and double-support Contact Algorithm, "
+        f"impact map) took {m['total_s']:.2f} s; a Jacobian function "
+        f"{1e3 * min(f['jacobian_build_s'] for f in both):.0f}–{1e3 * max(f['jacobian_build_s'] for f in both):.0f}"
+        " ms; compiling the Jacobians' C "
+        f"{min(f['compile_s'] for f in both):.1f}–{max(f['compile_s'] for f in both):.1f} s (once: the library "
+        "is cached by content hash)."
+    )]
+    return "\n".join(lines)
+
+
+def write_doc(path: Path) -> None:
+    """Replace the generated block of ``path`` with a fresh measurement (compiling into a fresh
+    code-generation folder, so that the compile time is measured too)."""
+    block = re.compile(r"(<!-- generated: performance [^>]*-->\n)(.*?)(\n<!-- end generated -->)", re.S)
+    text = path.read_text(encoding="utf-8")
+    if not block.search(text):
+        raise SystemExit(f"no generated performance block in {path}")
+    with tempfile.TemporaryDirectory() as tmp:
+        os.environ["GAITFORGE_CODEGEN_DIR"] = tmp
+        body = doc_block(measure())
+    write_text(path, block.sub(lambda mt: mt.group(1) + body + mt.group(3), text))
 
 
 if __name__ == "__main__":
-    main()
+    if "--write-doc" in sys.argv:
+        write_doc(Path(__file__).resolve().parents[1] / "docs" / "multibody.md")
+    else:
+        main()
