@@ -76,8 +76,9 @@ def test_stability_bad_input(tmp_path):
 def five_link_gait(tmp_path_factory):
     """The five-link 12 m/min optimum (Hardt et al.), solved once through the CLI."""
     path = tmp_path_factory.mktemp("gait") / "g.json"
-    code, _, err = run(["walk", "--speed", "12", "--save", str(path), "--json"])
+    code, out, err = run(["walk", "--speed", "12", "--save", str(path), "--json"])
     assert code == 0, err
+    path.with_name("walk_output.json").write_text(out)  # the walk report, for the docs check
     return path
 
 
@@ -93,6 +94,41 @@ def test_stability_of_the_five_link_optimum(five_link_gait):
     mods = sorted((math.hypot(*z) for z in d["eigenvalues"]), reverse=True)
     assert 1e6 < mods[0] < 1e7 and 1e3 < mods[1] < 1e4 and 3 < mods[2] < 12 and mods[3] < 1
     assert d["interval_defect"] < 1e-2
+
+
+def test_stability_numbers_of_the_docs(five_link_gait):
+    """docs/passive_walking.md, "Stability of a saved optimal gait": its numbers are this gait's,
+    each within one unit of its last printed digit (tests/doc_numbers.py)."""
+    from doc_numbers import DocPage, check
+    from gaitforge import multibody as mb
+    from gaitforge.hybrid.replay import load_saved_gait
+    from gaitforge.models import five_link
+
+    doc = DocPage("passive_walking.md")
+    code, out, err = run(["stability", str(five_link_gait), "--json"])
+    assert code == 0, err
+    d = json.loads(out)
+    walk = json.loads(five_link_gait.with_name("walk_output.json").read_text())
+    defect, resim, clearance, fall = doc.numbers(
+        r"ends up to ([\d.e-]+) from the next knot; `walk` reports `resim_error` = ([\d.e-]+) .*? clears the "
+        r"ground by at most ([\d.]+) mm, scuffs and falls \(`fell at t = ([\d.]+) \(shank2 below the ground\)`")
+    check(defect, d["interval_defect"], "interval re-integration error")
+    check(resim, walk["resim_error"], "resim_error")
+    gait, m = load_saved_gait(five_link_gait), five_link()
+    swing = m.contact_names.index("foot2")
+    heights = [mb.contact_points(m, q)[swing][1] for q in gait.phases[0].q]
+    check(clearance, 1e3 * max(heights), "swing-foot clearance (mm)")
+    assert d["open_loop_step"].startswith(f"fell at t = {fall} (shank2 below the ground)")
+    coords, multipliers = doc.numbers(r"after liftoff: (\d+) coordinates, one section constraint, (\w+) multipliers")
+    assert len(d["section_coordinates"]) == int(coords) and multipliers == "nine" and len(d["eigenvalues"]) == 9
+    lam = sorted((complex(*z) for z in d["eigenvalues"]), key=lambda z: (-abs(z), -z.imag))
+    printed = doc.numbers(r"\| (−?[\d.e]+), (−?[\d.e]+), (−?[\d.]+), (−?[\d.]+) ± ([\d.]+)i, ([\d.]+), ([\d.]+), "
+                          r"(−?[\d.e-]+) and one at round-off level \(below ([\d.e-]+)\) \|")
+    values = [lam[0].real, lam[1].real, lam[2].real, lam[3].real, abs(lam[3].imag), lam[5].real, lam[6].real,
+              lam[7].real]
+    for text, value in zip(printed[:8], values):
+        check(text, value, "open-loop multiplier")
+    assert abs(lam[8]) < float(printed[8])
 
 
 def test_replay_agrees_with_collocation_reintegration(five_link_gait):

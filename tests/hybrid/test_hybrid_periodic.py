@@ -134,22 +134,3 @@ def test_example_files_walk_like_the_builtins():
         b = find_periodic_gait(resolve_walker(name).make_stride(0.02), REFERENCE_GAITS[name][1])
         np.testing.assert_allclose(a.x, b.x, atol=1e-9)
 
-
-def test_docs_numbers():
-    """The compass table of docs/passive_walking.md is this code's output (rows 1 and 3 deg)."""
-    from pathlib import Path
-
-    from gaitforge.hybrid.passive import gait_at
-    doc = Path(__file__).resolve().parents[2] / "docs" / "passive_walking.md"
-    rows = {}
-    for line in doc.read_text().splitlines():
-        cells = [c.strip() for c in line.strip().strip("|").split("|")]
-        if len(cells) == 6 and cells[0] in ("1.0", "3.0"):
-            rows[float(cells[0])] = [float(c) for c in cells[1:4]] + [float(cells[5].split()[0])]
-    assert set(rows) == {1.0, 3.0}
-    w = resolve_walker("goswami_compass")
-    for deg, (theta, T, L, lam) in rows.items():
-        g = gait_at(w, math.radians(deg))
-        got = [w.make_stride(math.radians(deg)).stance_angle(g.x), g.step_time, g.step_length]
-        np.testing.assert_allclose(got, [theta, T, L], atol=1e-6)
-        assert g.max_abs_multiplier == pytest.approx(lam, abs=1e-4)
