@@ -145,3 +145,28 @@ def test_compass_across_slopes(compass):
         printed = [float(x) for x in lam_text.replace("±", ", ").replace("i", "").replace("−", "-").split(",")]
         np.testing.assert_allclose(printed, _multipliers_cell(g.multipliers), atol=1e-4, err_msg=f"{deg}°")
         assert ("unstable" in mod) == (not g.stable)
+
+
+def test_choices_table_is_the_code_defaults():
+    import inspect
+
+    from gaitforge.hybrid import continuation, periodic
+    from gaitforge.hybrid.simulate import SimulationOptions
+    from gaitforge.hybrid.walkers import simplest_walker
+
+    opts = SimulationOptions()
+    check(DOC.number(r"\| touchdown arming \| ([\d.e-]+) \(model length units\)"), opts.arm_distance, "arming")
+    tol = DOC.number(r"\| integration tolerance \| rtol = atol = ([\d.e-]+) \(DOP853\) \|")
+    assert float(tol) == opts.rtol == opts.atol and opts.method == "DOP853"
+    default = {name: p.default for name, p in inspect.signature(periodic.find_periodic_gait).parameters.items()}
+    assert float(DOC.number(r"\| Newton tolerance \| max \\\|P\(x\) − x\\\| < ([\d.e-]+) \|")) == default["tol"]
+    h = inspect.signature(periodic.stride_jacobian).parameters["h"].default
+    assert float(DOC.number(r"\| finite-difference step \| ([\d.e-]+) \(relative\)")) == h
+    xtol = inspect.signature(continuation.locate_flip).parameters["xtol"].default
+    assert float(DOC.number(r"\| flip location \| Brent's method, ([\d.e-]+) rad \|")) == xtol
+    amp = inspect.signature(continuation.period_two_branch).parameters["amplitude"].default
+    assert float(DOC.number(r"\| period-2 start \| ([\d.]+) along the flip eigenvector")) == amp
+    factor = DOC.number(r"\| leg inertia of a point mass \| ([\d.e-]+) m l² \|")
+    m = simplest_walker(foot_mass=2.0, leg_length=1.5)
+    legs = [b for b in m.bodies if b.name.startswith("leg")]
+    assert legs and all(math.isclose(b.inertia, float(factor) * b.mass * 1.5**2, rel_tol=1e-12) for b in legs)
