@@ -115,6 +115,13 @@ def test_leg_inertia_regularisation_does_not_matter():
     base, more, less = step(1e-9), step(1e-8), step(1e-10)
     assert np.max(np.abs(more - base)) < 2e-9
     assert np.max(np.abs(less - base)) < 3e-10
+    # docs/passive_walking.md quotes the move and the default's own contribution (linear in eps)
+    from doc_numbers import DocPage, check
+
+    moved, own = DocPage("passive_walking.md").numbers(r"1e-8 moves the next state by ([\d.e-]+) — so the default "
+                                                       r"contributes about ([\d.e-]+),")
+    check(moved, np.max(np.abs(more - base)), "move of the next state for 1e-8")
+    check(own, np.max(np.abs(more - base)) * 1e-9 / (1e-8 - 1e-9), "the default's contribution")
 
 
 def test_hip_rotor_stays_at_rest():

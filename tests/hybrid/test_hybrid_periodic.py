@@ -75,6 +75,12 @@ def test_limit_is_the_finite_mass_walkers_limit():
         g = find_periodic_gait(w.make_stride(0.009), REFERENCE_GAITS["simplest_walker"][1])
         gaps.append(np.max(np.abs(_bhounsule_state(g.x, 0.009)[:2] - limit.x)))
     assert gaps[0] < 2e-4 and 0.08 < gaps[1] / gaps[0] < 0.12
+    from doc_numbers import DocPage, check
+
+    gap, ratio, closer = DocPage("passive_walking.md").numbers(
+        r"its `\(θ\*, θ'\*\)` lies ([\d.e-]+) from the limit's for m/M = ([\d.e-]+) and (\w+) times closer for")
+    check(gap, gaps[0], "distance to the limit's gait at m/M = 1e-3")
+    assert float(ratio) == 1e-3 and closer == "ten"
 
 
 def test_variational_jacobian_matches_finite_differences():

@@ -1,4 +1,4 @@
-"""Property test (issue 6): generated model files and command lines never crash the tool.
+"""Property test: generated model files and command lines never crash the tool.
 
 Each generated case writes a model file (valid, mutated, mistyped or garbage bytes) and runs a
 command line through ``gaitforge.cli.main`` in this process. Whatever the input, no exception

@@ -91,7 +91,7 @@ FIXED = {"l": 1.0}
 
 
 def fit(fixed: dict | None = None, samples: int = SAMPLES) -> Calibration:
-    """Run the least-squares fit (rerunnable; about a second).
+    """Run the least-squares fit (rerunnable; `gaitforge calibrate` runs it).
 
     ``fixed`` maps unknowns to held values (default :data:`FIXED`, ``l = 1 m``); pass ``{}``
     to fit all five.
