@@ -205,6 +205,7 @@ def write_doc(path: Path) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         os.environ["GAITFORGE_CODEGEN_DIR"] = tmp
         body = doc_block(measure())
+    text = path.read_text(encoding="utf-8")  # again: the page may have been edited during the run
     write_text(path, block.sub(lambda mt: mt.group(1) + body + mt.group(3), text))
 
 

@@ -83,6 +83,7 @@ def write_doc(path: Path) -> None:
         raise SystemExit(f"no generated speed block in {path}")
     load = os.getloadavg()[0]
     body = doc_block(measure(), load)
+    text = path.read_text(encoding="utf-8")  # again: the page may have been edited during the run
     write_text(path, block.sub(lambda m: m.group(1) + body + m.group(3), text))
 
 
