@@ -170,3 +170,25 @@ def test_choices_table_is_the_code_defaults():
     m = simplest_walker(foot_mass=2.0, leg_length=1.5)
     legs = [b for b in m.bodies if b.name.startswith("leg")]
     assert legs and all(math.isclose(b.inertia, float(factor) * b.mass * 1.5**2, rel_tol=1e-12) for b in legs)
+
+
+def test_method_sections_quote_the_code_defaults():
+    import inspect
+
+    from gaitforge.hybrid import continuation, passive, periodic
+    from gaitforge.hybrid.simulate import SimulationOptions
+
+    opts = SimulationOptions()
+    tol, arm = DOC.numbers(r"with `solve_ivp` \(DOP853, rtol = atol = ([\d.e-]+)\) .*? armed only while it is "
+                           r"`arm_distance` = ([\d.e-]+) ahead")
+    assert float(tol) == opts.rtol == opts.atol and float(arm) == opts.arm_distance
+    h = inspect.signature(periodic.stride_jacobian).parameters["h"].default
+    assert float(DOC.number(r"Central finite differences of whole steps \(h = ([\d.e-]+)\)")) == h
+    newton = inspect.signature(periodic.find_periodic_gait).parameters["tol"].default
+    assert float(DOC.number(r"converged when `max \|P\(x\) − x\| < ([\d.e-]+)`")) == newton
+    xtol = inspect.signature(continuation.locate_flip).parameters["xtol"].default
+    assert float(DOC.number(r"Brent's method on `min Re λ \+ 1` to ([\d.e-]+) rad")) == xtol
+    amp = inspect.signature(continuation.period_two_guess).parameters["amplitude"].default
+    assert float(DOC.number(r"the period-1 gait displaced by ([\d.]+) along the flip eigenvector")) == amp
+    steps = inspect.signature(passive._settle).parameters["steps"].default
+    assert DOC.number(r"each first walked for (\w+) steps") == {8: "eight"}.get(steps)
