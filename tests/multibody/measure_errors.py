@@ -18,9 +18,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import test_mb_dynamics as td  # noqa: E402
 import test_mb_reduced as tr  # noqa: E402
-from conftest import CONTACT_SETS, MODEL_FACTORIES, random_state  # noqa: E402
 from mb_lagrange import derive  # noqa: E402
 
+from conftest import CONTACT_SETS, MODEL_FACTORIES, random_state  # noqa: E402
 from gaitforge import multibody as mb  # noqa: E402
 from gaitforge.io import write_text  # noqa: E402
 from gaitforge.multibody import reduced as rd  # noqa: E402

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import MODEL_FACTORIES, model_contact_cases, random_state
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from conftest import MODEL_FACTORIES, model_contact_cases, random_state
 from gaitforge import multibody as mb
 from gaitforge.models import five_link
 

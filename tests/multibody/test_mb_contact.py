@@ -5,8 +5,8 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 import pytest
-from conftest import MODEL_FACTORIES, model_contact_cases, random_state
 
+from conftest import MODEL_FACTORIES, model_contact_cases, random_state
 from gaitforge import multibody as mb
 from gaitforge.models import five_link
 

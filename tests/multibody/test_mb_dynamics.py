@@ -5,9 +5,9 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 import pytest
-from conftest import MODEL_FACTORIES, random_state
 from scipy.integrate import solve_ivp
 
+from conftest import MODEL_FACTORIES, random_state
 from gaitforge import multibody as mb
 from gaitforge.multibody import casadi_function
 from gaitforge.multibody.model import ModelBuilder

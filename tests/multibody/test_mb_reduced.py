@@ -5,8 +5,8 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 import pytest
-from conftest import MODEL_FACTORIES
 
+from conftest import MODEL_FACTORIES
 from gaitforge import multibody as mb
 from gaitforge.errors import InputError
 from gaitforge.multibody import reduced as rd
