@@ -165,15 +165,17 @@ class SimulationOptions:
 
 class BufferedFunction:
     """A one-input, one-output ``casadi.Function`` evaluated through CasADi's zero-copy
-    buffer (``Function.buffer``): about 9 µs a call instead of about 40 µs through the
-    ordinary Python call, which converts its arguments to and from ``DM``."""
+    buffer (``Function.buffer``), skipping the ordinary Python call's conversion of its
+    arguments to and from ``DM``, which dominates at this size."""
 
     def __init__(self, f: ca.Function):
         self.function = f
         self._in, self._out = np.zeros(f.size1_in(0)), np.zeros(f.size1_out(0))
         self._buffer, self._eval = f.buffer()
-        self._buffer.set_arg(0, memoryview(self._in))
-        self._buffer.set_res(0, memoryview(self._out))
+        # CasADi's stubs ask for the C size argument that the Python binding takes from the
+        # buffer, and NumPy's stubs for Python 3.11 do not declare the buffer protocol
+        self._buffer.set_arg(0, memoryview(self._in))  # type: ignore[call-arg, arg-type]
+        self._buffer.set_res(0, memoryview(self._out))  # type: ignore[call-arg, arg-type]
 
     def __call__(self, x) -> np.ndarray:
         self._in[:] = x
@@ -192,7 +194,7 @@ class PhaseFunctions:
     S: np.ndarray
     n_forces: int
     n_points: int
-    call: BufferedFunction = field(repr=False, compare=False, default=None)
+    call: BufferedFunction = field(repr=False, compare=False)
 
     def __call__(self, q, v, u):
         tau = self.S @ u if self.S.shape[1] else np.zeros(self.nq)
@@ -378,8 +380,10 @@ def _phase_result(model, fns, contacts, control, t, y, kind, point) -> PhaseResu
 
 
 def _base_position_index(model: Model) -> tuple[int, int] | None:
-    root = model.bodies[0]
-    return model.q_index[0][1:3] if root.joint.type == "floating" else None
+    if model.bodies[0].joint.type != "floating":
+        return None
+    x, y = model.q_index[0][1:3]
+    return x, y
 
 
 def _describe_failure(res: PhaseResult, phase_name: str, t_offset: float) -> str:
@@ -424,7 +428,10 @@ def simulate_step(model: Model, q0, v0, sequence: ContactSequence, control=None,
     q, v = np.asarray(q0, float).copy(), np.asarray(v0, float).copy()
     anchor = sequence.phases[0].contacts[0]
     start = contact_points(model, q)[model.contact_names.index(anchor)]
-    phases, pre, post, elapsed = [], [], [], 0.0
+    phases: list[PhaseResult] = []
+    pre: list[tuple[np.ndarray, np.ndarray]] = []  # (q, v) before each impact
+    post: list[tuple[np.ndarray, np.ndarray]] = []  # and after it
+    elapsed = 0.0
     for i, ph in enumerate(sequence.phases):
         tr = sequence.transition(i)
         fixed = None if durations is None else durations[i]
@@ -439,19 +446,36 @@ def simulate_step(model: Model, q0, v0, sequence: ContactSequence, control=None,
                               tuple(pre), tuple(post))
         elapsed += res.duration
         q, v = res.q[-1].copy(), res.v[-1].copy()
-        held = tuple(c for c in ph.contacts if c not in tr.release) + tr.touchdown
         if tr.touchdown:
             pre.append((q.copy(), v.copy()))
-            v = np.asarray(impact_map(model, q, v, held)[0], float).ravel()
+        v = _transition_velocity(model, q, v, ph.contacts, tr, 0.0 if impulses is None else impulses[i])
+        if tr.touchdown:
             post.append((q.copy(), v.copy()))
-        if tr.release and impulses is not None and impulses[i]:
-            v = np.asarray(liftoff_velocity_jump(model, q, v, tr.release[0], impulses[i], held), float).ravel()
-    q, v = q[list(perm)], v[list(perm)]
+    q, v, step = _swap_legs(model, q[list(perm)], v[list(perm)], anchor, start, ground)
+    return StepResult("ok", "", tuple(phases), tuple(pre), tuple(post), q, v, step, elapsed)
+
+
+def _swap_legs(model: Model, q, v, anchor: str, start, ground: Ground):
+    """``(q, v, step)`` after the leg swap: ``step`` is how far the anchor point moved; on a
+    ground that looks the same everywhere the floating base is shifted back by it, so that a
+    periodic gait returns to its own state."""
     step = contact_points(model, q)[model.contact_names.index(anchor)] - start
     base = _base_position_index(model)
     if base is not None and ground.translation_invariant:
         q[list(base)] -= step
-    return StepResult("ok", "", tuple(phases), tuple(pre), tuple(post), q, v, step, elapsed)
+    return q, v, step
+
+
+def _transition_velocity(model: Model, q, v, contacts: tuple[str, ...], tr, impulse: float) -> np.ndarray:
+    """Velocity after the transition ``tr`` at the end of a phase on ``contacts``: the impact
+    map when points touch down (Hardt et al., eq. 11), then the liftoff impulse along the
+    released leg when ``impulse`` is not 0 (Hardt et al., section 3.4)."""
+    held = tuple(c for c in contacts if c not in tr.release) + tr.touchdown
+    if tr.touchdown:
+        v = np.asarray(impact_map(model, q, v, held)[0], float).ravel()
+    if tr.release and impulse:
+        v = np.asarray(liftoff_velocity_jump(model, q, v, tr.release[0], impulse, held), float).ravel()
+    return v
 
 
 def released_normal_velocity(model: Model, q, v, points: Sequence[str], ground: Ground) -> np.ndarray:

@@ -20,10 +20,9 @@ shank-only forms pump energy into the gait; see ``docs/khan_chen.md``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Callable
-
 import math
+from dataclasses import dataclass, field
+from typing import Any, Callable
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -33,7 +32,8 @@ from .models import contact_coordinates, contact_torque, knee_angles, linear_mat
 from .natural_oscillation import natural_oscillation
 from .params import FourLinkParams, Params
 
-KNEE_MODES = {"off": (0.0, False), "restoring": (-1.0, True), "restoring-shank": (-1.0, False), "printed": (+1.0, False)}
+KNEE_MODES = {"off": (0.0, False), "restoring": (-1.0, True), "restoring-shank": (-1.0, False),
+              "printed": (+1.0, False)}
 """``knee`` option -> (sign of ``F_n``, applied as a joint torque on shank *and* thigh)."""
 _SHANK_THIGH = ((0, 1), (3, 2))
 _EMPTY = np.zeros(0)
@@ -56,9 +56,9 @@ class SimulationResult:
 
 
 MAX_DURATION = 600.0
-"""Longest simulation accepted (s): 300 000 samples at 500 Hz, about 20 MB of output and a few
-minutes of integration with the knee cap (hundreds of switches per second); ten minutes of
-simulated gait is far beyond what the small-angle model of eq. 2/3 is meant to describe."""
+"""Longest simulation accepted (s): 300 000 samples at 500 Hz, about 20 MB of output, and with
+the knee cap hundreds of switches per second to locate; ten minutes of simulated gait is far
+beyond what the small-angle model of Khan & Chen, eqs. (2)–(3), is meant to describe."""
 SWITCHES_PER_SECOND = 200
 """Chattering guard: more switches than ``20000 + 200 * duration`` stop the run (the knee-cap
 gaits switch about 85 times per simulated second)."""
@@ -93,7 +93,9 @@ class _System:
         self.n = J.shape[0]
         self.contacts = contact_coordinates(p)
         self.ksign, self.joint = KNEE_MODES[knee]
-        self.knees = _SHANK_THIGH if (isinstance(p, FourLinkParams) and self.ksign != 0.0) else ()
+        four = isinstance(p, FourLinkParams)
+        self.knees = _SHANK_THIGH if (four and self.ksign != 0.0) else ()
+        self.F_n = p.F_n if isinstance(p, FourLinkParams) else 0.0  # the two-link model has no knee
         # fast path (no sliding switch): q'' = A [q; q'] + J⁻¹ (T_c + T_k + u), scalars for the torques
         self.A = self.Jinv @ np.hstack([-self.KG, -p.mu * J])
         self.two = not isinstance(p, FourLinkParams)
@@ -104,9 +106,9 @@ class _System:
     def _knee_vector(self, i: int, j: int) -> np.ndarray:
         """The relay torque of one knee when on: ``±F_n`` on the shank (and ``∓F_n`` on the thigh)."""
         b = np.zeros(self.n)
-        b[i] = self.ksign * self.p.F_n
+        b[i] = self.ksign * self.F_n
         if self.joint:
-            b[j] = -self.ksign * self.p.F_n
+            b[j] = -self.ksign * self.F_n
         return b
 
     def base_forces(self, t, q, qd, modes):
@@ -124,7 +126,7 @@ class _System:
     def sliding_columns(self, q, modes):
         """Constraint rows A (q'' · a = 0) and torque columns B of the sliding switches."""
         A, B, which = [], [], []
-        for k, (i, j) in enumerate(self.contacts):
+        for k, (i, _) in enumerate(self.contacts):
             if modes.stance[k] == 0:
                 a = np.zeros(self.n)
                 a[i] = 1.0
@@ -154,14 +156,17 @@ class _System:
     def _smooth_accel(self, t, q, qd, modes):
         """The fast right-hand side with scalar contact torques (no switch sliding)."""
         p, Jinv = self.p, self.Jinv
-        l, gam, epsl = p.l, p.gamma, p.eps * p.l
+        length, gam, epsl = p.l, p.gamma, p.eps * p.l
         qdd = self.A @ np.concatenate([q, qd])
         for k, (i, j) in enumerate(self.contacts):
             if modes.stance[k] < 0:
                 qi = q[i]
-                h = l * (1.0 - math.cos(qi)) if self.two else l - 0.5 * l * (math.cos(qi) + math.cos(q[j]))
+                if self.two:
+                    h = length * (1.0 - math.cos(qi))
+                else:
+                    h = length - 0.5 * length * (math.cos(qi) + math.cos(q[j]))
                 if h < epsl:
-                    qdd = qdd + Jinv[:, i] * (l * math.sin(qi) * gam * (epsl - h))
+                    qdd = qdd + Jinv[:, i] * (length * math.sin(qi) * gam * (epsl - h))
         for k in range(len(self.knees)):
             if modes.knee[k] > 0:
                 qdd = qdd + self.knee_acc[k]
@@ -334,7 +339,9 @@ def simulate(
     y = _initial_state(p, n, q0, qdot0)
     modes = _initial_modes(sys_, y)
     grid = np.arange(0.0, duration + 0.5 / sample_rate, 1.0 / sample_rate)
-    ts, ys, events = [], [], []
+    ts: list[np.ndarray] = []
+    ys: list[np.ndarray] = []
+    events: list[tuple] = []  # (t, kind, k, what): every switch, in order
     t, status, n_slides = 0.0, "completed", 0
     while t < duration:
         if len(events) > max_events:
@@ -381,12 +388,13 @@ def dominant_frequency(t, x) -> float:
 
 def summarize(res: SimulationResult, omega_n: float | None = None) -> dict:
     """Numbers a report needs: dominant frequency, amplitudes, knee hyperextension, switches."""
-    out = {"status": res.status, "t_end": res.t_end, "knee": res.knee, "switches": res.n_switches,
-           "slides": res.n_slides}
+    out: dict[str, Any] = {"status": res.status, "t_end": res.t_end, "knee": res.knee,
+                           "switches": res.n_switches, "slides": res.n_slides}
     if res.t.size >= 16:
         out["omega_dominant"] = dominant_frequency(res.t, res.q[0])
     half = res.t >= res.t[-1] / 2
-    out["amplitude_first_half"] = np.max(np.abs(res.q[:, ~half]), axis=1) if (~half).any() else np.max(np.abs(res.q), axis=1)
+    first = res.q[:, ~half] if (~half).any() else res.q
+    out["amplitude_first_half"] = np.max(np.abs(first), axis=1)
     out["amplitude_second_half"] = np.max(np.abs(res.q[:, half]), axis=1)
     if res.q.shape[0] == 4:
         x = knee_angles(res.q)
