@@ -38,13 +38,24 @@ def test_composite_passes_knots_with_their_slopes_and_continues_linearly():
     assert bezier.curve("composite", P, 1.5)[0] == pytest.approx(2.0 - 0.5)
 
 
-@pytest.mark.parametrize("kind", ["bezier", "composite"])
+def test_quintic_reproduces_a_quintic_and_its_derivatives_at_the_knots():
+    # a single quintic polynomial is represented exactly by its values, slopes and second
+    # derivatives at the knots (an independent check of the Bézier control points)
+    p = np.polynomial.Polynomial([0.3, -1.0, 2.0, 0.5, -3.0, 1.5])
+    k = np.array([0.0, 0.25, 0.6, 1.0])
+    P = bezier.composite_quintic(k, [p(k)], [p.deriv()(k)], [p.deriv(2)(k)])
+    for x in np.linspace(0, 1, 23):
+        assert bezier.curve("quintic", P, x)[0] == pytest.approx(p(x), abs=1e-12)
+    assert bezier.curve("quintic", P, 1.5)[0] == pytest.approx(p(1.0) + 0.5 * p.deriv()(1.0))
+
+
+@pytest.mark.parametrize("kind", ["bezier", "composite", "quintic"])
 def test_numpy_and_casadi_agree(kind):
-    P = (
-        np.array([[0.1, 0.5, -0.2, 0.3]])
-        if kind == "bezier"
-        else bezier.composite([0, 0.5, 1.0], [[0.1, 0.4, 0.0]], [[1.0, -1.0, 0.5]])
-    )
+    P = {
+        "bezier": np.array([[0.1, 0.5, -0.2, 0.3]]),
+        "composite": bezier.composite([0, 0.5, 1.0], [[0.1, 0.4, 0.0]], [[1.0, -1.0, 0.5]]),
+        "quintic": bezier.composite_quintic([0, 0.5, 1.0], [[0.1, 0.4, 0.0]], [[1.0, -1.0, 0.5]], [[2, -3, 1]]),
+    }[kind]
     s = ca.SX.sym("s")
     f = ca.Function("f", [s], [bezier.curve(kind, P, s)])
     for x in (-0.3, 0.0, 0.2, 0.5, 0.9, 1.0, 1.4):
@@ -56,3 +67,5 @@ def test_bad_curves_are_input_errors():
         bezier.composite([0.0, 0.0], [[1, 2]], [[0, 0]])
     with pytest.raises(InputError):
         bezier.fit(np.linspace(0, 1, 3), np.zeros(3), 5)
+    with pytest.raises(InputError):
+        bezier.composite_quintic([0.0, 1.0], [[1, 2]], [[0, 0]], [[0, 0, 0]])

@@ -30,6 +30,38 @@ def test_composite_constraints_pass_through_every_knot(ref50, model, phase_varia
         assert np.max(np.abs(out.ydot)) < 1e-9  # the knot velocities lie on the constraint surface
 
 
+def test_quintic_constraints_give_the_optimum_torques_at_every_knot(ref12, model):
+    # the quintic curves carry the second derivatives of the model's dynamics under the
+    # optimum's torques, so the exact law's torque at each knot is the optimum's: an
+    # independent route through the contact dynamics (mb.constrained_dynamics) to the same u
+    loop = ClosedLoop(ds.design_controller(ref12, model, representation="quintic"), model)
+    for q, v, u in zip(ref12.single.q, ref12.single.v, ref12.single.u):
+        out = loop.single(q, v, np.zeros(2))
+        assert np.max(np.abs(out.y)) < 1e-9
+        assert np.allclose(out.u, u[:4], atol=0.05)  # Baumgarte term on the knots' 1e-6 m drift
+    qdd, _ = mb.constrained_dynamics(model, ref12.single.q[4], ref12.single.v[4], ref12.single.u[4, :4], ["foot1"])
+    acc = ds.knot_accelerations(model, ref12.single.q[4:5], ref12.single.v[4:5], ref12.single.u[4:5])[0]
+    assert np.allclose(acc, np.asarray(qdd, float).ravel(), atol=1e-8)
+
+
+def test_landing_extension_continues_the_end_motion(ref12, model):
+    # past the planned touchdown the constraint keeps the optimum's end slope plus a ramp that
+    # lowers the swing foot by landing_descent per unit s (no abrupt stop of every joint,
+    # which slipped the stance foot on a 2 mm step down): C¹ at s = 1, and at s = 1.3 the
+    # change of slope moves the swing foot straight down (its Jacobian), the stance joints not
+    from gaitforge.control import bezier
+
+    d = ds.design_controller(ref12, model, landing_descent=0.1)
+    c = lambda s: bezier.curve(d.representation, d.alpha_single, s)  # noqa: E731
+    h = 1e-6
+    left, right = (c(1.0) - c(1 - h)) / h, (c(1 + h) - c(1.0)) / h
+    assert np.allclose(left, right, atol=1e-3)
+    extra = (c(1.3) - c(1.3 - h)) / h - left
+    assert np.allclose(extra[:2], 0.0, atol=1e-4)
+    J2 = np.asarray(mb.contact_jacobian(model, ref12.single.q[-1], ["foot2"]), float)[:, 5:7]
+    assert np.allclose(J2 @ extra[2:], [0.0, -0.1], atol=1e-4)
+
+
 def test_polynomial_fit_error_is_reported(ref50, model):
     d = ds.design_controller(ref50, model, representation="bezier", degree=8)
     assert 1e-3 < ds.fit_error(d, ref50, model) < 0.2

@@ -126,23 +126,64 @@ def _segment(P, k, s, n):
     return c[0] * b[0] + c[1] * b[1] + c[2] * b[2] + c[3] * b[3]
 
 
+def composite_quintic(knots, values, slopes, curvatures) -> np.ndarray:
+    """Pack a composite quintic Bézier curve: one quintic segment per knot interval, C², through
+    ``values`` (n, m+1) with first and second derivatives ``slopes``, ``curvatures`` (n, m+1) at
+    ``knots`` (m+1,) — the quintic Hermite segment; its control points are v_k, v_k + h m_k / 5,
+    v_k + 2 h m_k / 5 + h² c_k / 20, and symmetrically from the right end.
+
+    Returns the (1 + 3 n, m + 1) matrix [knots; values; slopes; curvatures] that :func:`curve`
+    reads with ``kind="quintic"``.
+    """
+    P = composite(knots, values, slopes)
+    c = np.atleast_2d(np.asarray(curvatures, float))
+    if c.shape != ((P.shape[0] - 1) // 2, P.shape[1]):
+        raise InputError("a composite quintic curve needs one curvature per value")
+    return np.vstack([P, c])
+
+
+def _segment5(P, k, s, n):
+    s0, s1 = P[0, k], P[0, k + 1]
+    h = s1 - s0
+    tau = (s - s0) / h
+    v0, v1 = P[1 : 1 + n, k], P[1 : 1 + n, k + 1]
+    m0, m1 = P[1 + n : 1 + 2 * n, k], P[1 + n : 1 + 2 * n, k + 1]
+    c0, c1 = P[1 + 2 * n :, k], P[1 + 2 * n :, k + 1]
+    c = (
+        v0,
+        v0 + h * m0 / 5,
+        v0 + 2 * h * m0 / 5 + h * h * c0 / 20,
+        v1 - 2 * h * m1 / 5 + h * h * c1 / 20,
+        v1 - h * m1 / 5,
+        v1,
+    )
+    b = _basis(tau, 5)
+    out = c[0] * b[0]
+    for j in range(1, 6):
+        out = out + c[j] * b[j]
+    return out
+
+
 def curve(kind: str, P, s):
-    """Evaluate a ``"bezier"`` (P = alpha) or ``"composite"`` (P from :func:`composite`) curve at
-    ``s``; both continue linearly outside their knot range. NumPy or CasADi ``s``."""
+    """Evaluate a ``"bezier"`` (P = alpha), ``"composite"`` (P from :func:`composite`) or
+    ``"quintic"`` (P from :func:`composite_quintic`) curve at ``s``; all continue linearly with
+    the end slope outside their knot range. NumPy or CasADi ``s``."""
     if kind == "bezier":
         return evaluate(P, s)
-    n = (P.shape[0] - 1) // 2
+    rows = 3 if kind == "quintic" else 2
+    seg = _segment5 if kind == "quintic" else _segment
+    n = (P.shape[0] - 1) // rows
     m = P.shape[1] - 1
     if isinstance(s, (ca.SX, ca.MX)):
         P = ca.DM(P) if isinstance(P, np.ndarray) else P
-        out = P[1 : 1 + n, 0] + P[1 + n :, 0] * (s - P[0, 0])
+        out = P[1 : 1 + n, 0] + P[1 + n : 1 + 2 * n, 0] * (s - P[0, 0])
         for k in range(m):
-            out = ca.if_else(s >= P[0, k], _segment(P, k, s, n), out)
-        return ca.if_else(s > P[0, m], P[1 : 1 + n, m] + P[1 + n :, m] * (s - P[0, m]), out)
+            out = ca.if_else(s >= P[0, k], seg(P, k, s, n), out)
+        return ca.if_else(s > P[0, m], P[1 : 1 + n, m] + P[1 + n : 1 + 2 * n, m] * (s - P[0, m]), out)
     s = float(s)
     if s < P[0, 0]:
-        return P[1 : 1 + n, 0] + P[1 + n :, 0] * (s - P[0, 0])
+        return P[1 : 1 + n, 0] + P[1 + n : 1 + 2 * n, 0] * (s - P[0, 0])
     if s > P[0, m]:
-        return P[1 : 1 + n, m] + P[1 + n :, m] * (s - P[0, m])
+        return P[1 : 1 + n, m] + P[1 + n : 1 + 2 * n, m] * (s - P[0, m])
     k = min(int(np.searchsorted(P[0], s, side="right")) - 1, m - 1)
-    return _segment(P, k, s, n)
+    return seg(P, k, s, n)

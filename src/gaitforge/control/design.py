@@ -39,7 +39,7 @@ from . import bezier
 from .reference import GaitReference
 
 PHASE_VARIABLES = ("hip_x", "stance_leg_angle")
-REPRESENTATIONS = ("composite", "bezier")
+REPRESENTATIONS = ("quintic", "composite", "bezier")
 LINEARISATIONS = ("exact", "feedforward")
 
 DEFAULT_SINGLE_OMEGA = 40.0
@@ -113,7 +113,7 @@ class ControllerDesign:
         if self.representation not in REPRESENTATIONS:
             raise InputError(f"representation must be one of {', '.join(REPRESENTATIONS)}, got {self.representation!r}")
         nu = len(self.actuated)
-        rows = nu if self.representation == "bezier" else 1 + 2 * nu
+        rows = {"bezier": nu, "composite": 1 + 2 * nu, "quintic": 1 + 3 * nu}[self.representation]
         if self.alpha_single.shape[0] != rows or self.ff_single.shape[0] != rows:
             raise InputError(f"controller: {nu} actuated coordinates but coefficients for {self.alpha_single.shape[0]}")
         if not self.theta_minus > self.theta_plus:
@@ -216,9 +216,9 @@ def design_controller(
         raise InputError(f"representation must be one of {', '.join(REPRESENTATIONS)}, got {representation!r}")
     nu = model.nu
     _check_ankles(ref, nu)
-    if representation == "composite":
+    if representation != "bezier":
         th0, th1, alpha, ff, alpha_d, ff_d = _fit_composite(
-            ref, model, phase_variable, degree, degree_double, samples, landing_descent, landing_speed, landing_start
+            ref, model, phase_variable, landing_descent, landing_speed, landing_start, representation == "quintic"
         )
     else:
         th0, th1, alpha, ff, alpha_d, ff_d = _fit_bezier(ref, model, phase_variable, degree, degree_double, samples)
@@ -269,15 +269,15 @@ LANDING_SPAN = 0.2
 
 
 def _landing_knot(model, q_end, idx, values, slopes, descent):
-    """Append a knot at s = 1 + LANDING_SPAN where the posture is held (zero slope) except for a
-    downward swing-foot velocity of ``descent`` (m per unit s) through the swing leg's joints.
+    """Append a knot at s = 1 + LANDING_SPAN where every joint keeps the optimum's end slope
+    and the swing leg's joints add a downward swing-foot velocity of ``descent`` (m per unit
+    s), ramped in over the span (C¹ at s = 1, the extension's value consistent with the ramp).
 
     The optimum's swing foot reaches the ground tangentially (it lands with almost no vertical
-    speed), so a slightly late or high foot would skim past the ground on the linear
-    continuation of the end motion (the stance knee keeps extending and lifts the hip). Holding
-    the posture makes the whole biped tip forward about its stance foot, which lowers the swing
-    foot in front of it, and the extra descent lowers it further. On the orbit (touchdown at
-    s = 1) nothing changes.
+    speed), so a slightly late or high foot would skim past the ground on the plain linear
+    continuation; the descent lowers it. An earlier form held the posture at the extra knot
+    (every slope to zero within 0.2 in s): the abrupt stop asked 175 N·m of the stance hip on a
+    2 mm step down and slipped the stance foot. On the orbit (touchdown at s = 1) nothing changes.
     """
     from .. import multibody as mb
 
@@ -286,8 +286,8 @@ def _landing_knot(model, q_end, idx, values, slopes, descent):
     swing = np.all(np.abs(J1) < 1e-12, axis=0)  # joints that move the swing foot only
     extra = np.zeros(len(idx))
     extra[swing] = np.linalg.pinv(J2[:, swing]) @ np.array([0.0, -descent])
-    m_end = extra  # the posture is held: the biped tips forward about the stance foot
-    v_end = values[:, -1] + LANDING_SPAN * 0.5 * (slopes[:, -1] + extra)
+    m_end = slopes[:, -1] + extra
+    v_end = values[:, -1] + LANDING_SPAN * (slopes[:, -1] + 0.5 * extra)
     return np.column_stack([values, v_end]), np.column_stack([slopes, m_end]), 1.0 + LANDING_SPAN
 
 
@@ -305,54 +305,113 @@ def _swing_lift(model, q, idx) -> np.ndarray:
     return g
 
 
-def _landing_shaping(model, q_end, idx, s, values, slopes, speed, start, s_rate_end):
-    """Add the bump ``g A w² (1 - w)``, ``w = (s - s_c) / (1 - s_c)``, to the knots' values and
-    slopes (``g`` from :func:`_swing_lift` at the touchdown posture, ``s_c`` the last knot at or
-    before ``start``). It is zero with zero slope at ``s_c`` (C¹ with the optimum before), zero
-    at ``s = 1`` (the optimum's touchdown posture) and has slope ``-A / (1 - s_c)`` there:
-    ``A = speed (1 - s_c) / ṡ`` gives the swing foot ``speed`` (m/s) more downward velocity at
-    the touchdown. A cubic in s, so the composite cubic curve represents it exactly; the foot
-    first rises by up to ``4 A / 27`` (more clearance), then lands faster."""
+def _landing_shaping(model, q_end, idx, s, values, slopes, curv, speed, start, s_rate_end):
+    """Add the bump ``g A w² (1 - w)``, ``w = (s - s_c) / (1 - s_c)``, to the knots' values,
+    slopes and second derivatives (``g`` from :func:`_swing_lift` at the touchdown posture,
+    ``s_c`` the last knot at or before ``start``). It is zero with zero slope at ``s_c`` (C¹
+    with the optimum before), zero at ``s = 1`` (the optimum's touchdown posture) and has slope
+    ``-A / (1 - s_c)`` there: ``A = speed (1 - s_c) / ṡ`` gives the swing foot ``speed`` (m/s)
+    more downward velocity at the touchdown. A cubic in s, so the composite curves represent it
+    exactly; the foot first rises by up to ``4 A / 27`` (more clearance), then lands faster."""
     k = int(np.searchsorted(s, start, side="right")) - 1
     sc = float(s[max(k, 0)])
     if speed <= 0 or sc >= 1.0:
-        return values, slopes
+        return values, slopes, curv
     A = speed * (1.0 - sc) / s_rate_end
     w = np.clip((s - sc) / (1.0 - sc), 0.0, None)
+    on = (w > 0).astype(float)
     bump, dbump = A * w**2 * (1 - w), A * (2 * w - 3 * w**2) / (1.0 - sc)
+    ddbump = on * A * (2 - 6 * w) / (1.0 - sc) ** 2
     g = _swing_lift(model, q_end, idx)
-    return values + np.outer(g, bump), slopes + np.outer(g, dbump)
+    return values + np.outer(g, bump), slopes + np.outer(g, dbump), curv + np.outer(g, ddbump)
 
 
-def _fit_composite(ref, model, kind, degree, degree_double, samples, landing_descent=0.1, landing_speed=0.0,
-                   landing_start=0.8):
+def knot_accelerations(model, q, v, u, contacts=("foot1",)) -> np.ndarray:
+    """Accelerations (m, nq) of the model at the knots ``q, v`` (m, nq) under the knots' torques
+    ``u`` (m, >= nu) with ``contacts`` held (Hardt et al., eq. 9–10: ``M q̈ + h = S u + Jᵀ f``,
+    ``J q̈ + J̇ v = 0``) — the dynamics the Hermite–Simpson collocation enforces at its knots."""
+    from .. import multibody as mb
+
+    out = []
+    S = np.asarray(model.actuation, float)
+    for qk, vk, uk in zip(q, v, u):
+        M = np.asarray(mb.mass_matrix(model, qk), float)
+        h = np.asarray(mb.bias_forces(model, qk, vk), float).ravel()
+        J = np.asarray(mb.contact_jacobian(model, qk, list(contacts)), float)
+        jdv = np.asarray(mb.contact_bias(model, qk, vk, list(contacts)), float).ravel()
+        k = J.shape[0]
+        K = np.block([[M, -J.T], [J, np.zeros((k, k))]])
+        rhs = np.r_[S @ uk[: S.shape[1]] - h, -jdv]
+        out.append(np.linalg.solve(K, rhs)[: model.nq])
+    return np.array(out)
+
+
+def _phase_acceleration(kind, q, v, a, model):
+    """d²θ/dt² at knots (m,) from the accelerations ``a`` (foot at the origin)."""
+    _, ix, iy = root_indices(model)
+    dx, dy, vx, vy, ax, ay = q[:, ix], q[:, iy], v[:, ix], v[:, iy], a[:, ix], a[:, iy]
+    if kind == "hip_x":
+        return ax
+    r2 = dx * dx + dy * dy
+    rate = (vx * dy - dx * vy) / r2
+    return (ax * dy - dx * ay) / r2 - 2 * rate * (dx * vx + dy * vy) / r2
+
+
+def _fit_composite(ref, model, kind, landing_descent=0.1, landing_speed=0.0, landing_start=0.8, quintic=True):
+    """Composite curves through the single-support knots: cubic (values and slopes, C¹) or
+    quintic (also the second derivatives the model's dynamics give at the knots under the
+    optimum's torques, C²). With the quintic curve the exact law's torque at every knot of the
+    optimum is the optimum's own torque (:func:`knot_accelerations`); with the cubic curve the
+    second derivative is the cubic's, which the dynamics do not follow."""
     idx = [model.coordinate_index(a) for a in model.actuated_names]
     nu, ph = model.nu, ref.single
     theta, rate = _phase_and_rate(kind, ph.q, ph.v, model)
     if np.any(np.diff(theta) <= 0) or np.any(rate <= 0):
         raise InputError(f"phase variable {kind} is not monotonic over the gait's single support")
     th0, th1 = float(theta[0]), float(theta[-1])
-    s = (theta - th0) / (th1 - th0)
-    values, slopes = ph.q[:, idx].T, (ph.v[:, idx] * ((th1 - th0) / rate)[:, None]).T
-    values, slopes = _landing_shaping(
-        model, ph.q[-1], idx, s, values, slopes, landing_speed, landing_start, float(rate[-1] / (th1 - th0))
+    span = th1 - th0
+    s, sdot = (theta - th0) / span, rate / span
+    values, slopes = ph.q[:, idx].T, (ph.v[:, idx] / sdot[:, None]).T
+    curv = np.zeros_like(values)
+    if quintic:
+        acc = knot_accelerations(model, ph.q, ph.v, ph.u)
+        sddot = _phase_acceleration(kind, ph.q, ph.v, acc, model) / span
+        curv = ((acc[:, idx] - slopes.T * sddot[:, None]) / (sdot**2)[:, None]).T
+    values, slopes, curv = _landing_shaping(
+        model, ph.q[-1], idx, s, values, slopes, curv, landing_speed, landing_start, float(sdot[-1])
     )
+    knots = s
     if landing_descent > 0:
         values, slopes, s_ext = _landing_knot(model, ph.q[-1], idx, values, slopes, landing_descent)
-        alpha = bezier.composite(np.append(s, s_ext), values, slopes)
-    else:
-        alpha = bezier.composite(s, values, slopes)
+        knots, curv = np.append(knots, s_ext), np.column_stack([curv, np.zeros(nu)])
     u = ph.u[:, :nu]
-    ff = bezier.composite(s, u.T, np.gradient(u, s, axis=0).T)
+    du = np.gradient(u, s, axis=0)
+    if quintic:
+        alpha = bezier.composite_quintic(knots, values, slopes, curv)
+        ff = bezier.composite_quintic(s, u.T, du.T, np.gradient(du, s, axis=0).T)
+    else:
+        alpha, ff = bezier.composite(knots, values, slopes), bezier.composite(s, u.T, du.T)
     alpha_d = ff_d = None
     if ref.double is not None:
-        d, T = ref.double, ref.double_support_time
-        sig = (d.t - d.t[0]) / T
-        base = list(root_indices(model))
-        alpha_d = bezier.composite(sig, d.q[:, base].T, (d.v[:, base] * T).T)
-        ud = d.u[:, :nu]
-        ff_d = bezier.composite(sig, ud.T, np.gradient(ud, sig, axis=0).T)
+        alpha_d, ff_d = _fit_double(ref, model, quintic)
     return th0, th1, alpha, ff, alpha_d, ff_d
+
+
+def _fit_double(ref, model, quintic):
+    """Composite curves of the base coordinates and torques over the normalised double-support
+    time (second derivatives: the dynamics' accelerations at the knots, both feet held)."""
+    nu, d, T = model.nu, ref.double, ref.double_support_time
+    sig = (d.t - d.t[0]) / T
+    base = list(root_indices(model))
+    ud = d.u[:, :nu]
+    dud = np.gradient(ud, sig, axis=0)
+    if not quintic:
+        return bezier.composite(sig, d.q[:, base].T, (d.v[:, base] * T).T), bezier.composite(sig, ud.T, dud.T)
+    acc = knot_accelerations(model, d.q, d.v, d.u, ("foot1", "foot2"))
+    return (
+        bezier.composite_quintic(sig, d.q[:, base].T, (d.v[:, base] * T).T, (acc[:, base] * T * T).T),
+        bezier.composite_quintic(sig, ud.T, dud.T, np.gradient(dud, sig, axis=0).T),
+    )
 
 
 def _fit_bezier(ref, model, kind, degree, degree_double, samples):

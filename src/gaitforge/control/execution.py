@@ -36,13 +36,22 @@ from .loop import ClosedLoop
 
 @dataclass(frozen=True)
 class Push:
-    """A horizontal impulse (N·s, + forward) on the torso's centre of mass, in single support of
-    step ``step`` (0-based) after ``phase`` x the planned single-support time (the kernel ends a
-    phase at a duration, not at a state)."""
+    """A horizontal impulse (N·s, + forward) on the torso's centre of mass in step ``step``
+    (0-based): in its single support (``support="single"``) after ``phase`` x the planned
+    single-support time, or in its double support (``"double"``) after ``phase`` x the planned
+    double-support time since heel strike, both feet held (the kernel ends a phase at a
+    duration, not at a state)."""
 
     impulse: float
     step: int
     phase: float = 0.5
+    support: str = "single"
+
+    def __post_init__(self):
+        if self.support not in ("single", "double"):
+            raise InputError(f"a push is in single or double support, got {self.support!r}")
+        if not 0.0 < self.phase < 1.0:
+            raise InputError(f"the push phase must be strictly between 0 and 1, got {self.phase}")
 
 
 @dataclass(frozen=True)
@@ -205,7 +214,7 @@ def _single_support(loop, q, v, anchor, ground, index, push, t0, opts, segs, fns
     phase = loop.single_phase(anchor, corr)
     control, fns = phase.control, phase
     stats, elapsed = dict(error=0.0, sat=0, count=0, clearance=np.inf, w=0.0), 0.0
-    if push is not None and push.step == index:
+    if push is not None and push.step == index and push.support == "single":
         res = simulate_phase(
             loop.plant,
             q,
@@ -239,8 +248,9 @@ def _single_support(loop, q, v, anchor, ground, index, push, t0, opts, segs, fns
     return res.q[-1], res.v[-1], elapsed + res.duration, stats
 
 
-def _double_support(loop, q, v, anchors, ground, index, t0, opts, segs, fns):
-    """Double support on the kernel for the planned time, or until the rear foot unloads.
+def _double_support(loop, q, v, anchors, ground, index, t0, opts, segs, fns, push=None):
+    """Double support on the kernel for the planned time, or until the rear foot unloads; a push
+    in this step's double support splits it in two (the impulse with both feet held).
 
     The kernel watches the front foot's friction cone; the rear foot's is checked here on the
     samples: a rear foot about to slip while it carries less than ``opts.release_load`` (N) is
@@ -248,21 +258,33 @@ def _double_support(loop, q, v, anchors, ground, index, t0, opts, segs, fns):
     leaves at 12 m/min, 8 N at mid double support), with more load it is a slip and a fall.
     """
     T = loop.design.double_support_time
-    control = loop.double_torque(anchors)
-    kernel = SimulationOptions(rtol=opts.rtol, atol=opts.atol, t_max=T, arm_distance=0.0, mu=None, method=opts.method)
-    res = simulate_phase(
-        loop.plant,
-        q,
-        v,
-        ("foot1", "foot2"),
-        control,
-        ground,
-        release=("foot1",),
-        duration=T,
-        options=kernel,
-        functions=fns,
+    cuts = [0.0, T]
+    if push is not None and push.step == index and push.support == "double":
+        cuts = [0.0, push.phase * T, T]
+    stats, elapsed, early = dict(error=0.0, w=0.0, sat=0, count=0), 0.0, False
+    for k in range(len(cuts) - 1):
+        if k > 0:
+            v = push_velocity_jump(loop.plant, q, v, push.impulse, held=("foot1", "foot2"))
+        q, v, dt, early = _double_piece(loop, q, v, anchors, ground, index, t0, opts, segs, fns, cuts[k], cuts[k + 1], stats)
+        elapsed += dt
+        if early:
+            break
+    return q, v, elapsed, stats, early
+
+
+def _double_piece(loop, q, v, anchors, ground, index, t0, opts, segs, fns, start, stop, stats):
+    """Double support from ``start`` to ``stop`` (s since heel strike); returns the end state,
+    its duration and whether the rear foot was released (``stats`` accumulates)."""
+    T = loop.design.double_support_time
+    control = loop.double_torque(anchors, start)
+    kernel = SimulationOptions(
+        rtol=opts.rtol, atol=opts.atol, t_max=stop - start, arm_distance=0.0, mu=None, method=opts.method
     )
-    outs = [loop.double(tk / T, qk, vk, anchors) for tk, qk, vk in zip(res.t, res.q, res.v)]
+    res = simulate_phase(
+        loop.plant, q, v, ("foot1", "foot2"), control, ground, release=("foot1",), duration=stop - start,
+        options=kernel, functions=fns,
+    )
+    outs = [loop.double((start + tk) / T, qk, vk, anchors) for tk, qk, vk in zip(res.t, res.q, res.v)]
     end, early = len(res.t), res.event == "release"
     for k, o in enumerate(outs):
         bad = [j for j in (0, 2) if abs(o.f[j]) > opts.friction * o.f[j + 1] + 1e-9]
@@ -272,18 +294,21 @@ def _double_support(loop, q, v, anchors, ground, index, t0, opts, segs, fns):
                 break
             raise _Fall(
                 f"foot{bad[-1] // 2 + 1} slipped (friction cone left) in double support of step {index + 1}",
-                t0 + res.t[k],
+                t0 + start + res.t[k],
             )
     err = np.array([np.max(np.abs(o.y)) for o in outs[:end]])
-    segs.append(Segment(index, "double", t0 + res.t[:end], res.q[:end], res.v[:end], res.u[:end], err))
+    segs.append(Segment(index, "double", t0 + start + res.t[:end], res.q[:end], res.v[:end], res.u[:end], err))
     if res.status != "ok" and end == len(res.t):
-        raise _Fall(_failure(res, "double support", index), t0 + res.t[-1])
+        raise _Fall(_failure(res, "double support", index), t0 + start + res.t[-1])
     cut = replace(res, t=res.t[:end], q=res.q[:end], v=res.v[:end], u=res.u[:end])
-    stats = dict(error=float(err.max()), w=_integral(cut), sat=sum(o.saturated for o in outs[:end]), count=end)
-    return res.q[end - 1], res.v[end - 1], cut.duration, stats, early
+    stats["error"] = max(stats["error"], float(err.max()))
+    stats["w"] += _integral(cut)
+    stats["sat"] += sum(o.saturated for o in outs[:end])
+    stats["count"] += end
+    return res.q[end - 1], res.v[end - 1], cut.duration, early
 
 
-def _transfer(loop, q, v, anchor, ground, index, t0, opts, segs, fns):
+def _transfer(loop, q, v, anchor, ground, index, t0, opts, segs, fns, push=None):
     """Heel strike, double support, liftoff with p2, leg swap: returns the next step's start."""
     plant, d = loop.plant, loop.design
     front = np.asarray(mb.contact_points(plant, q), float)[1]
@@ -296,7 +321,7 @@ def _transfer(loop, q, v, anchor, ground, index, t0, opts, segs, fns):
             info["early"] = True
         else:
             q, v, T, st, early = _double_support(
-                loop, q, v, np.concatenate([anchor, front]), ground, index, t0, opts, segs, fns
+                loop, q, v, np.concatenate([anchor, front]), ground, index, t0, opts, segs, fns, push
             )
             v = np.asarray(mb.impact_map(plant, q, v, ["foot1", "foot2"])[0], float).ravel()
             info.update(double_time=T, w=st["w"], base_error=st["error"], early=early, sat=st["sat"], count=st["count"])
@@ -363,7 +388,7 @@ def execute(
         for k in range(steps):
             qs, vs = q.copy(), v.copy()
             q, v, T1, st = _single_support(loop, q, v, anchor, ground, k, push, t, options, segs, fns[0])
-            q, v, front, info = _transfer(loop, q, v, anchor, ground, k, t + T1, options, segs, fns[1])
+            q, v, front, info = _transfer(loop, q, v, anchor, ground, k, t + T1, options, segs, fns[1], push)
             dur = T1 + info["double_time"]
             records.append(
                 StepRecord(

@@ -174,15 +174,16 @@ class ClosedLoop:
         """``control(t, q, v) -> u`` for the kernel in single support about the stance ``anchor``."""
         return self.single_phase(anchor, correction).control
 
-    def double_torque(self, anchors):
-        """``control(t, q, v) -> u`` for the kernel in double support (t since heel strike),
-        memoised on the last state (the kernel asks the right-hand side and its events there)."""
+    def double_torque(self, anchors, offset: float = 0.0):
+        """``control(t, q, v) -> u`` for the kernel in double support (``offset + t`` since heel
+        strike), memoised on the last state (the kernel asks the right-hand side and its events
+        there)."""
         T, memo = self.design.double_support_time, [None, None]
 
         def control(t, q, v):
             key = (t, q.tobytes(), v.tobytes())
             if memo[0] != key:
-                memo[:] = [key, self.double(t / T, q, v, anchors).u]
+                memo[:] = [key, self.double((offset + t) / T, q, v, anchors).u]
             return memo[1]
 
         return control
