@@ -23,6 +23,11 @@ from gaitforge.plotting.execution import figure_stride_convergence, figure_track
 
 ROOT = Path(__file__).resolve().parent
 DATA = ROOT.parent / "tests" / "control" / "data"
+SNAPSHOT = DATA / "closed_loop_snapshot.json"
+"""What the last run generated: the block of docs/closed_loop.md and the measured costs of its
+table, compared by tests/control/test_closed_loop_doc.py."""
+LABEL = {"12_fine": "12 m/min (mesh 45+18)", 12: "12", 50: "50"}
+GAITS = (12, "12_fine", 50)
 
 
 def row(name, m, lam, wall):
@@ -63,16 +68,20 @@ def design_facts(model) -> list[str]:
         )
     variants = [
         (50, dict(linearisation="feedforward"), "the feed-forward law"),
+        (50, dict(representation="quintic"), "quintic composite constraints"),
+        (50, dict(representation="quintic", landing_descent=0.0), "quintic constraints, no landing extension"),
+        (12, dict(representation="quintic"), "quintic composite constraints"),
+        ("12_fine", dict(representation="quintic"), "quintic composite constraints"),
         (50, dict(double_omega=40.0), "double-support ω = 40 rad/s"),
         (12, dict(double_omega=40.0), "double-support ω = 40 rad/s"),
         (12, dict(double_omega=10.0), "double-support ω = 10 rad/s"),
         (50, dict(single_omega=15.0), "single-support ω = 15 rad/s"),
-        (50, dict(blend_phase=0.0), "no transient correction (blend_phase = 0)"),
         (12, dict(blend_phase=0.0), "no transient correction (blend_phase = 0)"),
         (12, dict(blend_phase=0.3), "blend_phase = 0.3"),
     ]
     for speed, kw, label in variants:
         r = reference.load(DATA / f"gait{speed}.json")
+        speed = LABEL.get(speed, speed)
         loop = ClosedLoop(ds.design_controller(r, model, **kw), model)
         res = execute(loop, *reference_start(r), steps=20, record=False)
         m = measure(res, loop.design.planned)
@@ -85,8 +94,9 @@ def design_facts(model) -> list[str]:
                 else f", cost {100 * (m.cost_per_m_measured / m.cost_per_m_planned - 1):+.1f} %"
             )
         )
+    out += knot_torque_facts(model)
     out += landing_facts(model)
-    for speed in (50, 12):
+    for speed in (50,):
         r = reference.load(DATA / f"gait{speed}.json")
         loop = ClosedLoop(ds.design_controller(r, model), model)
         costs = {}
@@ -114,14 +124,14 @@ def design_facts(model) -> list[str]:
 
 
 def landing_facts(model) -> list[str]:
-    """The landing-speed shaping's trade-off: cost on flat ground against 3 mm steps and a 3 %
-    mass error (each walked with 10 recovery steps)."""
+    """The landing-speed shaping's cost on flat ground and whether it walks 3 mm steps and a 3 %
+    lighter plant (each with 10 recovery steps)."""
     from gaitforge.control.robustness import ground_step_survived, mass_error_survived
 
     out = []
     for speed in (50, 12):
         r = reference.load(DATA / f"gait{speed}.json")
-        for ls in (0.0, 0.05, 0.1):
+        for ls in (0.0, 0.1):
             loop = ClosedLoop(ds.design_controller(r, model, landing_speed=ls), model)
             q0, v0 = reference_start(r)
             res = execute(loop, q0, v0, steps=20, record=False)
@@ -130,7 +140,6 @@ def landing_facts(model) -> list[str]:
                 "3 mm down": ground_step_survived(loop, q0, v0, -0.003),
                 "3 mm up": ground_step_survived(loop, q0, v0, 0.003),
                 "3 % lighter": mass_error_survived(loop, q0, v0, -0.03),
-                "3 % heavier": mass_error_survived(loop, q0, v0, 0.03),
             }
             out.append(
                 f"* {speed} m/min, landing_speed {ls:g} m/s: {res.steps_completed} of 20 steps"
@@ -142,6 +151,27 @@ def landing_facts(model) -> list[str]:
                 + "; "
                 + ", ".join(f"{k} {'survived' if v else 'fell'}" for k, v in ok.items())
             )
+    return out
+
+
+def knot_torque_facts(model) -> list[str]:
+    """The exact law's torque at the optimum's own knots against the optimum's torque, for the
+    cubic and the quintic composite constraints, and the ∫u² of those knot torques."""
+    out = []
+    for key in (12, 50):
+        r = reference.load(DATA / f"gait{key}.json")
+        ph, parts = r.single, []
+        for rep in ("composite", "quintic"):
+            loop = ClosedLoop(ds.design_controller(r, model, representation=rep), model)
+            U = np.array([loop.single(q, v, np.zeros(2)).u for q, v in zip(ph.q, ph.v)])
+            dt = np.diff(ph.t)[:, None]
+            w = float(np.sum(dt * (U[:-1] ** 2 + U[:-1] * U[1:] + U[1:] ** 2) / 3))
+            err = np.max(np.abs(U - ph.u[:, :4]))
+            parts.append(f"{rep}: largest |u_law − u_opt| {err:.3g} N·m, ∫u² of the knot torques {w:.4g}")
+        out.append(
+            f"* {key} m/min, the exact law at the optimum's single-support knots (planned ∫u² "
+            f"{planned_u2_by_phase(r)['single'].sum():.4g} N²m²s): " + "; ".join(parts)
+        )
     return out
 
 
@@ -166,7 +196,71 @@ def breakdown(speed, res, ref) -> list[str]:
     return out
 
 
+def gait_facts(key, model, ref) -> list[str]:
+    """The optimum's mesh and collocation error (from its file) and its landing."""
+    import json
+
+    d = json.loads((DATA / f"gait{key}.json").read_text())
+    swing = ref.single
+    vy = mb.contact_velocities(model, swing.q[-1], swing.v[-1], ["foot2"])[1]
+    hmax = max(mb.contact_points(model, q)[1, 1] for q in swing.cubic()(np.linspace(0, swing.t[-1], 300)))
+    return [
+        f"* {LABEL[key]} m/min optimum: mesh {d['nodes'][0]}+{d['nodes'][1]} intervals, re-simulation error "
+        f"{d['resim_error']:.2g}, planned cost {d['cost_per_m']:.5g}; swing foot at most {1000 * hmax:.3g} mm high, "
+        f"vertical speed at heel strike {vy:.3g} m/s, heel-strike impulses (rear, front) "
+        + ", ".join(f"{x:.3g}" for x in mb.impact_map(model, swing.q[-1], swing.v[-1], ["foot1", "foot2"])[1][1::2])
+        + " N·s"
+    ]
+
+
+def stability_facts(key, loop, ref):
+    """Lines on the closed-loop multipliers and the multipliers (None if the settling run fell)."""
+    out = []
+    res = multipliers(loop, *reference_start(ref), settle=3)
+    if res is None:
+        return [f"* {LABEL[key]} m/min: the multipliers' settling run fell"], None
+    out.append(
+        f"* {LABEL[key]} m/min: multipliers |λ| = " + ", ".join(f"{abs(z):.3g}" for z in res[0])
+        + f" (rtol 1e-9, fixed-point residual {res[2]:.1e})"
+    )
+    if key == 50:
+        fine = multipliers(
+            loop, *reference_start(ref), settle=3, options=ExecutionOptions(rtol=1e-10, atol=1e-11, method="DOP853")
+        )
+        if fine is not None:
+            out.append(
+                f"* {LABEL[key]} m/min: the same at rtol 1e-10: |λ| = "
+                + ", ".join(f"{abs(z):.3g}" for z in fine[0][:4])
+                + " … (finite differences of a map with located events: the small multipliers move with the"
+                " tolerance, the largest stays well inside the unit circle)"
+            )
+    return out, res[0]
+
+
+def robustness_line(key, loop, ref) -> str:
+    mg = margins(loop, *reference_start(ref), recover=10, tol_push=0.25, tol_height=0.001, tol_mass=0.01)
+    return (
+        f"* {LABEL[key]} m/min robustness (bisection, recovered = 10 further steps, pushes in step 3, ground "
+        f"edge 0.25 step ahead of step 3's stance foot): push at mid single support forward "
+        f"{mg.push_forward:.3g} N·s, backward {mg.push_backward:.3g} N·s; at mid double support forward "
+        f"{mg.push_double_forward:.3g} N·s, backward {mg.push_double_backward:.3g} N·s; step down "
+        f"{mg.step_down * 1000:.3g} mm, step up {mg.step_up * 1000:.3g} mm; masses "
+        f"+{100 * mg.mass_heavier:.3g} % / -{100 * mg.mass_lighter:.3g} % (nan: not even zero passed)"
+    )
+
+
+def figures(key, loop, ref, res, model) -> None:
+    save_figure(figure_tracking_errors(res), ROOT / "img" / f"closed_loop_tracking_{key}.png", dpi=90)
+    if key == 50:
+        write_execution_gif(res, model, ROOT / "img" / f"closed_loop_walk_{key}.gif")
+        pushed = execute(loop, *reference_start(ref), steps=15, push=Push(-1.0, 2))
+        fig = figure_stride_convergence(pushed, push_step=3)
+        save_figure(fig, ROOT / "img" / f"closed_loop_push_{key}.png", dpi=90)
+
+
 def main(robust: bool) -> None:
+    import json
+
     model = five_link()
     lines = [
         "| gait | steps of 20 | cost/m planned | measured (Δ) | ∫uᵀu per step planned / measured | "
@@ -174,79 +268,46 @@ def main(robust: bool) -> None:
         "min swing clearance (m) | max abs(λ) | wall s |",
         "|" + "---|" * 11,
     ]
-    extra = []
-    for speed in (12, 50):
-        ref = reference.load(DATA / f"gait{speed}.json")
+    extra, runs = [], {}
+    for key in GAITS:
+        ref = reference.load(DATA / f"gait{key}.json")
         loop = ClosedLoop(ds.design_controller(ref, model), model)
         t0 = time.perf_counter()
         res = execute(loop, *reference_start(ref), steps=20)
         wall = time.perf_counter() - t0
+        m = measure(res, loop.design.planned)
+        runs[str(key)] = dict(steps_completed=m.steps_completed, cost_per_m_measured=m.cost_per_m_measured)
         lam = None
+        extra += gait_facts(key, model, ref)
         if not res.fell:
-            out = multipliers(loop, *reference_start(ref), settle=3)
-            lam = None if out is None else out[0]
-            extra.append(
-                f"* {speed} m/min: multipliers |λ| = "
-                + ", ".join(f"{abs(z):.3g}" for z in lam)
-                + f" (rtol 1e-9, fixed-point residual {out[2]:.1e})"
-            )
-            fine = multipliers(
-                loop, *reference_start(ref), settle=3, options=ExecutionOptions(rtol=1e-10, atol=1e-11, method="DOP853")
-            )
-            if fine is not None:
-                extra.append(
-                    f"* {speed} m/min: the same at rtol 1e-10: |λ| = "
-                    + ", ".join(f"{abs(z):.3g}" for z in fine[0][:4])
-                    + " … (finite differences of a map with located events: the small multipliers move with the"
-                    " tolerance, the largest stays well inside the unit circle)"
-                )
-            extra += breakdown(speed, res, ref)
-            save_figure(figure_tracking_errors(res), ROOT / "img" / f"closed_loop_tracking_{speed}.png", dpi=90)
-            write_execution_gif(res, model, ROOT / "img" / f"closed_loop_walk_{speed}.gif")
-            pushed = execute(loop, *reference_start(ref), steps=15, push=Push(-1.0, 2))
-            save_figure(
-                figure_stride_convergence(pushed, push_step=3), ROOT / "img" / f"closed_loop_push_{speed}.png", dpi=90
-            )
+            st, lam = stability_facts(key, loop, ref)
+            extra += st + breakdown(LABEL[key], res, ref)
+            if key != "12_fine":
+                figures(key, loop, ref, res, model)
             if robust:
-                mg = margins(loop, *reference_start(ref), recover=10, tol_push=0.25, tol_height=0.001, tol_mass=0.01)
-                extra.append(
-                    f"* {speed} m/min robustness (bisection, recovered within 10 steps, push at mid single "
-                    f"support of step 3, ground edge 0.25 step ahead of step 3's stance foot): push forward "
-                    f"{mg.push_forward:.3g} N·s, backward {mg.push_backward:.3g} N·s; step down "
-                    f"{mg.step_down * 1000:.3g} mm, step up {mg.step_up * 1000:.3g} mm; masses "
-                    f"+{100 * mg.mass_heavier:.3g} % / -{100 * mg.mass_lighter:.3g} %"
-                )
+                extra.append(robustness_line(key, loop, ref))
         else:
-            extra.append(
-                f"* {speed} m/min: fell in step {res.steps_completed + 1}: {res.fall_reason}; "
-                + "; ".join(
-                    f"step {s.index + 1}: rear heel-strike impulse {s.rear_impulse:.3g} N·s, "
-                    f"early liftoff {s.early_liftoff}, max error {s.max_tracking_error:.3g} rad"
-                    for s in res.steps
-                )
-            )
-        lines.append(row(f"{speed} m/min", measure(res, loop.design.planned), lam, wall))
-        swing = ref.single
-        vy = mb.contact_velocities(model, swing.q[-1], swing.v[-1], ["foot2"])[1]
-        hmax = max(mb.contact_points(model, q)[1, 1] for q in swing.cubic()(np.linspace(0, swing.t[-1], 300)))
-        extra.append(
-            f"* {speed} m/min optimum: swing foot at most {1000 * hmax:.3g} mm high, vertical speed at "
-            f"heel strike {vy:.3g} m/s, heel-strike impulses (rear, front) "
-            + ", ".join(f"{x:.3g}" for x in mb.impact_map(model, swing.q[-1], swing.v[-1], ["foot1", "foot2"])[1][1::2])
-            + " N·s"
-        )
+            extra.append(f"* {LABEL[key]} m/min: fell in step {res.steps_completed + 1}: {res.fall_reason}")
+        lines.append(row(f"{LABEL[key]} m/min", m, lam, wall))
     extra += design_facts(model)
     block = "\n".join(lines + [""] + extra)
     doc = ROOT / "closed_loop.md"
-    text = doc.read_text()
-    new = re.sub(
-        r"(<!-- generated:start -->\n).*?(\n<!-- generated:end -->)",
-        lambda m: m.group(1) + block + m.group(2),
-        text,
-        flags=re.S,
-    )
-    write_text(doc, new)
+    write_text(doc, splice(doc.read_text(), block))
+    write_text(SNAPSHOT, json.dumps(dict(block=block, runs=runs), indent=1, ensure_ascii=False) + "\n")
     print(block)
+
+
+BLOCK = re.compile(r"(<!-- generated:start -->\n)(.*?)(\n<!-- generated:end -->)", flags=re.S)
+
+
+def generated_block(text: str) -> str:
+    """The generated block of docs/closed_loop.md's ``text``."""
+    m = BLOCK.search(text)
+    return "" if m is None else m.group(2)
+
+
+def splice(text: str, block: str) -> str:
+    return BLOCK.sub(lambda m: m.group(1) + block + m.group(3), text)
 
 
 if __name__ == "__main__":

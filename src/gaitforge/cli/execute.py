@@ -33,7 +33,8 @@ def _render(d):
     if "robustness" in d:
         r = d["robustness"]
         lines.append(
-            f"  robustness: push +{f(r['push_forward'])} / -{f(r['push_backward'])} N s, step down "
+            f"  robustness: push +{f(r['push_forward'])} / -{f(r['push_backward'])} N s (double support "
+            f"+{f(r['push_double_forward'])} / -{f(r['push_double_backward'])}), step down "
             f"{f(r['step_down'])} m, up {f(r['step_up'])} m, mass +{f(r['mass_heavier'], '{:.0%}')} / "
             f"-{f(r['mass_lighter'], '{:.0%}')}"
         )
@@ -49,7 +50,7 @@ def payload(res, meas, lam, steps) -> dict:
 
 def cmd_execute(args) -> int:
     from ..control import export
-    from ..control.trial import load_any, model_named, parse_at, run
+    from ..control.trial import load_any, model_named, parse_at, parse_push, run
 
     outputs = [
         (args.animation, ".gif"),
@@ -62,7 +63,7 @@ def cmd_execute(args) -> int:
             check_output_path(path)
     if args.steps < 1:
         raise InputError(f"--steps must be at least 1, got {args.steps}")
-    push = parse_at(args.push, "--push") if args.push else None
+    push = parse_push(args.push) if args.push else None
     ground = parse_at(args.ground_step, "--ground-step") if args.ground_step else None
     loaded = load_any(args.gait, model_named(args.model) if args.model else None)
     if args.export_table:
@@ -110,7 +111,10 @@ def add_execute_flags(p, with_gait=True) -> None:
         )
     p.add_argument("--steps", type=int, default=20, help="steps to walk (default 20)")
     p.add_argument(
-        "--push", metavar="N_S@STEP", help="horizontal push on the torso (N s) at mid-single-support of STEP"
+        "--push",
+        metavar="N_S@STEP[:PHASE]",
+        help="horizontal push on the torso (N s, + forward) in STEP; PHASE: fraction of single support "
+        "(default 0.5) or dFRACTION of double support (e.g. -1@3:d0.5)",
     )
     p.add_argument("--ground-step", metavar="M@STEP", help="ground height change (m, + up) ahead of STEP's stance foot")
     p.add_argument(

@@ -1,7 +1,8 @@
 """Robustness margins of a closed-loop gait, each found by bisection on a pass/fail test.
 
 * push: the largest horizontal impulse on the torso's centre of mass (N·s, forward; and
-  backward) at a given step and phase after which the biped still completes ``recover`` steps;
+  backward) at a given step and phase of single support after which the biped still completes
+  ``recover`` steps; the same in the middle of that step's double support (both feet held);
 * ground step: the largest step down and step up of the ground (m), its edge a fraction
   ``edge`` of the planned step length ahead of the stance foot of a given step, walked over with
   ``recover`` steps after it;
@@ -43,6 +44,8 @@ def bisect(passes, hi: float, tol: float, lo: float = 0.0, grow: int = 4) -> flo
 class Margins:
     push_forward: float
     push_backward: float
+    push_double_forward: float
+    push_double_backward: float
     step_down: float
     step_up: float
     mass_heavier: float
@@ -55,9 +58,12 @@ class Margins:
         return asdict(self)
 
 
-def push_survived(loop, q0, v0, impulse, step=2, phase=0.5, recover=10, options=ExecutionOptions()) -> bool:
+def push_survived(
+    loop, q0, v0, impulse, step=2, phase=0.5, recover=10, options=ExecutionOptions(), support="single"
+) -> bool:
     res = execute(
-        loop, q0, v0, steps=step + 1 + recover, push=Push(impulse, step, phase), options=options, record=False
+        loop, q0, v0, steps=step + 1 + recover, push=Push(impulse, step, phase, support), options=options,
+        record=False,
     )
     return not res.fell
 
@@ -96,12 +102,16 @@ def margins(
     options=ExecutionOptions(),
 ) -> Margins:
     """All margins (bisection tolerances: push N·s, height m, mass fraction)."""
-    p = lambda s: lambda x: push_survived(loop, q0, v0, s * x, step, phase, recover, options)  # noqa: E731
+    p = lambda s, sup="single", ph=phase: lambda x: push_survived(  # noqa: E731
+        loop, q0, v0, s * x, step, ph, recover, options, sup
+    )
     g = lambda s: lambda x: ground_step_survived(loop, q0, v0, s * x, step, edge, recover, options)  # noqa: E731
     m = lambda s: lambda x: mass_error_survived(loop, q0, v0, s * x, recover, options)  # noqa: E731
     return Margins(
         bisect(p(1), 5.0, tol_push),
         bisect(p(-1), 5.0, tol_push),
+        bisect(p(1, "double", 0.5), 5.0, tol_push),
+        bisect(p(-1, "double", 0.5), 5.0, tol_push),
         bisect(g(-1), 0.01, tol_height),
         bisect(g(1), 0.01, tol_height),
         bisect(m(1), 0.05, tol_mass, grow=3),

@@ -69,6 +69,22 @@ def parse_at(text: str, what: str, cast=float) -> tuple[float, int]:
     return v, k
 
 
+def parse_push(text: str) -> tuple[float, int, float, str]:
+    """``N_S@STEP[:PHASE]``: impulse (N·s), step (from 1), phase and support. PHASE is a
+    fraction of the planned single-support time (``0.3``; default 0.5) or, prefixed by ``d``,
+    of the planned double-support time (``d0.5``: mid double support, both feet held)."""
+    head, _, phase = text.partition(":")
+    impulse, step = parse_at(head, "--push")
+    support = "double" if phase.startswith("d") else "single"
+    try:
+        frac = float(phase[1:] if support == "double" else phase) if phase else 0.5
+    except ValueError:
+        raise InputError(f"--push expects N_S@STEP[:PHASE] (PHASE 0.3 or d0.5), got {text!r}") from None
+    if not 0.0 < frac < 1.0:
+        raise InputError(f"--push: the phase must be strictly between 0 and 1, got {text!r}")
+    return impulse, step, frac, support
+
+
 def run(
     loaded: Loaded,
     steps=20,
@@ -78,7 +94,8 @@ def run(
     with_multipliers=True,
     options=ExecutionOptions(),
 ) -> tuple[ExecutionResult, Measures, np.ndarray | None]:
-    """Execute and measure; ``push`` = (N·s, step from 1), ``ground_step`` = (m, step from 1)."""
+    """Execute and measure; ``push`` = (N·s, step from 1[, phase, support]) as
+    :func:`parse_push` returns, ``ground_step`` = (m, step from 1)."""
     from ..hybrid.simulate import Ground
 
     plant = scaled_masses(loaded.model, 1.0 + mass_error) if mass_error else None
@@ -93,7 +110,7 @@ def run(
             raise InputError(f"--ground-step: the biped fell before step {k} on flat ground")
         x0 = 0.0 if flat is None else float(flat.final_anchor[0])
         ground = Ground(steps=((x0 + 0.25 * loaded.design.planned.get("step_length", 0.1), h),))
-    p = None if push is None else Push(push[0], push[1] - 1, 0.5)
+    p = None if push is None else Push(push[0], push[1] - 1, *push[2:])
     res = execute(loop, loaded.q0, loaded.v0, steps=steps, ground=ground, push=p, options=options)
     lam = None
     if with_multipliers and not res.fell:
