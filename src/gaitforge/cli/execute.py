@@ -156,10 +156,11 @@ def run_after_walk(sol, args) -> int:
     res, meas, lam = run(loaded, args.execute)
     d = payload(res, meas, lam, args.execute)
     emit(d, args.json, _render)
-    if res.fell or (lam is not None and np.max(np.abs(lam)) >= 1):
+    worst = None if lam is None else float(np.max(np.abs(lam)))
+    if res.fell or (worst is not None and worst >= 1):
         print(
             f"gaitforge walk: error: closed-loop execution failed after {res.steps_completed} steps"
-            + (f": {res.fall_reason}" if res.fell else f" (max |lambda| = {np.max(np.abs(lam)):.3f})"),
+            + (f": {res.fall_reason}" if res.fell else f" (max |lambda| = {worst:.3f})"),
             file=sys.stderr,
         )
         return 1

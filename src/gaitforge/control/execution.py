@@ -265,7 +265,9 @@ def _double_support(loop, q, v, anchors, ground, index, t0, opts, segs, fns, pus
     for k in range(len(cuts) - 1):
         if k > 0:
             v = push_velocity_jump(loop.plant, q, v, push.impulse, held=("foot1", "foot2"))
-        q, v, dt, early = _double_piece(loop, q, v, anchors, ground, index, t0, opts, segs, fns, cuts[k], cuts[k + 1], stats)
+        q, v, dt, early = _double_piece(
+            loop, q, v, anchors, ground, index, t0, opts, segs, fns, cuts[k], cuts[k + 1], stats
+        )
         elapsed += dt
         if early:
             break
@@ -383,7 +385,9 @@ def execute(
         raise InputError(f"steps must be at least 1, got {steps}")
     q, v, anchor = _start(loop.plant, q0, v0, anchor)
     fns = loop.kernel_functions
-    records, segs, t = [], [], 0.0
+    records: list[StepRecord] = []
+    segs: list[Segment] = []
+    t = 0.0
     try:
         for k in range(steps):
             qs, vs = q.copy(), v.copy()

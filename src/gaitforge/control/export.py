@@ -89,8 +89,8 @@ def time_table_text(ref: GaitReference, model, rate: float) -> str:
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(columns(model))
     for name, t, q, v, u, f in sample(ref, model, rate):
-        for k in range(len(t)):
-            w.writerow([repr(float(t[k])), name, *map(repr, map(float, np.r_[q[k], v[k], u[k], f[k]]))])
+        for i in range(len(t)):
+            w.writerow([repr(float(t[i])), name, *map(repr, map(float, np.r_[q[i], v[i], u[i], f[i]]))])
     return buf.getvalue()
 
 
@@ -168,14 +168,15 @@ def controller_from_dict(d: dict) -> tuple[ControllerDesign, np.ndarray | None, 
         raise InputError('not a gaitforge controller file (no "format": "gaitforge-controller")')
     try:
         arr = lambda k: None if d[k] is None else np.asarray(d[k], float)  # noqa: E731
+        need = lambda k: np.asarray(d[k], float)  # noqa: E731
         design = ControllerDesign(
             model_name=str(d["model_name"]),
             actuated=tuple(d["actuated"]),
             phase_variable=d["phase_variable"],
             theta_plus=float(d["theta_plus"]),
             theta_minus=float(d["theta_minus"]),
-            alpha_single=arr("alpha_single"),
-            ff_single=arr("ff_single"),
+            alpha_single=need("alpha_single"),
+            ff_single=need("ff_single"),
             alpha_double=arr("alpha_double"),
             ff_double=arr("ff_double"),
             double_support_time=float(d["double_support_time"]),

@@ -149,10 +149,9 @@ def double_support_function(
     bdot = ca.vertcat(v[ia], v[ix], v[iy])
     y, ydot = b - r, bdot - rdot
     a0, B, f0, F, pts = _affine_contact_dynamics(model, (rear, front), q, v, anchors)
-    C = np.zeros((3, nq))
-    C[0, ia], C[1, ix], C[2, iy] = 1.0, 1.0, 1.0
-    C = ca.DM(C)
-    CB = ca.mtimes(C, B)
+    rows = np.zeros((3, nq))
+    rows[0, ia], rows[1, ix], rows[2, iy] = 1.0, 1.0, 1.0
+    CB = ca.mtimes(ca.DM(rows), B)
     uff = bezier.curve(kind, ff, sig)
     u = uff + ca.mtimes(CB.T, ca.solve(ca.mtimes(CB, CB.T), -kp * y - kd * ydot))
     null = _null_vector(CB) if nu == 4 else ca.DM.zeros(nu)
@@ -181,12 +180,12 @@ def friction_shift(f_base, f_null, mu: float) -> float:
     ``f_base + z f_null`` (x, y per foot) inside the cone |f_t| <= mu f_n, closest to z = 0;
     if no z does, the z that maximises the smallest margin (a one-dimensional linear program).
     """
-    a, b = [], []
+    rows_a, rows_b = [], []
     for i in range(0, len(f_base), 2):
         for sgn in (1.0, -1.0):
-            a.append(mu * f_base[i + 1] - sgn * f_base[i])
-            b.append(mu * f_null[i + 1] - sgn * f_null[i])
-    a, b = np.array(a), np.array(b)
+            rows_a.append(mu * f_base[i + 1] - sgn * f_base[i])
+            rows_b.append(mu * f_null[i + 1] - sgn * f_null[i])
+    a, b = np.array(rows_a), np.array(rows_b)
     lo = max([-ai / bi for ai, bi in zip(a, b) if bi > 0], default=-np.inf)
     hi = min([-ai / bi for ai, bi in zip(a, b) if bi < 0], default=np.inf)
     if np.all(a[b == 0] >= 0) and lo <= hi:

@@ -10,6 +10,7 @@ the plant's accelerations and contact forces, the output errors and the contact 
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -62,8 +63,9 @@ class ClosedLoop:
     """The design's laws bound to numbers, on ``model`` (controller) and ``plant`` (simulated)."""
 
     design: ControllerDesign
-    model: object
-    plant: object = None
+    model: Any
+    """The controller's multibody model (:class:`gaitforge.multibody.Model`)."""
+    plant: Any = None
     friction_margin: float = 0.95
     """The double-support torque distribution keeps |f_t| <= margin x friction x f_n."""
     _ss: ca.Function = field(init=False, repr=False)

@@ -72,7 +72,7 @@ def ground_step_survived(loop, q0, v0, height, step=2, edge=0.25, recover=10, op
     """Walk ``step`` steps, then the ground changes by ``height`` at ``edge`` x the planned step
     length ahead of that step's stance foot (found by a first flat run)."""
     flat = execute(loop, q0, v0, steps=step, options=options, record=False)
-    if flat.fell:
+    if flat.fell or flat.final_anchor is None:
         return False
     x_edge = float(flat.final_anchor[0] + edge * loop.design.planned.get("step_length", 0.1))
     res = execute(

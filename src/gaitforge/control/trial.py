@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -22,7 +23,8 @@ def model_named(name: str):
 
     if name not in MODELS:
         raise InputError(f"unknown model {name!r} (known: {', '.join(MODELS)})")
-    return MODELS[name]()
+    factory: Any = MODELS[name]
+    return factory()
 
 
 @dataclass(frozen=True)
@@ -49,7 +51,7 @@ def load_any(path, model=None) -> Loaded:
         raise InputError(f"{path} is not JSON: {exc.msg} at line {exc.lineno}") from None
     if isinstance(d, dict) and d.get("format") == export.FORMAT:
         design, q0, v0 = export.controller_from_dict(d)
-        if q0 is None:
+        if q0 is None or v0 is None:
             raise InputError(f"controller file {path} has no start state")
         return Loaded(design, None, q0, v0, model or model_named(design.model_name))
     model = model or model_named("five_link")
@@ -108,7 +110,7 @@ def run(
         flat = execute(loop, loaded.q0, loaded.v0, steps=k - 1, options=options, record=False) if k > 1 else None
         if flat is not None and flat.fell:
             raise InputError(f"--ground-step: the biped fell before step {k} on flat ground")
-        x0 = 0.0 if flat is None else float(flat.final_anchor[0])
+        x0 = 0.0 if flat is None or flat.final_anchor is None else float(flat.final_anchor[0])
         ground = Ground(steps=((x0 + 0.25 * loaded.design.planned.get("step_length", 0.1), h),))
     p = None if push is None else Push(push[0], push[1] - 1, *push[2:])
     res = execute(loop, loaded.q0, loaded.v0, steps=steps, ground=ground, push=p, options=options)

@@ -40,13 +40,13 @@ def figure_tracking_errors(result) -> Figure:
 def figure_stride_convergence(result, reference_state=None, push_step: int | None = None) -> Figure:
     """Distance of each step's start state (relative to its stance foot) from ``reference_state``
     (default: the last step's), log scale: the stride map converging after a push."""
-    starts = []
+    rows = []
     for s in result.steps:
         q = s.start_q.copy()
         q[1] -= s.anchor[0]
         q[2] -= s.anchor[1]
-        starts.append(np.r_[q, s.start_v])
-    starts = np.array(starts)
+        rows.append(np.r_[q, s.start_v])
+    starts = np.array(rows)
     ref = starts[-1] if reference_state is None else np.asarray(reference_state)
     dist = np.linalg.norm(starts - ref, axis=1)
     fig = Figure(figsize=(6, 3.6))
