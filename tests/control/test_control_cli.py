@@ -16,6 +16,8 @@ DATA = Path(__file__).parent / "data"
         (["execute", "/nonexistent/g.json"], "cannot read"),
         (["execute", str(DATA / "gait50.json"), "--push", "abc"], "--push"),
         (["execute", str(DATA / "gait50.json"), "--steps", "0"], "--steps"),
+        (["execute", str(DATA / "gait50.json"), "--push=-1@3:d1.5"], "--push"),
+        (["execute", str(DATA / "gait50.json"), "--push=-1@3:dx"], "--push"),
         (["execute", str(DATA / "gait50.json"), "--animation", "/proc/nope/a.gif"], "cannot write"),
     ],
 )
@@ -23,6 +25,14 @@ def test_bad_input_is_one_line_exit_2(argv, fragment, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and fragment in err[0]
+
+
+def test_push_syntax():
+    from gaitforge.control.trial import parse_push
+
+    assert parse_push("-1@3") == (-1.0, 3, 0.5, "single")
+    assert parse_push("0.5@2:0.3") == (0.5, 2, 0.3, "single")
+    assert parse_push("-1@4:d0.25") == (-1.0, 4, 0.25, "double")
 
 
 def test_a_falling_gait_exits_1_and_says_why(tmp_path, capsys):

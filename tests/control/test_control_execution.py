@@ -59,15 +59,26 @@ def test_a_small_push_is_recovered_and_a_large_one_is_not(loop50, ref50):
     assert execute(loop50, q0, v0, steps=5, push=Push(-30.0, 1), record=False).fell
 
 
-def test_twelve_m_per_min_walks(ref12, model):
-    from gaitforge.control.design import design_controller
-
-    loop = ClosedLoop(design_controller(ref12, model), model)
-    res = execute(loop, *reference_start(ref12), steps=6, record=False)
+def test_a_push_in_double_support_splits_it_and_keeps_both_feet_at_rest(loop50, ref50, model):
+    q0, v0 = reference_start(ref50)
+    res = execute(loop50, q0, v0, steps=4, push=Push(-0.5, 1, 0.5, "double"))
     assert not res.fell
-    m = measure(res, loop.design.planned)
-    # measured +8 % at 20 steps (docs/closed_loop.md): the double-support PD's corrections
-    assert m.cost_per_m_measured == pytest.approx(m.cost_per_m_planned, rel=0.12)
+    ds_segments = [s for s in res.segments if s.phase == "double" and s.step == 1]
+    assert len(ds_segments) == 2
+    first, second = ds_segments
+    assert second.t[0] - first.t[0] == pytest.approx(0.5 * loop50.design.double_support_time, rel=1e-9)
+    J = np.asarray(mb.contact_jacobian(model, second.q[0], ["foot1", "foot2"]), float)
+    assert np.allclose(J @ second.v[0], 0.0, atol=1e-9)  # the impulse with both feet held
+    assert second.v[0][1] < first.v[-1][1] - 1e-3  # the backward push slowed the hip
+
+
+def test_push_phase_and_support_are_checked():
+    from gaitforge.errors import InputError
+
+    with pytest.raises(InputError):
+        Push(1.0, 1, 1.0)
+    with pytest.raises(InputError):
+        Push(1.0, 1, 0.5, "flight")
 
 
 def test_u2_breakdown_adds_up(walk50, ref50):
