@@ -18,7 +18,7 @@ from gaitforge.control.loop import ClosedLoop
 from gaitforge.control.measures import integral_u2_by_phase, measure, multipliers, planned_u2_by_phase
 from gaitforge.control.robustness import margins
 from gaitforge.io import save_figure, write_text
-from gaitforge.models import five_link
+from gaitforge.models import compass_gait, five_link
 from gaitforge.plotting.execution import figure_stride_convergence, figure_tracking_errors, write_execution_gif
 
 ROOT = Path(__file__).resolve().parent
@@ -26,8 +26,12 @@ DATA = ROOT.parent / "tests" / "control" / "data"
 SNAPSHOT = DATA / "closed_loop_snapshot.json"
 """What the last run generated: the block of docs/closed_loop.md and the measured costs of its
 table, compared by tests/control/test_closed_loop_doc.py."""
-LABEL = {"12_fine": "12 m/min (mesh 45+18)", 12: "12", 50: "50"}
-GAITS = (12, "12_fine", 50)
+LABEL = {"12_fine": "12 m/min (mesh 45+18)", 12: "12", 50: "50", "_compass12": "compass gait 12"}
+GAITS = (12, "12_fine", 50, "_compass12")
+
+
+def model_for(key):
+    return compass_gait() if key == "_compass12" else five_link()
 
 
 def row(name, m, lam, wall):
@@ -95,6 +99,7 @@ def design_facts(model) -> list[str]:
             )
         )
     out += knot_torque_facts(model)
+    out += push_facts(model)
     out += landing_facts(model)
     for speed in (50,):
         r = reference.load(DATA / f"gait{speed}.json")
@@ -154,31 +159,47 @@ def landing_facts(model) -> list[str]:
     return out
 
 
+def push_facts(model) -> list[str]:
+    """Pushes at mid single support of step 3 recovered (5 more steps) by the cubic and the quintic
+    composite constraints: why the default keeps the cubic curves with double support."""
+    out = []
+    for key in (50, 12):
+        r = reference.load(DATA / f"gait{key}.json")
+        for rep in ("composite", "quintic"):
+            loop = ClosedLoop(ds.design_controller(r, model, representation=rep), model)
+            ok = [
+                f"{imp:+g} N·s {'recovered' if not execute(loop, *reference_start(r), steps=8, push=Push(imp, 2), record=False).fell else 'fell'}"  # noqa: E501
+                for imp in (-2.0, -1.0, -0.5, 0.5, 1.0)
+            ]
+            out.append(f"* {key} m/min, {rep} constraints, pushes at mid single support of step 3: " + ", ".join(ok))
+    return out
+
+
 def knot_torque_facts(model) -> list[str]:
     """The exact law's torque at the optimum's own knots against the optimum's torque, for the
     cubic and the quintic composite constraints, and the ∫u² of those knot torques."""
     out = []
-    for key in (12, 50):
-        r = reference.load(DATA / f"gait{key}.json")
+    for key in (12, 50, "_compass12"):
+        r, model = reference.load(DATA / f"gait{key}.json"), model_for(key)
         ph, parts = r.single, []
         for rep in ("composite", "quintic"):
             loop = ClosedLoop(ds.design_controller(r, model, representation=rep), model)
             U = np.array([loop.single(q, v, np.zeros(2)).u for q, v in zip(ph.q, ph.v)])
             dt = np.diff(ph.t)[:, None]
             w = float(np.sum(dt * (U[:-1] ** 2 + U[:-1] * U[1:] + U[1:] ** 2) / 3))
-            err = np.max(np.abs(U - ph.u[:, :4]))
+            err = np.max(np.abs(U - ph.u[:, : model.nu]))
             parts.append(f"{rep}: largest |u_law − u_opt| {err:.3g} N·m, ∫u² of the knot torques {w:.4g}")
         out.append(
-            f"* {key} m/min, the exact law at the optimum's single-support knots (planned ∫u² "
+            f"* {LABEL.get(key, key)} m/min, the exact law at the optimum's single-support knots (planned ∫u² "
             f"{planned_u2_by_phase(r)['single'].sum():.4g} N²m²s): " + "; ".join(parts)
         )
     return out
 
 
-def breakdown(speed, res, ref) -> list[str]:
+def breakdown(speed, res, ref, model) -> list[str]:
     """Where the closed loop's ∫uᵀu goes: per phase and actuator, steady steps against the optimum."""
     got, plan = integral_u2_by_phase(res), planned_u2_by_phase(ref)
-    names = five_link().actuated_names
+    names = model.actuated_names
     out = []
     for ph in ("single", "double"):
         if ph in got and ph in plan:
@@ -203,11 +224,16 @@ def gait_facts(key, model, ref) -> list[str]:
     d = json.loads((DATA / f"gait{key}.json").read_text())
     swing = ref.single
     vy = mb.contact_velocities(model, swing.q[-1], swing.v[-1], ["foot2"])[1]
+    head = (
+        f"* {LABEL[key]} m/min optimum ({d.get('sequence', 'paper')}): mesh "
+        f"{'+'.join(str(n) for n in d['nodes'])} intervals, re-simulation error {d['resim_error']:.2g}, planned "
+        f"cost {d['cost_per_m']:.5g}; vertical swing-foot speed at heel strike {vy:.3g} m/s"
+    )
+    if ref.double is None:
+        return [head]
     hmax = max(mb.contact_points(model, q)[1, 1] for q in swing.cubic()(np.linspace(0, swing.t[-1], 300)))
     return [
-        f"* {LABEL[key]} m/min optimum: mesh {d['nodes'][0]}+{d['nodes'][1]} intervals, re-simulation error "
-        f"{d['resim_error']:.2g}, planned cost {d['cost_per_m']:.5g}; swing foot at most {1000 * hmax:.3g} mm high, "
-        f"vertical speed at heel strike {vy:.3g} m/s, heel-strike impulses (rear, front) "
+        head + f", swing foot at most {1000 * hmax:.3g} mm high, heel-strike impulses (rear, front) "
         + ", ".join(f"{x:.3g}" for x in mb.impact_map(model, swing.q[-1], swing.v[-1], ["foot1", "foot2"])[1][1::2])
         + " N·s"
     ]
@@ -261,7 +287,6 @@ def figures(key, loop, ref, res, model) -> None:
 def main(robust: bool) -> None:
     import json
 
-    model = five_link()
     lines = [
         "| gait | steps of 20 | cost/m planned | measured (Δ) | ∫uᵀu per step planned / measured | "
         "speed m/min planned / measured | step m planned / measured | max tracking error (rad) | "
@@ -270,7 +295,7 @@ def main(robust: bool) -> None:
     ]
     extra, runs = [], {}
     for key in GAITS:
-        ref = reference.load(DATA / f"gait{key}.json")
+        ref, model = reference.load(DATA / f"gait{key}.json"), model_for(key)
         loop = ClosedLoop(ds.design_controller(ref, model), model)
         t0 = time.perf_counter()
         res = execute(loop, *reference_start(ref), steps=20)
@@ -281,15 +306,15 @@ def main(robust: bool) -> None:
         extra += gait_facts(key, model, ref)
         if not res.fell:
             st, lam = stability_facts(key, loop, ref)
-            extra += st + breakdown(LABEL[key], res, ref)
-            if key != "12_fine":
+            extra += st + breakdown(LABEL[key], res, ref, model)
+            if key in (12, 50):
                 figures(key, loop, ref, res, model)
-            if robust:
+            if robust and key != "12_fine":
                 extra.append(robustness_line(key, loop, ref))
         else:
             extra.append(f"* {LABEL[key]} m/min: fell in step {res.steps_completed + 1}: {res.fall_reason}")
         lines.append(row(f"{LABEL[key]} m/min", m, lam, wall))
-    extra += design_facts(model)
+    extra += design_facts(five_link())
     block = "\n".join(lines + [""] + extra)
     doc = ROOT / "closed_loop.md"
     write_text(doc, splice(doc.read_text(), block))

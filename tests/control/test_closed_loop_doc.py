@@ -25,19 +25,22 @@ def test_the_page_shows_the_last_generated_block():
     assert block and block == json.loads(SNAPSHOT.read_text())["block"]
 
 
-@pytest.mark.parametrize("key, bound", [("12", 0.10), ("12_fine", 0.01), ("50", 0.05)])
+@pytest.mark.parametrize("key, bound", [("12", 0.10), ("12_fine", 0.01), ("50", 0.05), ("_compass12", 0.01)])
 def test_the_snapshot_costs_are_what_the_code_computes(key, bound, model):
     # the cost is Simpson's rule on the adaptive solver's samples: it moves by ~0.1 % with the
     # step sequence (round-off across machines), hence rel 2e-3; a change of the controller
     # or the kernel that moves it more makes the page stale (rerun docs/make_closed_loop.py).
     # bound: the measured excess over the optimum's cost this page documents (the coarse
-    # 12 m/min optimum's collocation error; the 45+18 mesh walks within 1 %).
+    # 12 m/min optimum's collocation error; the 45+18 mesh and the compass gait walk within 1 %).
     from gaitforge.control import design as ds
     from gaitforge.control import reference
     from gaitforge.control.execution import execute, reference_start
     from gaitforge.control.loop import ClosedLoop
     from gaitforge.control.measures import measure
+    from gaitforge.models import compass_gait
 
+    if key == "_compass12":  # the compass gait of the general walking problem ("phase_data")
+        model = compass_gait()
     ref = reference.load(SNAPSHOT.parent / f"gait{key}.json")
     loop = ClosedLoop(ds.design_controller(ref, model), model)
     m = measure(execute(loop, *reference_start(ref), steps=20, record=False), loop.design.planned)

@@ -65,7 +65,7 @@ def cmd_execute(args) -> int:
         raise InputError(f"--steps must be at least 1, got {args.steps}")
     push = parse_push(args.push) if args.push else None
     ground = parse_at(args.ground_step, "--ground-step") if args.ground_step else None
-    loaded = load_any(args.gait, model_named(args.model) if args.model else None)
+    loaded = load_any(args.gait, model_named(args.model) if args.model else None, args.constraints)
     if args.export_table:
         if loaded.reference is None:
             raise InputError("--export-table needs a gait (a controller file holds no time table)")
@@ -131,7 +131,18 @@ def add_execute_flags(p, with_gait=True) -> None:
     p.add_argument("--rate", type=float, default=500.0, help="time-table rate in Hz (default 500)")
     p.add_argument("--export-controller", metavar="FILE.json", help="write the controller as JSON")
     p.add_argument("--save", metavar="FILE.json", help="write the result as JSON")
-    p.add_argument("--model", default=None, help="model name (default: five_link, or the controller file's)")
+    p.add_argument(
+        "--model",
+        default=None,
+        help="model name or model file (default: the gait's model, five_link, or the controller file's)",
+    )
+    p.add_argument(
+        "--constraints",
+        choices=("auto", "composite", "quintic", "bezier"),
+        default="auto",
+        help="virtual-constraint curves built from the gait (default auto: composite cubic with double "
+        "support, quintic without; docs/closed_loop.md)",
+    )
 
 
 def register(subparsers) -> None:

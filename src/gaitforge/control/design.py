@@ -159,12 +159,20 @@ def _check_ankles(ref: GaitReference, nu: int):
             raise InputError("the gait uses ankle torques: the controller supports hip and knee actuators only")
 
 
+def default_representation(ref: GaitReference) -> str:
+    """``"composite"`` for a gait with double support (the five-link optima: the cubic curves
+    recover pushes the quintic ones do not, docs/closed_loop.md), ``"quintic"`` without (the
+    compass gait: its one hip torque of a few tenths of N·m is set by the curves' second
+    derivative, which only the quintic curves take from the dynamics)."""
+    return "composite" if ref.double is not None else "quintic"
+
+
 def design_controller(
     ref: GaitReference,
     model,
     *,
     phase_variable: str = "hip_x",
-    representation: str = "composite",
+    representation: str = "auto",
     degree: int = 20,
     degree_double: int = 7,
     single_omega: float = DEFAULT_SINGLE_OMEGA,
@@ -185,11 +193,14 @@ def design_controller(
     ref : GaitReference
     model : multibody Model (floating base; actuated coordinates from ``model.actuated_names``)
     phase_variable : {"hip_x", "stance_leg_angle"}
-    representation : "composite" (default): a C¹ composite cubic Bézier curve, one segment per
-        collocation interval, through the optimum's knots with their velocities — it reproduces
-        the Hermite–Simpson path exactly at the knots; "bezier": one Bézier polynomial of
-        ``degree`` (``degree_double`` in double support) fitted by least squares with the end
-        values and slopes fixed (Westervelt et al., ch. 6).
+    representation : "auto" (default: :func:`default_representation`); "composite": a C¹
+        composite cubic Bézier curve, one segment per collocation interval, through the
+        optimum's knots with their velocities — it reproduces the Hermite–Simpson path exactly
+        at the knots; "quintic": the C² composite quintic curve through the same knots that also
+        takes the second derivatives from the model's dynamics under the optimum's torques
+        (:func:`knot_accelerations`), so the exact law's torque at every knot is the optimum's;
+        "bezier": one Bézier polynomial of ``degree`` (``degree_double`` in double support)
+        fitted by least squares with the end values and slopes fixed (Westervelt et al., ch. 6).
     single_omega, double_omega : PD bandwidths (rad/s), critically damped
     torque_limit : bound |u_j| <= limit (N·m), one value or one per actuator (default: the
         walking problem's default hip and knee bound)
@@ -212,8 +223,10 @@ def design_controller(
     """
     if phase_variable not in PHASE_VARIABLES:
         raise InputError(f"phase variable must be one of {', '.join(PHASE_VARIABLES)}, got {phase_variable!r}")
+    if representation == "auto":
+        representation = default_representation(ref)
     if representation not in REPRESENTATIONS:
-        raise InputError(f"representation must be one of {', '.join(REPRESENTATIONS)}, got {representation!r}")
+        raise InputError(f"representation must be one of auto, {', '.join(REPRESENTATIONS)}, got {representation!r}")
     nu = model.nu
     _check_ankles(ref, nu)
     if representation != "bezier":
@@ -383,7 +396,7 @@ def _fit_composite(ref, model, kind, landing_descent=0.1, landing_speed=0.0, lan
     knots = s
     if landing_descent > 0:
         values, slopes, s_ext = _landing_knot(model, ph.q[-1], idx, values, slopes, landing_descent)
-        knots, curv = np.append(knots, s_ext), np.column_stack([curv, np.zeros(nu)])
+        knots, curv = np.append(knots, s_ext), np.column_stack([curv, curv[:, -1]])
     u = ph.u[:, :nu]
     du = np.gradient(u, s, axis=0)
     if quintic:

@@ -27,7 +27,6 @@ import numpy as np
 from scipy.integrate import simpson
 
 from .. import multibody as mb
-from ..contact_sequence import paper_sequence, swap_permutation
 from ..errors import InputError
 from ..hybrid.simulate import Ground, SimulationOptions, simulate_phase
 from .design import root_indices
@@ -329,8 +328,7 @@ def _transfer(loop, q, v, anchor, ground, index, t0, opts, segs, fns, push=None)
             info.update(double_time=T, w=st["w"], base_error=st["error"], early=early, sat=st["sat"], count=st["count"])
     else:
         v = np.asarray(mb.impact_map(plant, q, v, ["foot2"])[0], float).ravel()
-    perm = list(swap_permutation(plant.joint_names, paper_sequence()))
-    q, v = q[perm], v[perm]
+    q, v = loop.swap(q, v)
     p2 = d.impulse if loop.has_double_support and not info["early"] else 0.0
     if p2 > 1e-6:  # the slow optima's impulse is zero up to the solver's tolerance
         from ..walking.events import liftoff_jump

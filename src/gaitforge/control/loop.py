@@ -112,6 +112,7 @@ class ClosedLoop:
             phase_functions(self.plant, ("foot1", "foot2")),
         )
         self._single_law, self._single_closed = self._single_buffers()
+        self._perm, self._swap = _leg_swap(self.plant, self._ds is not None)
         self._double_law = self._double_buffer() if self._ds is not None else None
 
     def _single_buffers(self):
@@ -141,6 +142,17 @@ class ClosedLoop:
     @property
     def has_double_support(self) -> bool:
         return self._ds is not None
+
+    def swap(self, q, v) -> tuple[np.ndarray, np.ndarray]:
+        """The leg swap at the end of a step (foot 2 becomes foot 1). With a double-support
+        reference (the paper's sequence, Hardt et al. section 3.4) it is the coordinate
+        permutation of the five-link's mirror pairs; without one (the instantaneous transfer
+        of the compass gait) the map of :func:`gaitforge.walking.biped.swap_map`, inferred from
+        body poses (for the compass gait ``(phi, h) -> (phi + h, -h)``)."""
+        if self._perm is not None:
+            return q[self._perm], v[self._perm]
+        qn, vn = self._swap(q, v)
+        return _flat(qn), _flat(vn)
 
     def single_phase(self, anchor, correction=None) -> "SinglePhase":
         """The controller and the plant's dynamics for the kernel in single support about the
@@ -212,6 +224,17 @@ class ClosedLoop:
         if not self._same:
             qdd, f, pts = (_flat(x) for x in self._plant2(q, v, u, anchors))
         return LawOutput(qdd, u, u_raw, f, y, yd, float("nan"), pts.reshape(-1, 2))
+
+
+def _leg_swap(model, paper: bool):
+    """``(permutation, None)`` for the paper's sequence, else ``(None, swap function)``."""
+    from ..contact_sequence import instantaneous_transfer, paper_sequence, swap_permutation
+
+    if paper:
+        return list(swap_permutation(model.joint_names, paper_sequence())), None
+    from ..walking.biped import swap_map
+
+    return None, swap_map(model, instantaneous_transfer("foot1", "foot2"))
 
 
 class SinglePhase:

@@ -19,8 +19,16 @@ from .measures import Measures, measure, multipliers
 
 
 def model_named(name: str):
+    """A built-in multibody model by name, or the model of a model file (``.toml``)."""
     from ..models import MODELS
 
+    if name.endswith(".toml"):
+        from ..modelfile.load import load_model
+
+        desc: Any = load_model(name)
+        if not hasattr(desc, "model"):
+            raise InputError(f"{name}: not a multibody model file")
+        return desc.model
     if name not in MODELS:
         raise InputError(f"unknown model {name!r} (known: {', '.join(MODELS)})")
     factory: Any = MODELS[name]
@@ -36,13 +44,14 @@ class Loaded:
     model: object
 
 
-def load_any(path, model=None) -> Loaded:
-    """A saved gait (``walk --save``), a time table (``.csv``) or a controller file."""
+def load_any(path, model=None, representation: str = "auto") -> Loaded:
+    """A saved gait (``walk --save``), a time table (``.csv``) or a controller file (whose
+    curves are used as they are; ``representation`` is for the constraints built from a gait)."""
     path = Path(path)
     if path.suffix.lower() == ".csv":
         model = model or model_named("five_link")
         ref = export.read_time_table(path, model)
-        return Loaded(design_controller(ref, model), ref, *reference_start(ref), model)
+        return Loaded(design_controller(ref, model, representation=representation), ref, *reference_start(ref), model)
     try:
         d = json.loads(path.read_text())
     except OSError as exc:
@@ -54,9 +63,9 @@ def load_any(path, model=None) -> Loaded:
         if q0 is None or v0 is None:
             raise InputError(f"controller file {path} has no start state")
         return Loaded(design, None, q0, v0, model or model_named(design.model_name))
-    model = model or model_named("five_link")
+    model = model or model_named(str(d.get("model", "five_link")) if isinstance(d, dict) else "five_link")
     ref = reference.from_dict(d)
-    return Loaded(design_controller(ref, model), ref, *reference_start(ref), model)
+    return Loaded(design_controller(ref, model, representation=representation), ref, *reference_start(ref), model)
 
 
 def parse_at(text: str, what: str, cast=float) -> tuple[float, int]:
