@@ -201,3 +201,25 @@ def test_landing_shaping_keeps_the_orbit_and_adds_the_landing_speed(ref50, model
     vy0 = mb.contact_velocities(model, q, v, ["foot2"])[1]
     vy1 = mb.contact_velocities(model, q, v2, ["foot2"])[1]
     assert float(vy1 - vy0) == pytest.approx(-0.1, rel=1e-6)
+
+
+def test_double_support_entry_starts_on_the_post_impact_state(ref50, model):
+    # re-planned double support: the base error and its rate are zero just after heel strike,
+    # and at the planned end the reference is the optimum's liftoff state moved with the front
+    # foot (here landed 2 cm short)
+    from gaitforge.control import bezier
+
+    d = ds.design_controller(ref50, model, double_entry=True)
+    loop = ClosedLoop(d, model)
+    q = ref50.single.q[-1].copy()
+    v = mb.impact_map(model, q, ref50.single.v[-1] + 0.05, ["foot1", "foot2"])[0]
+    front = np.asarray(mb.contact_points(model, q), float)[1] - [0.02, 0.0]
+    anchors = np.r_[0.0, 0.0, front]
+    entry = loop.double_entry(q, v, anchors)
+    out = loop.double(0.0, q, v, anchors, entry)
+    assert np.max(np.abs(out.y)) < 1e-12 and np.max(np.abs(out.ydot)) < 1e-9
+    qe = ref50.double.q[-1].copy()
+    end = loop.double(1.0, qe, ref50.double.v[-1], anchors, entry)
+    r1 = bezier.curve(d.representation, d.alpha_double, 1.0)
+    shift = np.r_[0.0, front - [d.planned["step_length"], 0.0]]
+    assert np.allclose(end.y, np.r_[qe[0], qe[1], qe[2]] - r1 - shift, atol=1e-9)

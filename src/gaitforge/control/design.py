@@ -100,6 +100,9 @@ class ControllerDesign:
     scuff, ignored as in Garcia et al. (1998) and measured (``StepRecord.min_clearance``)."""
     friction: float = 0.8
     blend_phase: float = 0.0
+    double_entry: bool = False
+    """Re-plan the double-support reference from the post-impact state to the optimum's
+    liftoff state relative to the front foot (:func:`.law.double_support_function`)."""
     """Width in s of the transient correction applied at every start of single support
     (:func:`.law.transient_correction`; 0: none, the plain virtual constraints)."""
     planned: dict = field(default_factory=dict)
@@ -185,6 +188,7 @@ def design_controller(
     landing_speed: float = 0.0,
     landing_start: float = 0.8,
     blend_phase: float = DEFAULT_BLEND_PHASE,
+    double_entry: bool = False,
 ) -> ControllerDesign:
     """Fit the virtual constraints and feed-forward torques to the optimum ``ref`` on ``model``.
 
@@ -264,6 +268,7 @@ def design_controller(
         representation=representation,
         touchdown_min_phase=touchdown_min_phase,
         blend_phase=blend_phase,
+        double_entry=double_entry,
         planned=planned,
     )
 

@@ -261,11 +261,12 @@ def _double_support(loop, q, v, anchors, ground, index, t0, opts, segs, fns, pus
     if push is not None and push.step == index and push.support == "double":
         cuts = [0.0, push.phase * T, T]
     stats, elapsed, early = dict(error=0.0, w=0.0, sat=0, count=0), 0.0, False
+    entry = loop.double_entry(q, v, anchors)
     for k in range(len(cuts) - 1):
         if k > 0:
             v = push_velocity_jump(loop.plant, q, v, push.impulse, held=("foot1", "foot2"))
         q, v, dt, early = _double_piece(
-            loop, q, v, anchors, ground, index, t0, opts, segs, fns, cuts[k], cuts[k + 1], stats
+            loop, q, v, anchors, ground, index, t0, opts, segs, fns, (cuts[k], cuts[k + 1], entry), stats
         )
         elapsed += dt
         if early:
@@ -273,11 +274,14 @@ def _double_support(loop, q, v, anchors, ground, index, t0, opts, segs, fns, pus
     return q, v, elapsed, stats, early
 
 
-def _double_piece(loop, q, v, anchors, ground, index, t0, opts, segs, fns, start, stop, stats):
-    """Double support from ``start`` to ``stop`` (s since heel strike); returns the end state,
-    its duration and whether the rear foot was released (``stats`` accumulates)."""
+def _double_piece(loop, q, v, anchors, ground, index, t0, opts, segs, fns, span, stats):
+    """Double support over ``span`` = (start, stop, entry): from ``start`` to ``stop`` (s since
+    heel strike) with the reference re-planned by ``entry`` (:meth:`.ClosedLoop.double_entry`);
+    returns the end state, its duration and whether the rear foot was released (``stats``
+    accumulates)."""
     T = loop.design.double_support_time
-    control = loop.double_torque(anchors, start)
+    start, stop, entry = span
+    control = loop.double_torque(anchors, start, entry)
     kernel = SimulationOptions(
         rtol=opts.rtol, atol=opts.atol, t_max=stop - start, arm_distance=0.0, mu=None, method=opts.method
     )
@@ -285,7 +289,7 @@ def _double_piece(loop, q, v, anchors, ground, index, t0, opts, segs, fns, start
         loop.plant, q, v, ("foot1", "foot2"), control, ground, release=("foot1",), duration=stop - start,
         options=kernel, functions=fns,
     )
-    outs = [loop.double((start + tk) / T, qk, vk, anchors) for tk, qk, vk in zip(res.t, res.q, res.v)]
+    outs = [loop.double((start + tk) / T, qk, vk, anchors, entry) for tk, qk, vk in zip(res.t, res.q, res.v)]
     end, early = len(res.t), res.event == "release"
     for k, o in enumerate(outs):
         bad = [j for j in (0, 2) if abs(o.f[j]) > opts.friction * o.f[j + 1] + 1e-9]

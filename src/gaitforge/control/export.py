@@ -188,6 +188,7 @@ def controller_from_dict(d: dict) -> tuple[ControllerDesign, np.ndarray | None, 
             representation=d["representation"],
             touchdown_min_phase=float(d["touchdown_min_phase"]),
             blend_phase=float(d.get("blend_phase", 0.0)),
+            double_entry=bool(d.get("double_entry", False)),
             friction=float(d["friction"]),
             planned=dict(d["planned"]),
         )

@@ -75,9 +75,12 @@ def transient_correction(corr, blend, s):
     Morris & Grizzle, "Hybrid invariant manifolds in systems with impulse effects with
     application to periodic locomotion in bipedal robots" (IEEE Trans. Automatic Control, 2009).
     ``corr`` (nu, 2) = [c0, c1], ``blend`` (2,) = (s0, width); CasADi symbols."""
-    w = (s - blend[0]) / blend[1]
-    b = ca.if_else(w < 0, 1.0, ca.if_else(w > 1, 0.0, 1 - 3 * w**2 + 2 * w**3))
-    return (corr[:, 0] + corr[:, 1] * (s - blend[0])) * b
+    return (corr[:, 0] + corr[:, 1] * (s - blend[0])) * fade_out((s - blend[0]) / blend[1])
+
+
+def fade_out(w):
+    """``1 - 3 w² + 2 w³`` on [0, 1], 1 before, 0 after (C¹; CasADi symbol)."""
+    return ca.if_else(w < 0, 1.0, ca.if_else(w > 1, 0.0, 1 - 3 * w**2 + 2 * w**3))
 
 
 @lru_cache(maxsize=16)
@@ -130,11 +133,19 @@ def single_support_function(
 def double_support_function(
     model, kind: str, shape: tuple, ff_shape: tuple, rear: str = "foot1", front: str = "foot2"
 ) -> ca.Function:
-    """``(sigma, q, v, anchors, T, alpha, ff, kp, kd, umax) -> (qdd, u, u_raw, f, y, ydot, points)``.
+    """``(sigma, q, v, anchors, T, alpha, ff, kp, kd, umax, correction, shift) -> (a0, B, f0, F,
+    u_ls, null, y, ydot, points)``.
 
     ``sigma`` = time since heel strike / T (the planned double-support time); ``anchors`` =
     (rear x, rear y, front x, front y); ``alpha`` (3, degree + 1) base coordinates relative to
-    the rear foot, ``ff`` (nu, degree + 1) torques.
+    the rear foot, ``ff`` (nu, degree + 1) torques. The tracked reference is
+    ``r(σ) + (c0 + c1 σ) b(σ) + Δ (1 - b(σ))`` (:func:`transient_correction` over the whole
+    double support, ``b = 1 - 3σ² + 2σ³``): with ``correction`` = [c0, c1] (3, 2), the base's
+    error and its σ-rate just after heel strike, it starts at the post-impact state (no PD
+    transient), and with ``shift`` = Δ (3,), how far the front foot landed from where the
+    optimum put it, it ends at the optimum's liftoff state relative to the *front* foot (the
+    next stance foot), where the next single support starts on its constraint. Zeros: the
+    optimum's motion relative to the rear foot, in time.
     """
     nq, nu = model.nq, model.nu
     sig, T = ca.SX.sym("sigma"), ca.SX.sym("T")
@@ -142,8 +153,10 @@ def double_support_function(
     anchors = ca.SX.sym("anchors", 4)
     alpha, ff = ca.SX.sym("alpha", *shape), ca.SX.sym("ff", *ff_shape)
     kp, kd, umax = ca.SX.sym("kp", 3), ca.SX.sym("kd", 3), ca.SX.sym("umax", nu)
+    corr, shift = ca.SX.sym("correction", 3, 2), ca.SX.sym("shift", 3)
     ia, ix, iy = root_indices(model)
-    r = bezier.curve(kind, alpha, sig)
+    whole = ca.DM([0.0, 1.0])  # the blend spans the whole double support
+    r = bezier.curve(kind, alpha, sig) + transient_correction(corr, whole, sig) + shift * (1 - fade_out(sig))
     rdot = ca.jacobian(r, sig) / T
     b = ca.vertcat(q[ia], q[ix] - anchors[0], q[iy] - anchors[1])
     bdot = ca.vertcat(v[ia], v[ix], v[iy])
@@ -157,9 +170,9 @@ def double_support_function(
     null = _null_vector(CB) if nu == 4 else ca.DM.zeros(nu)
     return ca.Function(
         "double_support_law",
-        [sig, q, v, anchors, T, alpha, ff, kp, kd, umax],
+        [sig, q, v, anchors, T, alpha, ff, kp, kd, umax, corr, shift],
         [a0, B, f0, F, u, null, y, ydot, ca.vec(pts.T)],
-        ["sigma", "q", "v", "anchors", "T", "alpha", "ff", "kp", "kd", "umax"],
+        ["sigma", "q", "v", "anchors", "T", "alpha", "ff", "kp", "kd", "umax", "correction", "shift"],
         ["a0", "B", "f0", "F", "u_ls", "null", "y", "ydot", "points"],
     )
 

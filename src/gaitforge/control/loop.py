@@ -132,11 +132,13 @@ class ClosedLoop:
         return BufferedFunction(law), BufferedFunction(ca.Function("single_closed_loop", [z], [closed], _CSE))
 
     def _double_buffer(self):
-        """Buffered ``[sigma; q; v; anchors] -> [a0; vec(B); f0; vec(F); u_ls; null; y; ydot; points]``."""
+        """Buffered ``[sigma; q; v; anchors; vec(correction); shift] -> [a0; vec(B); f0; vec(F);
+        u_ls; null; y; ydot; points]``."""
         n = self.model.nq
         sig, q, v, anchors = ca.SX.sym("sigma"), ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("anchors", 4)
-        outs = self._ds(sig, q, v, anchors, *self._ds_par)
-        z = ca.vertcat(sig, q, v, anchors)
+        corr, shift = ca.SX.sym("correction", 3, 2), ca.SX.sym("shift", 3)
+        outs = self._ds(sig, q, v, anchors, *self._ds_par, corr, shift)
+        z = ca.vertcat(sig, q, v, anchors, ca.vec(corr), shift)
         return BufferedFunction(ca.Function("double_law_vector", [z], [ca.vertcat(*[ca.vec(o) for o in outs])], _CSE))
 
     @property
@@ -188,7 +190,7 @@ class ClosedLoop:
         """``control(t, q, v) -> u`` for the kernel in single support about the stance ``anchor``."""
         return self.single_phase(anchor, correction).control
 
-    def double_torque(self, anchors, offset: float = 0.0):
+    def double_torque(self, anchors, offset: float = 0.0, entry=None):
         """``control(t, q, v) -> u`` for the kernel in double support (``offset + t`` since heel
         strike), memoised on the last state (the kernel asks the right-hand side and its events
         there)."""
@@ -197,7 +199,7 @@ class ClosedLoop:
         def control(t, q, v):
             key = (t, q.tobytes(), v.tobytes())
             if memo[0] != key:
-                memo[:] = [key, self.double((offset + t) / T, q, v, anchors).u]
+                memo[:] = [key, self.double((offset + t) / T, q, v, anchors, entry).u]
             return memo[1]
 
         return control
@@ -209,11 +211,22 @@ class ClosedLoop:
         qdd, u, u_raw, f, y, yd, s, pts = parts
         return LawOutput(qdd, u, u_raw, f, y, yd, float(s[0]), pts.reshape(-1, 2))
 
-    def double(self, sigma, q, v, anchors) -> LawOutput:
+    def double_entry(self, q, v, anchors) -> np.ndarray | None:
+        """``[vec(correction); shift]`` (9,) of the double-support reference just after heel
+        strike (:func:`.law.double_support_function`), None if the design does not re-plan."""
+        if not self.design.double_entry:
+            return None
+        out = self.double(0.0, q, v, anchors)
+        T = self.design.double_support_time
+        step = np.asarray(anchors[2:], float) - np.asarray(anchors[:2], float)
+        planned = np.array([self.design.planned.get("step_length", step[0]), 0.0])
+        return np.r_[out.y, out.ydot * T, 0.0, step - planned]
+
+    def double(self, sigma, q, v, anchors, entry=None) -> LawOutput:
         """Double support: least-squares torques, shifted along the null space of the base rows
         so that both feet stay inside the friction cone (with ``friction_margin``)."""
         n, nu = self.model.nq, self.model.nu
-        out = self._double_law(np.concatenate([[sigma], q, v, anchors]))
+        out = self._double_law(np.concatenate([[sigma], q, v, anchors, np.zeros(9) if entry is None else entry]))
         a0, B, f0, F, u_ls, null, y, yd, pts = np.split(out, np.cumsum([n, n * nu, 4, 4 * nu, nu, nu, 3, 3]))
         B, F = B.reshape(nu, n).T, F.reshape(nu, 4).T  # ca.vec is column-major
         z = friction_shift(f0 + F @ u_ls, F @ null, self.design.friction * self.friction_margin)
