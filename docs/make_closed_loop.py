@@ -100,6 +100,8 @@ def design_facts(model) -> list[str]:
         )
     out += knot_torque_facts(model)
     out += push_facts(model)
+    out += entry_facts(model)
+    out += seven_link_fact()
     out += landing_facts(model)
     for speed in (50,):
         r = reference.load(DATA / f"gait{speed}.json")
@@ -157,6 +159,45 @@ def landing_facts(model) -> list[str]:
                 + ", ".join(f"{k} {'survived' if v else 'fell'}" for k, v in ok.items())
             )
     return out
+
+
+def entry_facts(model) -> list[str]:
+    """The re-planned double support (``double_entry``) against the time-indexed one: cost on flat
+    ground, and 2 mm steps and 5 % mass errors walked (10 recovery steps)."""
+    from gaitforge.control.robustness import ground_step_survived, mass_error_survived
+
+    out = []
+    for key in (50, 12):
+        r = reference.load(DATA / f"gait{key}.json")
+        for entry in (False, True):
+            loop = ClosedLoop(ds.design_controller(r, model, double_entry=entry), model)
+            q0, v0 = reference_start(r)
+            m = measure(execute(loop, q0, v0, steps=20, record=False), loop.design.planned)
+            ok = {
+                "2 mm down": ground_step_survived(loop, q0, v0, -0.002),
+                "2 mm up": ground_step_survived(loop, q0, v0, 0.002),
+                "5 % lighter": mass_error_survived(loop, q0, v0, -0.05),
+                "5 % heavier": mass_error_survived(loop, q0, v0, 0.05),
+            }
+            c = m.cost_per_m_measured
+            cost = "-" if c is None else f"{100 * (c / m.cost_per_m_planned - 1):+.1f} %"
+            how = "re-planned from the post-impact state" if entry else "time-indexed"
+            out.append(
+                f"* {key} m/min, double support {how}: cost {cost}; "
+                + ", ".join(f"{k} {'survived' if v else 'fell'}" for k, v in ok.items())
+            )
+    return out
+
+
+def seven_link_fact() -> list[str]:
+    """What execute says of the seven-link biped's optimum (heel-toe sequence)."""
+    from gaitforge.errors import InputError
+
+    try:
+        reference.load(DATA / "gait_seven30.json")
+    except InputError as exc:
+        return [f"* seven-link biped with feet, 30 m/min (heel-toe sequence): not executed: {exc}"]
+    return ["* seven-link biped with feet: its gait file is read (no law for its sequence is claimed here)"]
 
 
 def push_facts(model) -> list[str]:

@@ -94,3 +94,17 @@ def test_stability_reports_open_and_closed_loop_multipliers(capsys):
     assert c["stable"] and c["max_abs_eigenvalue"] < 1.0 and c["residual"] < 1e-3
     assert len(c["eigenvalues"]) == 10
     assert max(abs(complex(*z)) for z in c["eigenvalues"]) == pytest.approx(c["max_abs_eigenvalue"])
+
+
+def test_the_compass_gait_executes_and_the_seven_link_is_refused_in_one_line(capsys, tmp_path):
+    # the compass gait (general walking problem, instantaneous transfer) walks; the seven-link
+    # biped's heel-toe sequence (gaitforge walk --model src/gaitforge/examples/seven_link.toml
+    # --speed 30 --save) is not a sequence the controller has a law for: exit 2, one line
+    out = tmp_path / "c.json"
+    assert main(["execute", str(DATA / "gait_compass12.json"), "--steps", "3", "--no-multipliers", "--save", str(out)]) == 0
+    d = json.loads(out.read_text())
+    assert d["steps_completed"] == 3 and not d["fell"]
+    capsys.readouterr()
+    assert main(["execute", str(DATA / "gait_seven30.json"), "--steps", "3"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "contact sequence" in err[0]
