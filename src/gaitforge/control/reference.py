@@ -1,5 +1,7 @@
 """The optimal gait a controller is built from, read from a :class:`~gaitforge.walking.gait.GaitSolution`
-or from the JSON that ``gaitforge walk --save`` writes (its summary plus ``"phases"``).
+or from the JSON that ``gaitforge walk --save`` writes: its summary plus the knots under
+``"phases"`` (the five-link path) or under ``"phase_data"`` (the general walking problem, e.g.
+the compass gait with single support and an instantaneous transfer; q = (phi, x, y, h)).
 
 The step of Hardt et al., *Obtaining Minimum Energy Biped Walking Gaits with Symbolic Models and
 Numerical Optimal Control* (section 3.4): single support on foot 1 (its foot at the origin),
