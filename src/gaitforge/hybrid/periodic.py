@@ -65,8 +65,22 @@ def restricted_multipliers(J: np.ndarray, constraint_rows: np.ndarray | None) ->
     return lam[np.argsort(-np.abs(lam), kind="stable")], T
 
 
+class HasMultipliers:
+    """``max_abs_multiplier`` and ``stable`` (all |λ| < 1) of a class with ``multipliers``."""
+
+    multipliers: np.ndarray
+
+    @property
+    def max_abs_multiplier(self) -> float:
+        return float(np.max(np.abs(self.multipliers)))
+
+    @property
+    def stable(self) -> bool:
+        return self.max_abs_multiplier < 1.0
+
+
 @dataclass(frozen=True)
-class PeriodicGait:
+class PeriodicGait(HasMultipliers):
     """A fixed point of a stride map with its linearisation.
 
     ``x`` the section coordinates, ``step`` the simulated step from it, ``jacobian`` ``DP``
@@ -80,14 +94,6 @@ class PeriodicGait:
     multipliers: np.ndarray
     residual: float
     nfev: int
-
-    @property
-    def max_abs_multiplier(self) -> float:
-        return float(np.max(np.abs(self.multipliers)))
-
-    @property
-    def stable(self) -> bool:
-        return self.max_abs_multiplier < 1.0
 
     @property
     def step_time(self) -> float:

@@ -22,6 +22,7 @@ import numpy as np
 
 from gaitforge.contact_sequence import FIVE_LINK_MIRROR, paper_sequence
 from gaitforge.errors import InputError
+from gaitforge.hybrid.periodic import HasMultipliers
 from gaitforge.hybrid.section import SectionChart, StrideMap
 from gaitforge.hybrid.simulate import Ground, SimulationOptions
 from gaitforge.multibody.model import Model
@@ -146,7 +147,7 @@ def gait_stride_map(model: Model, gait: SavedGait, control=None, ground: Ground 
 
 
 @dataclass(frozen=True)
-class Monodromy:
+class Monodromy(HasMultipliers):
     """The linearised stride map of a saved gait about its own knots.
 
     ``jacobian`` (dim, dim) in section coordinates, ``multipliers`` on the section (sorted by
@@ -158,14 +159,6 @@ class Monodromy:
     jacobian: np.ndarray
     multipliers: np.ndarray
     interval_defect: float
-
-    @property
-    def max_abs_multiplier(self) -> float:
-        return float(np.max(np.abs(self.multipliers)))
-
-    @property
-    def stable(self) -> bool:
-        return self.max_abs_multiplier < 1.0
 
 
 def _interval(sens_rhs, model, control, t0, t1, y0, Phi0, options):
