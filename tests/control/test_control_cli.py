@@ -101,7 +101,8 @@ def test_the_compass_gait_executes_and_the_seven_link_is_refused_in_one_line(cap
     # biped's heel-toe sequence (gaitforge walk --model src/gaitforge/examples/seven_link.toml
     # --speed 30 --save) is not a sequence the controller has a law for: exit 2, one line
     out = tmp_path / "c.json"
-    assert main(["execute", str(DATA / "gait_compass12.json"), "--steps", "3", "--no-multipliers", "--save", str(out)]) == 0
+    argv = ["execute", str(DATA / "gait_compass12.json"), "--steps", "3", "--no-multipliers", "--save", str(out)]
+    assert main(argv) == 0
     d = json.loads(out.read_text())
     assert d["steps_completed"] == 3 and not d["fell"]
     capsys.readouterr()

@@ -11,8 +11,9 @@ reference (compass gait) transfer support instantaneously at touchdown.
 Coordinates stay in the world frame (no shift by the step length): the stance foot's position
 (its *anchor*) is carried from step to step, so uneven ground and drift are seen as they are.
 Every phase is integrated by the shared hybrid kernel (:func:`gaitforge.hybrid.simulate_phase`:
-SciPy ``solve_ivp``, RK45 by default (:class:`ExecutionOptions`), with located events); this module sequences the phases, applies the
-impact maps, pushes, the liftoff impulse and the leg swap, and measures.
+SciPy ``solve_ivp``, RK45 by default (:class:`ExecutionOptions`), with located events); this
+module sequences the phases, applies the impact maps, pushes, the liftoff impulse and the leg
+swap, and measures.
 
 A fall ends the run with its time and reason, as the kernel located it: a body frame origin
 (hip, knee) below the ground, a held foot unloaded (flight is not modelled) or slipping
