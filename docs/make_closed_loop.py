@@ -26,7 +26,7 @@ DATA = ROOT.parent / "tests" / "control" / "data"
 SNAPSHOT = DATA / "closed_loop_snapshot.json"
 """What the last run generated: the block of docs/closed_loop.md and the measured costs of its
 table, compared by tests/control/test_closed_loop_doc.py."""
-LABEL = {"12_fine": "12 m/min (mesh 45+18)", 12: "12", 50: "50", "_compass12": "compass gait 12"}
+LABEL = {"12_fine": "12 (mesh 45+18)", 12: "12", 50: "50", "_compass12": "compass gait 12"}
 GAITS = (12, "12_fine", 50, "_compass12")
 
 
@@ -76,6 +76,7 @@ def design_facts(model) -> list[str]:
         (50, dict(representation="quintic", landing_descent=0.0), "quintic constraints, no landing extension"),
         (12, dict(representation="quintic"), "quintic composite constraints"),
         ("12_fine", dict(representation="quintic"), "quintic composite constraints"),
+        ("_compass12", dict(representation="composite"), "cubic composite constraints"),
         (50, dict(double_omega=40.0), "double-support ω = 40 rad/s"),
         (12, dict(double_omega=40.0), "double-support ω = 40 rad/s"),
         (12, dict(double_omega=10.0), "double-support ω = 10 rad/s"),
@@ -84,9 +85,9 @@ def design_facts(model) -> list[str]:
         (12, dict(blend_phase=0.3), "blend_phase = 0.3"),
     ]
     for speed, kw, label in variants:
-        r = reference.load(DATA / f"gait{speed}.json")
+        r, mk = reference.load(DATA / f"gait{speed}.json"), model_for(speed)
         speed = LABEL.get(speed, speed)
-        loop = ClosedLoop(ds.design_controller(r, model, **kw), model)
+        loop = ClosedLoop(ds.design_controller(r, mk, **kw), mk)
         res = execute(loop, *reference_start(r), steps=20, record=False)
         m = measure(res, loop.design.planned)
         out.append(
@@ -305,14 +306,24 @@ def stability_facts(key, loop, ref):
 
 
 def robustness_line(key, loop, ref) -> str:
+    from gaitforge.control.robustness import CAPS
+
     mg = margins(loop, *reference_start(ref), recover=10, tol_push=0.25, tol_height=0.001, tol_mass=0.01)
+
+    def f(x, cap, scale=1.0, unit=""):
+        if x != x:
+            return "- (no double support)"
+        return ("≥ " if x >= cap else "") + f"{scale * x:.3g}{unit}"
+
+    p, h, m = CAPS["push"], CAPS["height"], CAPS["mass"]
     return (
         f"* {LABEL[key]} m/min robustness (bisection, recovered = 10 further steps, pushes in step 3, ground "
-        f"edge 0.25 step ahead of step 3's stance foot): push at mid single support forward "
-        f"{mg.push_forward:.3g} N·s, backward {mg.push_backward:.3g} N·s; at mid double support forward "
-        f"{mg.push_double_forward:.3g} N·s, backward {mg.push_double_backward:.3g} N·s; step down "
-        f"{mg.step_down * 1000:.3g} mm, step up {mg.step_up * 1000:.3g} mm; masses "
-        f"+{100 * mg.mass_heavier:.3g} % / -{100 * mg.mass_lighter:.3g} % (nan: not even zero passed)"
+        f"edge 0.25 step ahead of step 3's stance foot; 0: even the smallest probe above zero fell; ≥: the "
+        f"largest value probed passed): push at mid single support forward {f(mg.push_forward, p, unit=' N·s')}, "
+        f"backward {f(mg.push_backward, p, unit=' N·s')}; at mid double support forward "
+        f"{f(mg.push_double_forward, p, unit=' N·s')}, backward {f(mg.push_double_backward, p, unit=' N·s')}; "
+        f"step down {f(mg.step_down, h, 1000, ' mm')}, step up {f(mg.step_up, h, 1000, ' mm')}; masses "
+        f"+{f(mg.mass_heavier, m, 100, ' %')} / -{f(mg.mass_lighter, m, 100, ' %')}"
     )
 
 

@@ -386,6 +386,8 @@ def execute(
     """
     if steps < 1:
         raise InputError(f"steps must be at least 1, got {steps}")
+    if push is not None and push.support == "double" and not loop.has_double_support:
+        raise InputError("a push in double support: this gait has no double support (instantaneous transfer)")
     q, v, anchor = _start(loop.plant, q0, v0, anchor)
     fns = loop.kernel_functions
     records: list[StepRecord] = []

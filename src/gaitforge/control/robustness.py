@@ -22,6 +22,10 @@ from ..hybrid.simulate import Ground
 from .execution import ExecutionOptions, Push, execute
 from .loop import ClosedLoop, scaled_masses
 
+CAPS = dict(push=40.0, height=0.08, mass=0.2)
+"""The largest value :func:`margins` tests (its first probe doubled ``grow - 1`` times): a margin
+equal to its cap means at least that much."""
+
 
 def bisect(passes, hi: float, tol: float, lo: float = 0.0, grow: int = 4) -> float:
     """Largest x in [lo, ...] with ``passes(x)`` by bisection; ``hi`` is doubled up to ``grow``
@@ -110,11 +114,11 @@ def margins(
     return Margins(
         bisect(p(1), 5.0, tol_push),
         bisect(p(-1), 5.0, tol_push),
-        bisect(p(1, "double", 0.5), 5.0, tol_push),
-        bisect(p(-1, "double", 0.5), 5.0, tol_push),
+        bisect(p(1, "double", 0.5), 5.0, tol_push) if loop.has_double_support else float("nan"),
+        bisect(p(-1, "double", 0.5), 5.0, tol_push) if loop.has_double_support else float("nan"),
         bisect(g(-1), 0.01, tol_height),
         bisect(g(1), 0.01, tol_height),
         bisect(m(1), 0.05, tol_mass, grow=3),
         min(bisect(m(-1), 0.05, tol_mass, grow=3), 0.9),
-        dict(step=step, phase=phase, edge=edge, recover=recover),
+        dict(step=step, phase=phase, edge=edge, recover=recover, caps=CAPS),
     )
