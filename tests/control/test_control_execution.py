@@ -52,8 +52,8 @@ def test_heel_strike_dissipates_energy(walk50, model):
 
 
 def test_a_small_push_is_recovered_and_a_large_one_is_not(loop50, ref50):
-    # measured: backward pushes of 0.5 and 1 N s are recovered; a forward push of 0.5 N s
-    # already makes the stance foot slip in the next step (docs/closed_loop.md)
+    # a backward push of 1 N s at mid single support is recovered, 30 N s is far beyond the
+    # margins (the generated push and robustness lines of docs/closed_loop.md)
     q0, v0 = reference_start(ref50)
     assert not execute(loop50, q0, v0, steps=5, push=Push(-1.0, 1), record=False).fell
     assert execute(loop50, q0, v0, steps=5, push=Push(-30.0, 1), record=False).fell
