@@ -100,11 +100,11 @@ class ControllerDesign:
     scuff, ignored as in Garcia et al. (1998) and measured (``StepRecord.min_clearance``)."""
     friction: float = 0.8
     blend_phase: float = 0.0
+    """Width in s of the transient correction applied at every start of single support
+    (:func:`.law.transient_correction`; 0: none, the plain virtual constraints)."""
     double_entry: bool = False
     """Re-plan the double-support reference from the post-impact state to the optimum's
     liftoff state relative to the front foot (:func:`.law.double_support_function`)."""
-    """Width in s of the transient correction applied at every start of single support
-    (:func:`.law.transient_correction`; 0: none, the plain virtual constraints)."""
     planned: dict = field(default_factory=dict)
     """The optimum's numbers: cost_per_m, integral_u2, step_length, step_time, speed (m/min)."""
 
@@ -294,8 +294,8 @@ def _landing_knot(model, q_end, idx, values, slopes, descent):
     The optimum's swing foot reaches the ground tangentially (it lands with almost no vertical
     speed), so a slightly late or high foot would skim past the ground on the plain linear
     continuation; the descent lowers it. An earlier form held the posture at the extra knot
-    (every slope to zero within 0.2 in s): the abrupt stop asked 175 N·m of the stance hip on a
-    2 mm step down and slipped the stance foot. On the orbit (touchdown at s = 1) nothing changes.
+    (every slope to zero within 0.2 in s): after a 2 mm step down the abrupt stop drove the
+    joints to their torque bound and slipped the stance foot. On the orbit (touchdown at s = 1) nothing changes.
     """
     from .. import multibody as mb
 
