@@ -374,17 +374,22 @@ def main(robust: bool) -> None:
     print(block)
 
 
-BLOCK = re.compile(r"(<!-- generated:start -->\n)(.*?)(\n<!-- generated:end -->)", flags=re.S)
+BLOCK = re.compile(r"(<!-- generated:start -->)(.*?)(<!-- generated:end -->)", flags=re.S)
 
 
 def generated_block(text: str) -> str:
-    """The generated block of docs/closed_loop.md's ``text``."""
+    """The generated block of docs/closed_loop.md's ``text`` (between the markers, without the
+    newlines that separate it from them)."""
     m = BLOCK.search(text)
-    return "" if m is None else m.group(2)
+    return "" if m is None else m.group(2).strip("\n")
 
 
 def splice(text: str, block: str) -> str:
-    return BLOCK.sub(lambda m: m.group(1) + block + m.group(3), text)
+    """``text`` with ``block`` between the markers (an empty block too: the markers may be on
+    consecutive lines)."""
+    if BLOCK.search(text) is None:
+        raise SystemExit("docs/closed_loop.md has no <!-- generated:start/end --> markers")
+    return BLOCK.sub(lambda m: m.group(1) + "\n" + block + "\n" + m.group(3), text)
 
 
 if __name__ == "__main__":
