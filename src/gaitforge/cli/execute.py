@@ -33,8 +33,13 @@ def _render(d):
     if "robustness" in d:
         r = d["robustness"]
         lines.append(
-            f"  robustness: push +{f(r['push_forward'])} / -{f(r['push_backward'])} N s (double support "
-            f"+{f(r['push_double_forward'])} / -{f(r['push_double_backward'])}), step down "
+            f"  robustness: push +{f(r['push_forward'])} / -{f(r['push_backward'])} N s ("
+            + (
+                "no double support"
+                if r["push_double_forward"] is None
+                else f"double support +{f(r['push_double_forward'])} / -{f(r['push_double_backward'])}"
+            )
+            + f"), step down "
             f"{f(r['step_down'])} m, up {f(r['step_up'])} m, mass +{f(r['mass_heavier'], '{:.0%}')} / "
             f"-{f(r['mass_lighter'], '{:.0%}')}"
         )
@@ -78,7 +83,9 @@ def cmd_execute(args) -> int:
         from ..control.loop import ClosedLoop
         from ..control.robustness import margins
 
-        d["robustness"] = margins(ClosedLoop(loaded.design, loaded.model), loaded.q0, loaded.v0).as_dict()
+        found = margins(ClosedLoop(loaded.design, loaded.model), loaded.q0, loaded.v0).as_dict()
+        # NaN (no double support to push in) is not JSON: None, printed as "-"
+        d["robustness"] = {k: None if isinstance(v, float) and v != v else v for k, v in found.items()}
     if args.animation:
         from ..plotting.execution import write_execution_gif
 
