@@ -65,3 +65,12 @@ def test_the_compass_gait_walks_at_its_planned_cost(compass):
     m = measure(res, d.planned)
     assert m.cost_per_m_measured == pytest.approx(m.cost_per_m_planned, rel=0.01)
     assert m.step_length_measured == pytest.approx(m.step_length_planned, rel=0.01)
+
+
+def test_a_double_support_push_on_a_gait_without_one_is_refused(compass):
+    from gaitforge.control.execution import Push
+
+    ref = reference.load(GAIT)
+    loop = ClosedLoop(ds.design_controller(ref, compass), compass)
+    with pytest.raises(InputError, match="no double support"):
+        execute(loop, *reference_start(ref), steps=3, push=Push(1.0, 1, 0.5, "double"))
