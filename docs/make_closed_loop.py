@@ -163,15 +163,21 @@ def landing_facts(model) -> list[str]:
 
 
 def entry_facts(model) -> list[str]:
-    """The re-planned double support (``double_entry``) against the time-indexed one: cost on flat
-    ground, and 2 mm steps and 5 % mass errors walked (10 recovery steps)."""
+    """The re-planned double support (``double_entry``) and the friction-guarded single support
+    (``cone_guard``) against the default: cost on flat ground, and 2 mm steps and 5 % mass errors
+    walked (10 recovery steps)."""
     from gaitforge.control.robustness import ground_step_survived, mass_error_survived
 
     out = []
     for key in (50, 12):
         r = reference.load(DATA / f"gait{key}.json")
-        for entry in (False, True):
-            loop = ClosedLoop(ds.design_controller(r, model, double_entry=entry), model)
+        variants = (
+            ("double support time-indexed", {}),
+            ("double support re-planned from the post-impact state", dict(double_entry=True)),
+            ("stance foot guarded to a 0.95 cone (cone_guard)", dict(cone_guard=0.95)),
+        )
+        for how, kw in variants:
+            loop = ClosedLoop(ds.design_controller(r, model, **kw), model)
             q0, v0 = reference_start(r)
             m = measure(execute(loop, q0, v0, steps=20, record=False), loop.design.planned)
             ok = {
@@ -182,9 +188,8 @@ def entry_facts(model) -> list[str]:
             }
             c = m.cost_per_m_measured
             cost = "-" if c is None else f"{100 * (c / m.cost_per_m_planned - 1):+.1f} %"
-            how = "re-planned from the post-impact state" if entry else "time-indexed"
             out.append(
-                f"* {key} m/min, double support {how}: cost {cost}; "
+                f"* {key} m/min, {how}: cost {cost}; "
                 + ", ".join(f"{k} {'survived' if v else 'fell'}" for k, v in ok.items())
             )
     return out

@@ -223,3 +223,19 @@ def test_double_support_entry_starts_on_the_post_impact_state(ref50, model):
     r1 = bezier.curve(d.representation, d.alpha_double, 1.0)
     shift = np.r_[0.0, front - [d.planned["step_length"], 0.0]]
     assert np.allclose(end.y, np.r_[qe[0], qe[1], qe[2]] - r1 - shift, atol=1e-9)
+
+
+def test_cone_projection_keeps_the_foot_in_the_cone_and_is_the_law_inside(ref50, model):
+    # a state whose exact-law torque would slip the stance foot on a 0.2 cone: the guarded law
+    # puts the force on the cone's edge (the plant's own contact force, an independent route)
+    q = ref50.single.q[2]
+    v = mb.impact_map(model, q, ref50.single.v[2], ["foot1"])[0]
+    anchor = mb.contact_points(model, q)[0]
+    plain = ClosedLoop(ds.design_controller(ref50, model), model).single(q, v, anchor)
+    mu = 0.5 * abs(plain.f[0]) / plain.f[1]
+    guarded = ClosedLoop(ds.design_controller(ref50, model, cone_guard=mu), model).single(q, v, anchor)
+    _, f = mb.constrained_dynamics(model, q, v, guarded.u, ["foot1"])
+    f = np.asarray(f, float).ravel()
+    assert abs(f[0]) == pytest.approx(mu * f[1], rel=1e-6)
+    loose = ClosedLoop(ds.design_controller(ref50, model, cone_guard=10.0), model).single(q, v, anchor)
+    assert np.allclose(loose.u, plain.u, atol=1e-12)

@@ -102,6 +102,9 @@ class ControllerDesign:
     blend_phase: float = 0.0
     """Width in s of the transient correction applied at every start of single support
     (:func:`.law.transient_correction`; 0: none, the plain virtual constraints)."""
+    cone_guard: float = 0.0
+    """Single support: keep the stance foot inside this friction coefficient by the least-squares
+    projection of :func:`.law.cone_projection` (0: the exact law alone)."""
     double_entry: bool = False
     """Re-plan the double-support reference from the post-impact state to the optimum's
     liftoff state relative to the front foot (:func:`.law.double_support_function`)."""
@@ -189,6 +192,7 @@ def design_controller(
     landing_start: float = 0.8,
     blend_phase: float = DEFAULT_BLEND_PHASE,
     double_entry: bool = False,
+    cone_guard: float = 0.0,
 ) -> ControllerDesign:
     """Fit the virtual constraints and feed-forward torques to the optimum ``ref`` on ``model``.
 
@@ -269,6 +273,7 @@ def design_controller(
         touchdown_min_phase=touchdown_min_phase,
         blend_phase=blend_phase,
         double_entry=double_entry,
+        cone_guard=cone_guard,
         planned=planned,
     )
 

@@ -189,6 +189,7 @@ def controller_from_dict(d: dict) -> tuple[ControllerDesign, np.ndarray | None, 
             touchdown_min_phase=float(d["touchdown_min_phase"]),
             blend_phase=float(d.get("blend_phase", 0.0)),
             double_entry=bool(d.get("double_entry", False)),
+            cone_guard=float(d.get("cone_guard", 0.0)),
             friction=float(d["friction"]),
             planned=dict(d["planned"]),
         )

@@ -66,6 +66,21 @@ def _saturate(u, umax):
     return ca.fmin(ca.fmax(u, -umax), umax)
 
 
+def cone_projection(u, D, f0, F, mu):
+    """The torque closest to ``u`` in the output-acceleration metric (``min |D (u' - u)|²``) that
+    keeps the stance foot's force ``f0 + F u'`` (x, y) inside ``|f_t| <= mu f_n``: ``u`` itself
+    when it is inside, else its projection onto the violated side of the cone (a least-squares
+    problem with one active linear constraint, closed form). ``mu <= 0``: no guard. The outputs
+    then lag their PD dynamics only while the exact law would slip the foot."""
+    W = ca.solve(ca.mtimes(D.T, D), ca.DM.eye(D.shape[1]))
+    ft, fn = f0[0] + ca.mtimes(F[0, :], u), f0[1] + ca.mtimes(F[1, :], u)
+    side = ca.sign(ft)
+    a = side * F[0, :] - mu * F[1, :]
+    excess = side * ft - mu * fn
+    proj = u - ca.mtimes(W, a.T) * excess / ca.mtimes(ca.mtimes(a, W), a.T)
+    return ca.if_else(ca.logic_and(mu > 0, excess > 0), proj, u)
+
+
 def transient_correction(corr, blend, s):
     """``(c0 + c1 (s - s0)) b(w)``, ``w = (s - s0) / width``, ``b = 1 - 3 w² + 2 w³`` on [0, 1] and
     0 after: with ``c0 = y(s0)`` and ``c1 = dy/ds(s0)`` of the uncorrected outputs at the start of
@@ -87,13 +102,14 @@ def fade_out(w):
 def single_support_function(
     model, kind: str, shape: tuple, ff_shape: tuple, phase_variable: str, linearisation: str, stance: str = "foot1"
 ) -> ca.Function:
-    """``(q, v, anchor, theta_range, alpha, ff, kp, kd, umax, correction, blend) ->
+    """``(q, v, anchor, theta_range, alpha, ff, kp, kd, umax, correction, blend, cone) ->
     (qdd, u, u_raw, f, y, ydot, s, points)``.
 
     ``alpha`` and ``ff`` are the curves' coefficient matrices of shapes ``shape`` and ``ff_shape``
     (:func:`~.bezier.curve` of ``kind``), ``theta_range`` = (θ+, θ−). ``correction`` (nu, 2) and
     ``blend`` = (s0, width) add the transient term of :func:`transient_correction` to the
-    constraint (zeros: none).
+    constraint (zeros: none). ``cone`` > 0 keeps the stance foot inside that friction cone
+    (:func:`cone_projection`; 0: the plain law).
     """
     nq, nu = model.nq, model.nu
     q, v = ca.SX.sym("q", nq), ca.SX.sym("v", nq)
@@ -106,6 +122,7 @@ def single_support_function(
     s = (theta - th[0]) / (th[1] - th[0])
     idx = [model.coordinate_index(n) for n in model.actuated_names]
     corr, blend = ca.SX.sym("correction", nu, 2), ca.SX.sym("blend", 2)
+    cone = ca.SX.sym("cone")
     y = ca.vertcat(*[q[i] for i in idx]) - bezier.curve(kind, alpha, s) - transient_correction(corr, blend, s)
     Jy = ca.jacobian(y, q)
     ydot = ca.mtimes(Jy, v)
@@ -117,14 +134,15 @@ def single_support_function(
         u = ca.solve(D, pd - ca.mtimes(Jy, a0) - Jdv_y)
     else:
         u = bezier.curve(kind, ff, s) + ca.solve(D, pd)
+    u = cone_projection(u, D, f0, F, cone)
     us = _saturate(u, umax)
     qdd = a0 + ca.mtimes(B, us)
     f = f0 + ca.mtimes(F, us)
     return ca.Function(
         "single_support_law",
-        [q, v, anchor, th, alpha, ff, kp, kd, umax, corr, blend],
+        [q, v, anchor, th, alpha, ff, kp, kd, umax, corr, blend, cone],
         [qdd, us, u, f, y, ydot, s, ca.vec(pts.T)],
-        ["q", "v", "anchor", "theta_range", "alpha", "ff", "kp", "kd", "umax", "correction", "blend"],
+        ["q", "v", "anchor", "theta_range", "alpha", "ff", "kp", "kd", "umax", "correction", "blend", "cone"],
         ["qdd", "u", "u_raw", "f", "y", "ydot", "s", "points"],
     )
 
