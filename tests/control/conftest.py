@@ -1,7 +1,12 @@
 """Saved optima for the closed-loop tests, written by ``gaitforge walk --speed 50 --save`` and
 ``--speed 12 --save`` (default problem: liftoff allowed, no ankle, mesh (15, 6) after refinement;
-costs 1522.83 and 507.89 N² m s). Re-solving them takes 6-11 s each; test_control_reference
-re-solves the 12 m/min gait only when run with the slow marker."""
+costs 1522.83 and 507.89 N² m s); ``gait12_fine.json`` by ``walk --speed 12 --nodes 30 --save``
+(mesh (45, 18), 508.95); ``gait_compass12.json`` by ``walk --model
+src/gaitforge/examples/compass_gait.toml --save`` and ``gait_seven30.json`` by ``walk --model
+src/gaitforge/examples/seven_link.toml --speed 30 --save`` (the general walking problem's
+format); ``closed_loop_snapshot.json`` by ``docs/make_closed_loop.py``. Re-solving a five-link
+gait takes 6-11 s; test_control_reference re-solves the 12 m/min gait only when run with the
+slow marker."""
 
 from pathlib import Path
 
