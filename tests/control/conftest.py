@@ -4,9 +4,8 @@ costs 1522.83 and 507.89 N² m s); ``gait12_fine.json`` by ``walk --speed 12 --n
 (mesh (45, 18), 508.95); ``gait_compass12.json`` by ``walk --model
 src/gaitforge/examples/compass_gait.toml --save`` and ``gait_seven30.json`` by ``walk --model
 src/gaitforge/examples/seven_link.toml --speed 30 --save`` (the general walking problem's
-format); ``closed_loop_snapshot.json`` by ``docs/make_closed_loop.py``. Re-solving a five-link
-gait takes 6-11 s; test_control_reference re-solves the 12 m/min gait only when run with the
-slow marker."""
+format); ``closed_loop_snapshot.json`` by ``docs/make_closed_loop.py``. The tests read them
+instead of solving (a five-link solve takes seconds)."""
 
 from pathlib import Path
 
