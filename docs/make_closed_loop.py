@@ -18,11 +18,20 @@ from gaitforge.control.loop import ClosedLoop
 from gaitforge.control.measures import integral_u2_by_phase, measure, multipliers, planned_u2_by_phase
 from gaitforge.control.robustness import margins
 from gaitforge.io import save_figure, write_text
-from gaitforge.models import five_link
+from gaitforge.models import compass_gait, five_link
 from gaitforge.plotting.execution import figure_stride_convergence, figure_tracking_errors, write_execution_gif
 
 ROOT = Path(__file__).resolve().parent
 DATA = ROOT.parent / "tests" / "control" / "data"
+SNAPSHOT = DATA / "closed_loop_snapshot.json"
+"""What the last run generated: the block of docs/closed_loop.md and the measured costs of its
+table, compared by tests/control/test_closed_loop_doc.py."""
+LABEL = {"12_fine": "12 (mesh 45+18)", 12: "12", 50: "50", "_compass12": "compass gait 12"}
+GAITS = (12, "12_fine", 50, "_compass12")
+
+
+def model_for(key):
+    return compass_gait() if key == "_compass12" else five_link()
 
 
 def row(name, m, lam, wall):
@@ -63,17 +72,22 @@ def design_facts(model) -> list[str]:
         )
     variants = [
         (50, dict(linearisation="feedforward"), "the feed-forward law"),
+        (50, dict(representation="quintic"), "quintic composite constraints"),
+        (50, dict(representation="quintic", landing_descent=0.0), "quintic constraints, no landing extension"),
+        (12, dict(representation="quintic"), "quintic composite constraints"),
+        ("12_fine", dict(representation="quintic"), "quintic composite constraints"),
+        ("_compass12", dict(representation="composite"), "cubic composite constraints"),
         (50, dict(double_omega=40.0), "double-support ω = 40 rad/s"),
         (12, dict(double_omega=40.0), "double-support ω = 40 rad/s"),
         (12, dict(double_omega=10.0), "double-support ω = 10 rad/s"),
         (50, dict(single_omega=15.0), "single-support ω = 15 rad/s"),
-        (50, dict(blend_phase=0.0), "no transient correction (blend_phase = 0)"),
         (12, dict(blend_phase=0.0), "no transient correction (blend_phase = 0)"),
         (12, dict(blend_phase=0.3), "blend_phase = 0.3"),
     ]
     for speed, kw, label in variants:
-        r = reference.load(DATA / f"gait{speed}.json")
-        loop = ClosedLoop(ds.design_controller(r, model, **kw), model)
+        r, mk = reference.load(DATA / f"gait{speed}.json"), model_for(speed)
+        speed = LABEL.get(speed, speed)
+        loop = ClosedLoop(ds.design_controller(r, mk, **kw), mk)
         res = execute(loop, *reference_start(r), steps=20, record=False)
         m = measure(res, loop.design.planned)
         out.append(
@@ -85,8 +99,12 @@ def design_facts(model) -> list[str]:
                 else f", cost {100 * (m.cost_per_m_measured / m.cost_per_m_planned - 1):+.1f} %"
             )
         )
+    out += knot_torque_facts(model)
+    out += push_facts(model)
+    out += entry_facts(model)
+    out += seven_link_fact()
     out += landing_facts(model)
-    for speed in (50, 12):
+    for speed in (50,):
         r = reference.load(DATA / f"gait{speed}.json")
         loop = ClosedLoop(ds.design_controller(r, model), model)
         costs = {}
@@ -114,14 +132,14 @@ def design_facts(model) -> list[str]:
 
 
 def landing_facts(model) -> list[str]:
-    """The landing-speed shaping's trade-off: cost on flat ground against 3 mm steps and a 3 %
-    mass error (each walked with 10 recovery steps)."""
+    """The landing-speed shaping's cost on flat ground and whether it walks 3 mm steps and a 3 %
+    lighter plant (each with 10 recovery steps)."""
     from gaitforge.control.robustness import ground_step_survived, mass_error_survived
 
     out = []
     for speed in (50, 12):
         r = reference.load(DATA / f"gait{speed}.json")
-        for ls in (0.0, 0.05, 0.1):
+        for ls in (0.0, 0.1):
             loop = ClosedLoop(ds.design_controller(r, model, landing_speed=ls), model)
             q0, v0 = reference_start(r)
             res = execute(loop, q0, v0, steps=20, record=False)
@@ -130,7 +148,6 @@ def landing_facts(model) -> list[str]:
                 "3 mm down": ground_step_survived(loop, q0, v0, -0.003),
                 "3 mm up": ground_step_survived(loop, q0, v0, 0.003),
                 "3 % lighter": mass_error_survived(loop, q0, v0, -0.03),
-                "3 % heavier": mass_error_survived(loop, q0, v0, 0.03),
             }
             out.append(
                 f"* {speed} m/min, landing_speed {ls:g} m/s: {res.steps_completed} of 20 steps"
@@ -145,10 +162,91 @@ def landing_facts(model) -> list[str]:
     return out
 
 
-def breakdown(speed, res, ref) -> list[str]:
+def entry_facts(model) -> list[str]:
+    """The re-planned double support (``double_entry``) and the friction-guarded single support
+    (``cone_guard``) against the default: cost on flat ground, and 2 mm steps and 5 % mass errors
+    walked (10 recovery steps)."""
+    from gaitforge.control.robustness import ground_step_survived, mass_error_survived
+
+    out = []
+    for key in (50, 12):
+        r = reference.load(DATA / f"gait{key}.json")
+        variants = (
+            ("double support time-indexed", {}),
+            ("double support re-planned from the post-impact state", dict(double_entry=True)),
+            ("stance foot guarded to a 0.95 cone (cone_guard)", dict(cone_guard=0.95)),
+        )
+        for how, kw in variants:
+            loop = ClosedLoop(ds.design_controller(r, model, **kw), model)
+            q0, v0 = reference_start(r)
+            m = measure(execute(loop, q0, v0, steps=20, record=False), loop.design.planned)
+            ok = {
+                "2 mm down": ground_step_survived(loop, q0, v0, -0.002),
+                "2 mm up": ground_step_survived(loop, q0, v0, 0.002),
+                "5 % lighter": mass_error_survived(loop, q0, v0, -0.05),
+                "5 % heavier": mass_error_survived(loop, q0, v0, 0.05),
+            }
+            c = m.cost_per_m_measured
+            cost = "-" if c is None else f"{100 * (c / m.cost_per_m_planned - 1):+.1f} %"
+            out.append(
+                f"* {key} m/min, {how}: cost {cost}; "
+                + ", ".join(f"{k} {'survived' if v else 'fell'}" for k, v in ok.items())
+            )
+    return out
+
+
+def seven_link_fact() -> list[str]:
+    """What execute says of the seven-link biped's optimum (heel-toe sequence)."""
+    from gaitforge.errors import InputError
+
+    try:
+        reference.load(DATA / "gait_seven30.json")
+    except InputError as exc:
+        return [f"* seven-link biped with feet, 30 m/min (heel-toe sequence): not executed: {exc}"]
+    return ["* seven-link biped with feet: its gait file is read (no law for its sequence is claimed here)"]
+
+
+def push_facts(model) -> list[str]:
+    """Pushes at mid single support of step 3 recovered (5 more steps) by the cubic and the quintic
+    composite constraints: why the default keeps the cubic curves with double support."""
+    out = []
+    for key in (50, 12):
+        r = reference.load(DATA / f"gait{key}.json")
+        for rep in ("composite", "quintic"):
+            loop = ClosedLoop(ds.design_controller(r, model, representation=rep), model)
+            ok = [
+                f"{imp:+g} N·s {'recovered' if not execute(loop, *reference_start(r), steps=8, push=Push(imp, 2), record=False).fell else 'fell'}"  # noqa: E501
+                for imp in (-2.0, -1.0, -0.5, 0.5, 1.0)
+            ]
+            out.append(f"* {key} m/min, {rep} constraints, pushes at mid single support of step 3: " + ", ".join(ok))
+    return out
+
+
+def knot_torque_facts(model) -> list[str]:
+    """The exact law's torque at the optimum's own knots against the optimum's torque, for the
+    cubic and the quintic composite constraints, and the ∫u² of those knot torques."""
+    out = []
+    for key in (12, 50, "_compass12"):
+        r, model = reference.load(DATA / f"gait{key}.json"), model_for(key)
+        ph, parts = r.single, []
+        for rep in ("composite", "quintic"):
+            loop = ClosedLoop(ds.design_controller(r, model, representation=rep), model)
+            U = np.array([loop.single(q, v, np.zeros(2)).u for q, v in zip(ph.q, ph.v)])
+            dt = np.diff(ph.t)[:, None]
+            w = float(np.sum(dt * (U[:-1] ** 2 + U[:-1] * U[1:] + U[1:] ** 2) / 3))
+            err = np.max(np.abs(U - ph.u[:, : model.nu]))
+            parts.append(f"{rep}: largest |u_law − u_opt| {err:.3g} N·m, ∫u² of the knot torques {w:.4g}")
+        out.append(
+            f"* {LABEL.get(key, key)} m/min, the exact law at the optimum's single-support knots (planned ∫u² "
+            f"{planned_u2_by_phase(r)['single'].sum():.4g} N²m²s): " + "; ".join(parts)
+        )
+    return out
+
+
+def breakdown(speed, res, ref, model) -> list[str]:
     """Where the closed loop's ∫uᵀu goes: per phase and actuator, steady steps against the optimum."""
     got, plan = integral_u2_by_phase(res), planned_u2_by_phase(ref)
-    names = five_link().actuated_names
+    names = model.actuated_names
     out = []
     for ph in ("single", "double"):
         if ph in got and ph in plan:
@@ -166,87 +264,137 @@ def breakdown(speed, res, ref) -> list[str]:
     return out
 
 
+def gait_facts(key, model, ref) -> list[str]:
+    """The optimum's mesh and collocation error (from its file) and its landing."""
+    import json
+
+    d = json.loads((DATA / f"gait{key}.json").read_text())
+    swing = ref.single
+    vy = mb.contact_velocities(model, swing.q[-1], swing.v[-1], ["foot2"])[1]
+    head = (
+        f"* {LABEL[key]} m/min optimum ({d.get('sequence', 'paper')}): mesh "
+        f"{'+'.join(str(n) for n in d['nodes'])} intervals, re-simulation error {d['resim_error']:.2g}, planned "
+        f"cost {d['cost_per_m']:.5g}; vertical swing-foot speed at heel strike {vy:.3g} m/s"
+    )
+    if ref.double is None:
+        return [head]
+    hmax = max(mb.contact_points(model, q)[1, 1] for q in swing.cubic()(np.linspace(0, swing.t[-1], 300)))
+    return [
+        head + f", swing foot at most {1000 * hmax:.3g} mm high, heel-strike impulses (rear, front) "
+        + ", ".join(f"{x:.3g}" for x in mb.impact_map(model, swing.q[-1], swing.v[-1], ["foot1", "foot2"])[1][1::2])
+        + " N·s"
+    ]
+
+
+def stability_facts(key, loop, ref):
+    """Lines on the closed-loop multipliers and the multipliers (None if the settling run fell)."""
+    out = []
+    res = multipliers(loop, *reference_start(ref), settle=3)
+    if res is None:
+        return [f"* {LABEL[key]} m/min: the multipliers' settling run fell"], None
+    out.append(
+        f"* {LABEL[key]} m/min: multipliers |λ| = " + ", ".join(f"{abs(z):.3g}" for z in res[0])
+        + f" (rtol 1e-9, fixed-point residual {res[2]:.1e})"
+    )
+    if key == 50:
+        fine = multipliers(
+            loop, *reference_start(ref), settle=3, options=ExecutionOptions(rtol=1e-10, atol=1e-11, method="DOP853")
+        )
+        if fine is not None:
+            out.append(
+                f"* {LABEL[key]} m/min: the same at rtol 1e-10: |λ| = "
+                + ", ".join(f"{abs(z):.3g}" for z in fine[0][:4])
+                + " … (finite differences of a map with located events: the small multipliers move with the"
+                " tolerance, the largest stays well inside the unit circle)"
+            )
+    return out, res[0]
+
+
+def robustness_line(key, loop, ref) -> str:
+    from gaitforge.control.robustness import CAPS
+
+    mg = margins(loop, *reference_start(ref), recover=10, tol_push=0.25, tol_height=0.001, tol_mass=0.01)
+
+    def f(x, cap, scale=1.0, unit=""):
+        if x != x:
+            return "- (no double support)"
+        return ("≥ " if x >= cap else "") + f"{scale * x:.3g}{unit}"
+
+    p, h, m = CAPS["push"], CAPS["height"], CAPS["mass"]
+    return (
+        f"* {LABEL[key]} m/min robustness (bisection, recovered = 10 further steps, pushes in step 3, ground "
+        f"edge 0.25 step ahead of step 3's stance foot; 0: even the smallest probe above zero fell; ≥: the "
+        f"largest value probed passed): push at mid single support forward {f(mg.push_forward, p, unit=' N·s')}, "
+        f"backward {f(mg.push_backward, p, unit=' N·s')}; at mid double support forward "
+        f"{f(mg.push_double_forward, p, unit=' N·s')}, backward {f(mg.push_double_backward, p, unit=' N·s')}; "
+        f"step down {f(mg.step_down, h, 1000, ' mm')}, step up {f(mg.step_up, h, 1000, ' mm')}; masses "
+        f"+{f(mg.mass_heavier, m, 100, ' %')} / -{f(mg.mass_lighter, m, 100, ' %')}"
+    )
+
+
+def figures(key, loop, ref, res, model) -> None:
+    save_figure(figure_tracking_errors(res), ROOT / "img" / f"closed_loop_tracking_{key}.png", dpi=90)
+    if key == 50:
+        write_execution_gif(res, model, ROOT / "img" / f"closed_loop_walk_{key}.gif")
+        pushed = execute(loop, *reference_start(ref), steps=15, push=Push(-1.0, 2))
+        fig = figure_stride_convergence(pushed, push_step=3)
+        save_figure(fig, ROOT / "img" / f"closed_loop_push_{key}.png", dpi=90)
+
+
 def main(robust: bool) -> None:
-    model = five_link()
+    import json
+
     lines = [
         "| gait | steps of 20 | cost/m planned | measured (Δ) | ∫uᵀu per step planned / measured | "
         "speed m/min planned / measured | step m planned / measured | max tracking error (rad) | "
         "min swing clearance (m) | max abs(λ) | wall s |",
         "|" + "---|" * 11,
     ]
-    extra = []
-    for speed in (12, 50):
-        ref = reference.load(DATA / f"gait{speed}.json")
+    extra, runs = [], {}
+    for key in GAITS:
+        ref, model = reference.load(DATA / f"gait{key}.json"), model_for(key)
         loop = ClosedLoop(ds.design_controller(ref, model), model)
         t0 = time.perf_counter()
         res = execute(loop, *reference_start(ref), steps=20)
         wall = time.perf_counter() - t0
+        m = measure(res, loop.design.planned)
+        runs[str(key)] = dict(steps_completed=m.steps_completed, cost_per_m_measured=m.cost_per_m_measured)
         lam = None
+        extra += gait_facts(key, model, ref)
         if not res.fell:
-            out = multipliers(loop, *reference_start(ref), settle=3)
-            lam = None if out is None else out[0]
-            extra.append(
-                f"* {speed} m/min: multipliers |λ| = "
-                + ", ".join(f"{abs(z):.3g}" for z in lam)
-                + f" (rtol 1e-9, fixed-point residual {out[2]:.1e})"
-            )
-            fine = multipliers(
-                loop, *reference_start(ref), settle=3, options=ExecutionOptions(rtol=1e-10, atol=1e-11, method="DOP853")
-            )
-            if fine is not None:
-                extra.append(
-                    f"* {speed} m/min: the same at rtol 1e-10: |λ| = "
-                    + ", ".join(f"{abs(z):.3g}" for z in fine[0][:4])
-                    + " … (finite differences of a map with located events: the small multipliers move with the"
-                    " tolerance, the largest stays well inside the unit circle)"
-                )
-            extra += breakdown(speed, res, ref)
-            save_figure(figure_tracking_errors(res), ROOT / "img" / f"closed_loop_tracking_{speed}.png", dpi=90)
-            write_execution_gif(res, model, ROOT / "img" / f"closed_loop_walk_{speed}.gif")
-            pushed = execute(loop, *reference_start(ref), steps=15, push=Push(-1.0, 2))
-            save_figure(
-                figure_stride_convergence(pushed, push_step=3), ROOT / "img" / f"closed_loop_push_{speed}.png", dpi=90
-            )
-            if robust:
-                mg = margins(loop, *reference_start(ref), recover=10, tol_push=0.25, tol_height=0.001, tol_mass=0.01)
-                extra.append(
-                    f"* {speed} m/min robustness (bisection, recovered within 10 steps, push at mid single "
-                    f"support of step 3, ground edge 0.25 step ahead of step 3's stance foot): push forward "
-                    f"{mg.push_forward:.3g} N·s, backward {mg.push_backward:.3g} N·s; step down "
-                    f"{mg.step_down * 1000:.3g} mm, step up {mg.step_up * 1000:.3g} mm; masses "
-                    f"+{100 * mg.mass_heavier:.3g} % / -{100 * mg.mass_lighter:.3g} %"
-                )
+            st, lam = stability_facts(key, loop, ref)
+            extra += st + breakdown(LABEL[key], res, ref, model)
+            if key in (12, 50):
+                figures(key, loop, ref, res, model)
+            if robust and key != "12_fine":
+                extra.append(robustness_line(key, loop, ref))
         else:
-            extra.append(
-                f"* {speed} m/min: fell in step {res.steps_completed + 1}: {res.fall_reason}; "
-                + "; ".join(
-                    f"step {s.index + 1}: rear heel-strike impulse {s.rear_impulse:.3g} N·s, "
-                    f"early liftoff {s.early_liftoff}, max error {s.max_tracking_error:.3g} rad"
-                    for s in res.steps
-                )
-            )
-        lines.append(row(f"{speed} m/min", measure(res, loop.design.planned), lam, wall))
-        swing = ref.single
-        vy = mb.contact_velocities(model, swing.q[-1], swing.v[-1], ["foot2"])[1]
-        hmax = max(mb.contact_points(model, q)[1, 1] for q in swing.cubic()(np.linspace(0, swing.t[-1], 300)))
-        extra.append(
-            f"* {speed} m/min optimum: swing foot at most {1000 * hmax:.3g} mm high, vertical speed at "
-            f"heel strike {vy:.3g} m/s, heel-strike impulses (rear, front) "
-            + ", ".join(f"{x:.3g}" for x in mb.impact_map(model, swing.q[-1], swing.v[-1], ["foot1", "foot2"])[1][1::2])
-            + " N·s"
-        )
-    extra += design_facts(model)
+            extra.append(f"* {LABEL[key]} m/min: fell in step {res.steps_completed + 1}: {res.fall_reason}")
+        lines.append(row(f"{LABEL[key]} m/min", m, lam, wall))
+    extra += design_facts(five_link())
     block = "\n".join(lines + [""] + extra)
     doc = ROOT / "closed_loop.md"
-    text = doc.read_text()
-    new = re.sub(
-        r"(<!-- generated:start -->\n).*?(\n<!-- generated:end -->)",
-        lambda m: m.group(1) + block + m.group(2),
-        text,
-        flags=re.S,
-    )
-    write_text(doc, new)
+    write_text(doc, splice(doc.read_text(), block))
+    write_text(SNAPSHOT, json.dumps(dict(block=block, runs=runs), indent=1, ensure_ascii=False) + "\n")
     print(block)
+
+
+BLOCK = re.compile(r"(<!-- generated:start -->)(.*?)(<!-- generated:end -->)", flags=re.S)
+
+
+def generated_block(text: str) -> str:
+    """The generated block of docs/closed_loop.md's ``text`` (between the markers, without the
+    newlines that separate it from them)."""
+    m = BLOCK.search(text)
+    return "" if m is None else m.group(2).strip("\n")
+
+
+def splice(text: str, block: str) -> str:
+    """``text`` with ``block`` between the markers (an empty block too: the markers may be on
+    consecutive lines)."""
+    if BLOCK.search(text) is None:
+        raise SystemExit("docs/closed_loop.md has no <!-- generated:start/end --> markers")
+    return BLOCK.sub(lambda m: m.group(1) + "\n" + block + "\n" + m.group(3), text)
 
 
 if __name__ == "__main__":

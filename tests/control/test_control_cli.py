@@ -16,6 +16,8 @@ DATA = Path(__file__).parent / "data"
         (["execute", "/nonexistent/g.json"], "cannot read"),
         (["execute", str(DATA / "gait50.json"), "--push", "abc"], "--push"),
         (["execute", str(DATA / "gait50.json"), "--steps", "0"], "--steps"),
+        (["execute", str(DATA / "gait50.json"), "--push=-1@3:d1.5"], "--push"),
+        (["execute", str(DATA / "gait50.json"), "--push=-1@3:dx"], "--push"),
         (["execute", str(DATA / "gait50.json"), "--animation", "/proc/nope/a.gif"], "cannot write"),
     ],
 )
@@ -23,6 +25,14 @@ def test_bad_input_is_one_line_exit_2(argv, fragment, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and fragment in err[0]
+
+
+def test_push_syntax():
+    from gaitforge.control.trial import parse_push
+
+    assert parse_push("-1@3") == (-1.0, 3, 0.5, "single")
+    assert parse_push("0.5@2:0.3") == (0.5, 2, 0.3, "single")
+    assert parse_push("-1@4:d0.25") == (-1.0, 4, 0.25, "double")
 
 
 def test_a_falling_gait_exits_1_and_says_why(tmp_path, capsys):
@@ -84,3 +94,18 @@ def test_stability_reports_open_and_closed_loop_multipliers(capsys):
     assert c["stable"] and c["max_abs_eigenvalue"] < 1.0 and c["residual"] < 1e-3
     assert len(c["eigenvalues"]) == 10
     assert max(abs(complex(*z)) for z in c["eigenvalues"]) == pytest.approx(c["max_abs_eigenvalue"])
+
+
+def test_the_compass_gait_executes_and_the_seven_link_is_refused_in_one_line(capsys, tmp_path):
+    # the compass gait (general walking problem, instantaneous transfer) walks; the seven-link
+    # biped's heel-toe sequence (gaitforge walk --model src/gaitforge/examples/seven_link.toml
+    # --speed 30 --save) is not a sequence the controller has a law for: exit 2, one line
+    out = tmp_path / "c.json"
+    argv = ["execute", str(DATA / "gait_compass12.json"), "--steps", "3", "--no-multipliers", "--save", str(out)]
+    assert main(argv) == 0
+    d = json.loads(out.read_text())
+    assert d["steps_completed"] == 3 and not d["fell"]
+    capsys.readouterr()
+    assert main(["execute", str(DATA / "gait_seven30.json"), "--steps", "3"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "contact sequence" in err[0]

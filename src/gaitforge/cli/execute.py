@@ -33,7 +33,13 @@ def _render(d):
     if "robustness" in d:
         r = d["robustness"]
         lines.append(
-            f"  robustness: push +{f(r['push_forward'])} / -{f(r['push_backward'])} N s, step down "
+            f"  robustness: push +{f(r['push_forward'])} / -{f(r['push_backward'])} N s ("
+            + (
+                "no double support"
+                if r["push_double_forward"] is None
+                else f"double support +{f(r['push_double_forward'])} / -{f(r['push_double_backward'])}"
+            )
+            + f"), step down "
             f"{f(r['step_down'])} m, up {f(r['step_up'])} m, mass +{f(r['mass_heavier'], '{:.0%}')} / "
             f"-{f(r['mass_lighter'], '{:.0%}')}"
         )
@@ -49,7 +55,7 @@ def payload(res, meas, lam, steps) -> dict:
 
 def cmd_execute(args) -> int:
     from ..control import export
-    from ..control.trial import load_any, model_named, parse_at, run
+    from ..control.trial import load_any, model_named, parse_at, parse_push, run
 
     outputs = [
         (args.animation, ".gif"),
@@ -62,9 +68,9 @@ def cmd_execute(args) -> int:
             check_output_path(path)
     if args.steps < 1:
         raise InputError(f"--steps must be at least 1, got {args.steps}")
-    push = parse_at(args.push, "--push") if args.push else None
+    push = parse_push(args.push) if args.push else None
     ground = parse_at(args.ground_step, "--ground-step") if args.ground_step else None
-    loaded = load_any(args.gait, model_named(args.model) if args.model else None)
+    loaded = load_any(args.gait, model_named(args.model) if args.model else None, args.constraints)
     if args.export_table:
         if loaded.reference is None:
             raise InputError("--export-table needs a gait (a controller file holds no time table)")
@@ -77,7 +83,9 @@ def cmd_execute(args) -> int:
         from ..control.loop import ClosedLoop
         from ..control.robustness import margins
 
-        d["robustness"] = margins(ClosedLoop(loaded.design, loaded.model), loaded.q0, loaded.v0).as_dict()
+        found = margins(ClosedLoop(loaded.design, loaded.model), loaded.q0, loaded.v0).as_dict()
+        # NaN (no double support to push in) is not JSON: None, printed as "-"
+        d["robustness"] = {k: None if isinstance(v, float) and v != v else v for k, v in found.items()}
     if args.animation:
         from ..plotting.execution import write_execution_gif
 
@@ -110,7 +118,10 @@ def add_execute_flags(p, with_gait=True) -> None:
         )
     p.add_argument("--steps", type=int, default=20, help="steps to walk (default 20)")
     p.add_argument(
-        "--push", metavar="N_S@STEP", help="horizontal push on the torso (N s) at mid-single-support of STEP"
+        "--push",
+        metavar="N_S@STEP[:PHASE]",
+        help="horizontal push on the torso (N s, + forward) in STEP; PHASE: fraction of single support "
+        "(default 0.5) or dFRACTION of double support (e.g. -1@3:d0.5)",
     )
     p.add_argument("--ground-step", metavar="M@STEP", help="ground height change (m, + up) ahead of STEP's stance foot")
     p.add_argument(
@@ -127,7 +138,18 @@ def add_execute_flags(p, with_gait=True) -> None:
     p.add_argument("--rate", type=float, default=500.0, help="time-table rate in Hz (default 500)")
     p.add_argument("--export-controller", metavar="FILE.json", help="write the controller as JSON")
     p.add_argument("--save", metavar="FILE.json", help="write the result as JSON")
-    p.add_argument("--model", default=None, help="model name (default: five_link, or the controller file's)")
+    p.add_argument(
+        "--model",
+        default=None,
+        help="model name or model file (default: the gait's model, five_link, or the controller file's)",
+    )
+    p.add_argument(
+        "--constraints",
+        choices=("auto", "composite", "quintic", "bezier"),
+        default="auto",
+        help="virtual-constraint curves built from the gait (default auto: composite cubic with double "
+        "support, quintic without; docs/closed_loop.md)",
+    )
 
 
 def register(subparsers) -> None:
@@ -152,10 +174,11 @@ def run_after_walk(sol, args) -> int:
     res, meas, lam = run(loaded, args.execute)
     d = payload(res, meas, lam, args.execute)
     emit(d, args.json, _render)
-    if res.fell or (lam is not None and np.max(np.abs(lam)) >= 1):
+    worst = None if lam is None else float(np.max(np.abs(lam)))
+    if res.fell or (worst is not None and worst >= 1):
         print(
             f"gaitforge walk: error: closed-loop execution failed after {res.steps_completed} steps"
-            + (f": {res.fall_reason}" if res.fell else f" (max |lambda| = {np.max(np.abs(lam)):.3f})"),
+            + (f": {res.fall_reason}" if res.fell else f" (max |lambda| = {worst:.3f})"),
             file=sys.stderr,
         )
         return 1

@@ -66,6 +66,21 @@ def _saturate(u, umax):
     return ca.fmin(ca.fmax(u, -umax), umax)
 
 
+def cone_projection(u, D, f0, F, mu):
+    """The torque closest to ``u`` in the output-acceleration metric (``min |D (u' - u)|²``) that
+    keeps the stance foot's force ``f0 + F u'`` (x, y) inside ``|f_t| <= mu f_n``: ``u`` itself
+    when it is inside, else its projection onto the violated side of the cone (a least-squares
+    problem with one active linear constraint, closed form). ``mu <= 0``: no guard. The outputs
+    then lag their PD dynamics only while the exact law would slip the foot."""
+    W = ca.solve(ca.mtimes(D.T, D), ca.DM.eye(D.shape[1]))
+    ft, fn = f0[0] + ca.mtimes(F[0, :], u), f0[1] + ca.mtimes(F[1, :], u)
+    side = ca.sign(ft)
+    a = side * F[0, :] - mu * F[1, :]
+    excess = side * ft - mu * fn
+    proj = u - ca.mtimes(W, a.T) * excess / ca.mtimes(ca.mtimes(a, W), a.T)
+    return ca.if_else(ca.logic_and(mu > 0, excess > 0), proj, u)
+
+
 def transient_correction(corr, blend, s):
     """``(c0 + c1 (s - s0)) b(w)``, ``w = (s - s0) / width``, ``b = 1 - 3 w² + 2 w³`` on [0, 1] and
     0 after: with ``c0 = y(s0)`` and ``c1 = dy/ds(s0)`` of the uncorrected outputs at the start of
@@ -75,22 +90,26 @@ def transient_correction(corr, blend, s):
     Morris & Grizzle, "Hybrid invariant manifolds in systems with impulse effects with
     application to periodic locomotion in bipedal robots" (IEEE Trans. Automatic Control, 2009).
     ``corr`` (nu, 2) = [c0, c1], ``blend`` (2,) = (s0, width); CasADi symbols."""
-    w = (s - blend[0]) / blend[1]
-    b = ca.if_else(w < 0, 1.0, ca.if_else(w > 1, 0.0, 1 - 3 * w**2 + 2 * w**3))
-    return (corr[:, 0] + corr[:, 1] * (s - blend[0])) * b
+    return (corr[:, 0] + corr[:, 1] * (s - blend[0])) * fade_out((s - blend[0]) / blend[1])
+
+
+def fade_out(w):
+    """``1 - 3 w² + 2 w³`` on [0, 1], 1 before, 0 after (C¹; CasADi symbol)."""
+    return ca.if_else(w < 0, 1.0, ca.if_else(w > 1, 0.0, 1 - 3 * w**2 + 2 * w**3))
 
 
 @lru_cache(maxsize=16)
 def single_support_function(
     model, kind: str, shape: tuple, ff_shape: tuple, phase_variable: str, linearisation: str, stance: str = "foot1"
 ) -> ca.Function:
-    """``(q, v, anchor, theta_range, alpha, ff, kp, kd, umax, correction, blend) ->
+    """``(q, v, anchor, theta_range, alpha, ff, kp, kd, umax, correction, blend, cone) ->
     (qdd, u, u_raw, f, y, ydot, s, points)``.
 
     ``alpha`` and ``ff`` are the curves' coefficient matrices of shapes ``shape`` and ``ff_shape``
     (:func:`~.bezier.curve` of ``kind``), ``theta_range`` = (θ+, θ−). ``correction`` (nu, 2) and
     ``blend`` = (s0, width) add the transient term of :func:`transient_correction` to the
-    constraint (zeros: none).
+    constraint (zeros: none). ``cone`` > 0 keeps the stance foot inside that friction cone
+    (:func:`cone_projection`; 0: the plain law).
     """
     nq, nu = model.nq, model.nu
     q, v = ca.SX.sym("q", nq), ca.SX.sym("v", nq)
@@ -103,6 +122,7 @@ def single_support_function(
     s = (theta - th[0]) / (th[1] - th[0])
     idx = [model.coordinate_index(n) for n in model.actuated_names]
     corr, blend = ca.SX.sym("correction", nu, 2), ca.SX.sym("blend", 2)
+    cone = ca.SX.sym("cone")
     y = ca.vertcat(*[q[i] for i in idx]) - bezier.curve(kind, alpha, s) - transient_correction(corr, blend, s)
     Jy = ca.jacobian(y, q)
     ydot = ca.mtimes(Jy, v)
@@ -114,14 +134,15 @@ def single_support_function(
         u = ca.solve(D, pd - ca.mtimes(Jy, a0) - Jdv_y)
     else:
         u = bezier.curve(kind, ff, s) + ca.solve(D, pd)
+    u = cone_projection(u, D, f0, F, cone)
     us = _saturate(u, umax)
     qdd = a0 + ca.mtimes(B, us)
     f = f0 + ca.mtimes(F, us)
     return ca.Function(
         "single_support_law",
-        [q, v, anchor, th, alpha, ff, kp, kd, umax, corr, blend],
+        [q, v, anchor, th, alpha, ff, kp, kd, umax, corr, blend, cone],
         [qdd, us, u, f, y, ydot, s, ca.vec(pts.T)],
-        ["q", "v", "anchor", "theta_range", "alpha", "ff", "kp", "kd", "umax", "correction", "blend"],
+        ["q", "v", "anchor", "theta_range", "alpha", "ff", "kp", "kd", "umax", "correction", "blend", "cone"],
         ["qdd", "u", "u_raw", "f", "y", "ydot", "s", "points"],
     )
 
@@ -130,11 +151,19 @@ def single_support_function(
 def double_support_function(
     model, kind: str, shape: tuple, ff_shape: tuple, rear: str = "foot1", front: str = "foot2"
 ) -> ca.Function:
-    """``(sigma, q, v, anchors, T, alpha, ff, kp, kd, umax) -> (qdd, u, u_raw, f, y, ydot, points)``.
+    """``(sigma, q, v, anchors, T, alpha, ff, kp, kd, umax, correction, shift) -> (a0, B, f0, F,
+    u_ls, null, y, ydot, points)``.
 
     ``sigma`` = time since heel strike / T (the planned double-support time); ``anchors`` =
     (rear x, rear y, front x, front y); ``alpha`` (3, degree + 1) base coordinates relative to
-    the rear foot, ``ff`` (nu, degree + 1) torques.
+    the rear foot, ``ff`` (nu, degree + 1) torques. The tracked reference is
+    ``r(σ) + (c0 + c1 σ) b(σ) + Δ (1 - b(σ))`` (:func:`transient_correction` over the whole
+    double support, ``b = 1 - 3σ² + 2σ³``): with ``correction`` = [c0, c1] (3, 2), the base's
+    error and its σ-rate just after heel strike, it starts at the post-impact state (no PD
+    transient), and with ``shift`` = Δ (3,), how far the front foot landed from where the
+    optimum put it, it ends at the optimum's liftoff state relative to the *front* foot (the
+    next stance foot), where the next single support starts on its constraint. Zeros: the
+    optimum's motion relative to the rear foot, in time.
     """
     nq, nu = model.nq, model.nu
     sig, T = ca.SX.sym("sigma"), ca.SX.sym("T")
@@ -142,25 +171,26 @@ def double_support_function(
     anchors = ca.SX.sym("anchors", 4)
     alpha, ff = ca.SX.sym("alpha", *shape), ca.SX.sym("ff", *ff_shape)
     kp, kd, umax = ca.SX.sym("kp", 3), ca.SX.sym("kd", 3), ca.SX.sym("umax", nu)
+    corr, shift = ca.SX.sym("correction", 3, 2), ca.SX.sym("shift", 3)
     ia, ix, iy = root_indices(model)
-    r = bezier.curve(kind, alpha, sig)
+    whole = ca.DM([0.0, 1.0])  # the blend spans the whole double support
+    r = bezier.curve(kind, alpha, sig) + transient_correction(corr, whole, sig) + shift * (1 - fade_out(sig))
     rdot = ca.jacobian(r, sig) / T
     b = ca.vertcat(q[ia], q[ix] - anchors[0], q[iy] - anchors[1])
     bdot = ca.vertcat(v[ia], v[ix], v[iy])
     y, ydot = b - r, bdot - rdot
     a0, B, f0, F, pts = _affine_contact_dynamics(model, (rear, front), q, v, anchors)
-    C = np.zeros((3, nq))
-    C[0, ia], C[1, ix], C[2, iy] = 1.0, 1.0, 1.0
-    C = ca.DM(C)
-    CB = ca.mtimes(C, B)
+    rows = np.zeros((3, nq))
+    rows[0, ia], rows[1, ix], rows[2, iy] = 1.0, 1.0, 1.0
+    CB = ca.mtimes(ca.DM(rows), B)
     uff = bezier.curve(kind, ff, sig)
     u = uff + ca.mtimes(CB.T, ca.solve(ca.mtimes(CB, CB.T), -kp * y - kd * ydot))
     null = _null_vector(CB) if nu == 4 else ca.DM.zeros(nu)
     return ca.Function(
         "double_support_law",
-        [sig, q, v, anchors, T, alpha, ff, kp, kd, umax],
+        [sig, q, v, anchors, T, alpha, ff, kp, kd, umax, corr, shift],
         [a0, B, f0, F, u, null, y, ydot, ca.vec(pts.T)],
-        ["sigma", "q", "v", "anchors", "T", "alpha", "ff", "kp", "kd", "umax"],
+        ["sigma", "q", "v", "anchors", "T", "alpha", "ff", "kp", "kd", "umax", "correction", "shift"],
         ["a0", "B", "f0", "F", "u_ls", "null", "y", "ydot", "points"],
     )
 
@@ -181,12 +211,12 @@ def friction_shift(f_base, f_null, mu: float) -> float:
     ``f_base + z f_null`` (x, y per foot) inside the cone |f_t| <= mu f_n, closest to z = 0;
     if no z does, the z that maximises the smallest margin (a one-dimensional linear program).
     """
-    a, b = [], []
+    rows_a, rows_b = [], []
     for i in range(0, len(f_base), 2):
         for sgn in (1.0, -1.0):
-            a.append(mu * f_base[i + 1] - sgn * f_base[i])
-            b.append(mu * f_null[i + 1] - sgn * f_null[i])
-    a, b = np.array(a), np.array(b)
+            rows_a.append(mu * f_base[i + 1] - sgn * f_base[i])
+            rows_b.append(mu * f_null[i + 1] - sgn * f_null[i])
+    a, b = np.array(rows_a), np.array(rows_b)
     lo = max([-ai / bi for ai, bi in zip(a, b) if bi > 0], default=-np.inf)
     hi = min([-ai / bi for ai, bi in zip(a, b) if bi < 0], default=np.inf)
     if np.all(a[b == 0] >= 0) and lo <= hi:

@@ -10,6 +10,7 @@ the plant's accelerations and contact forces, the output errors and the contact 
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -62,8 +63,9 @@ class ClosedLoop:
     """The design's laws bound to numbers, on ``model`` (controller) and ``plant`` (simulated)."""
 
     design: ControllerDesign
-    model: object
-    plant: object = None
+    model: Any
+    """The controller's multibody model (:class:`gaitforge.multibody.Model`)."""
+    plant: Any = None
     friction_margin: float = 0.95
     """The double-support torque distribution keeps |f_t| <= margin x friction x f_n."""
     _ss: ca.Function = field(init=False, repr=False)
@@ -110,6 +112,7 @@ class ClosedLoop:
             phase_functions(self.plant, ("foot1", "foot2")),
         )
         self._single_law, self._single_closed = self._single_buffers()
+        self._perm, self._swap = _leg_swap(self.plant, self._ds is not None)
         self._double_law = self._double_buffer() if self._ds is not None else None
 
     def _single_buffers(self):
@@ -119,7 +122,7 @@ class ClosedLoop:
         n, nu = self.model.nq, self.model.nu
         q, v, anchor = ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("anchor", 2)
         corr, blend = ca.SX.sym("correction", nu, 2), ca.SX.sym("blend", 2)
-        qdd, u, u_raw, f, y, yd, s, pts = self._ss(q, v, anchor, *self._ss_par, corr, blend)
+        qdd, u, u_raw, f, y, yd, s, pts = self._ss(q, v, anchor, *self._ss_par, corr, blend, self.design.cone_guard)
         if not self._same:
             qdd, f, pts = self._plant1(q, v, u, anchor)
         z = ca.vertcat(q, v, anchor, ca.vec(corr), blend)
@@ -129,16 +132,29 @@ class ClosedLoop:
         return BufferedFunction(law), BufferedFunction(ca.Function("single_closed_loop", [z], [closed], _CSE))
 
     def _double_buffer(self):
-        """Buffered ``[sigma; q; v; anchors] -> [a0; vec(B); f0; vec(F); u_ls; null; y; ydot; points]``."""
+        """Buffered ``[sigma; q; v; anchors; vec(correction); shift] -> [a0; vec(B); f0; vec(F);
+        u_ls; null; y; ydot; points]``."""
         n = self.model.nq
         sig, q, v, anchors = ca.SX.sym("sigma"), ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("anchors", 4)
-        outs = self._ds(sig, q, v, anchors, *self._ds_par)
-        z = ca.vertcat(sig, q, v, anchors)
+        corr, shift = ca.SX.sym("correction", 3, 2), ca.SX.sym("shift", 3)
+        outs = self._ds(sig, q, v, anchors, *self._ds_par, corr, shift)
+        z = ca.vertcat(sig, q, v, anchors, ca.vec(corr), shift)
         return BufferedFunction(ca.Function("double_law_vector", [z], [ca.vertcat(*[ca.vec(o) for o in outs])], _CSE))
 
     @property
     def has_double_support(self) -> bool:
         return self._ds is not None
+
+    def swap(self, q, v) -> tuple[np.ndarray, np.ndarray]:
+        """The leg swap at the end of a step (foot 2 becomes foot 1). With a double-support
+        reference (the paper's sequence, Hardt et al. section 3.4) it is the coordinate
+        permutation of the five-link's mirror pairs; without one (the instantaneous transfer
+        of the compass gait) the map of :func:`gaitforge.walking.biped.swap_map`, inferred from
+        body poses (for the compass gait ``(phi, h) -> (phi + h, -h)``)."""
+        if self._perm is not None:
+            return q[self._perm], v[self._perm]
+        qn, vn = self._swap(q, v)
+        return _flat(qn), _flat(vn)
 
     def single_phase(self, anchor, correction=None) -> "SinglePhase":
         """The controller and the plant's dynamics for the kernel in single support about the
@@ -174,15 +190,16 @@ class ClosedLoop:
         """``control(t, q, v) -> u`` for the kernel in single support about the stance ``anchor``."""
         return self.single_phase(anchor, correction).control
 
-    def double_torque(self, anchors):
-        """``control(t, q, v) -> u`` for the kernel in double support (t since heel strike),
-        memoised on the last state (the kernel asks the right-hand side and its events there)."""
+    def double_torque(self, anchors, offset: float = 0.0, entry=None):
+        """``control(t, q, v) -> u`` for the kernel in double support (``offset + t`` since heel
+        strike), memoised on the last state (the kernel asks the right-hand side and its events
+        there)."""
         T, memo = self.design.double_support_time, [None, None]
 
         def control(t, q, v):
             key = (t, q.tobytes(), v.tobytes())
             if memo[0] != key:
-                memo[:] = [key, self.double(t / T, q, v, anchors).u]
+                memo[:] = [key, self.double((offset + t) / T, q, v, anchors, entry).u]
             return memo[1]
 
         return control
@@ -194,11 +211,22 @@ class ClosedLoop:
         qdd, u, u_raw, f, y, yd, s, pts = parts
         return LawOutput(qdd, u, u_raw, f, y, yd, float(s[0]), pts.reshape(-1, 2))
 
-    def double(self, sigma, q, v, anchors) -> LawOutput:
+    def double_entry(self, q, v, anchors) -> np.ndarray | None:
+        """``[vec(correction); shift]`` (9,) of the double-support reference just after heel
+        strike (:func:`.law.double_support_function`), None if the design does not re-plan."""
+        if not self.design.double_entry:
+            return None
+        out = self.double(0.0, q, v, anchors)
+        T = self.design.double_support_time
+        step = np.asarray(anchors[2:], float) - np.asarray(anchors[:2], float)
+        planned = np.array([self.design.planned.get("step_length", step[0]), 0.0])
+        return np.r_[out.y, out.ydot * T, 0.0, step - planned]
+
+    def double(self, sigma, q, v, anchors, entry=None) -> LawOutput:
         """Double support: least-squares torques, shifted along the null space of the base rows
         so that both feet stay inside the friction cone (with ``friction_margin``)."""
         n, nu = self.model.nq, self.model.nu
-        out = self._double_law(np.concatenate([[sigma], q, v, anchors]))
+        out = self._double_law(np.concatenate([[sigma], q, v, anchors, np.zeros(9) if entry is None else entry]))
         a0, B, f0, F, u_ls, null, y, yd, pts = np.split(out, np.cumsum([n, n * nu, 4, 4 * nu, nu, nu, 3, 3]))
         B, F = B.reshape(nu, n).T, F.reshape(nu, 4).T  # ca.vec is column-major
         z = friction_shift(f0 + F @ u_ls, F @ null, self.design.friction * self.friction_margin)
@@ -209,6 +237,17 @@ class ClosedLoop:
         if not self._same:
             qdd, f, pts = (_flat(x) for x in self._plant2(q, v, u, anchors))
         return LawOutput(qdd, u, u_raw, f, y, yd, float("nan"), pts.reshape(-1, 2))
+
+
+def _leg_swap(model, paper: bool):
+    """``(permutation, None)`` for the paper's sequence, else ``(None, swap function)``."""
+    from ..contact_sequence import instantaneous_transfer, paper_sequence, swap_permutation
+
+    if paper:
+        return list(swap_permutation(model.joint_names, paper_sequence())), None
+    from ..walking.biped import swap_map
+
+    return None, swap_map(model, instantaneous_transfer("foot1", "foot2"))
 
 
 class SinglePhase:

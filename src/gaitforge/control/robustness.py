@@ -1,7 +1,8 @@
 """Robustness margins of a closed-loop gait, each found by bisection on a pass/fail test.
 
 * push: the largest horizontal impulse on the torso's centre of mass (N·s, forward; and
-  backward) at a given step and phase after which the biped still completes ``recover`` steps;
+  backward) at a given step and phase of single support after which the biped still completes
+  ``recover`` steps; the same in the middle of that step's double support (both feet held);
 * ground step: the largest step down and step up of the ground (m), its edge a fraction
   ``edge`` of the planned step length ahead of the stance foot of a given step, walked over with
   ``recover`` steps after it;
@@ -20,6 +21,10 @@ from dataclasses import dataclass
 from ..hybrid.simulate import Ground
 from .execution import ExecutionOptions, Push, execute
 from .loop import ClosedLoop, scaled_masses
+
+CAPS = dict(push=40.0, height=0.08, mass=0.2)
+"""The largest value :func:`margins` tests (its first probe doubled ``grow - 1`` times): a margin
+equal to its cap means at least that much."""
 
 
 def bisect(passes, hi: float, tol: float, lo: float = 0.0, grow: int = 4) -> float:
@@ -43,6 +48,8 @@ def bisect(passes, hi: float, tol: float, lo: float = 0.0, grow: int = 4) -> flo
 class Margins:
     push_forward: float
     push_backward: float
+    push_double_forward: float
+    push_double_backward: float
     step_down: float
     step_up: float
     mass_heavier: float
@@ -55,9 +62,12 @@ class Margins:
         return asdict(self)
 
 
-def push_survived(loop, q0, v0, impulse, step=2, phase=0.5, recover=10, options=ExecutionOptions()) -> bool:
+def push_survived(
+    loop, q0, v0, impulse, step=2, phase=0.5, recover=10, options=ExecutionOptions(), support="single"
+) -> bool:
     res = execute(
-        loop, q0, v0, steps=step + 1 + recover, push=Push(impulse, step, phase), options=options, record=False
+        loop, q0, v0, steps=step + 1 + recover, push=Push(impulse, step, phase, support), options=options,
+        record=False,
     )
     return not res.fell
 
@@ -66,7 +76,7 @@ def ground_step_survived(loop, q0, v0, height, step=2, edge=0.25, recover=10, op
     """Walk ``step`` steps, then the ground changes by ``height`` at ``edge`` x the planned step
     length ahead of that step's stance foot (found by a first flat run)."""
     flat = execute(loop, q0, v0, steps=step, options=options, record=False)
-    if flat.fell:
+    if flat.fell or flat.final_anchor is None:
         return False
     x_edge = float(flat.final_anchor[0] + edge * loop.design.planned.get("step_length", 0.1))
     res = execute(
@@ -96,15 +106,19 @@ def margins(
     options=ExecutionOptions(),
 ) -> Margins:
     """All margins (bisection tolerances: push N·s, height m, mass fraction)."""
-    p = lambda s: lambda x: push_survived(loop, q0, v0, s * x, step, phase, recover, options)  # noqa: E731
+    p = lambda s, sup="single", ph=phase: lambda x: push_survived(  # noqa: E731
+        loop, q0, v0, s * x, step, ph, recover, options, sup
+    )
     g = lambda s: lambda x: ground_step_survived(loop, q0, v0, s * x, step, edge, recover, options)  # noqa: E731
     m = lambda s: lambda x: mass_error_survived(loop, q0, v0, s * x, recover, options)  # noqa: E731
     return Margins(
         bisect(p(1), 5.0, tol_push),
         bisect(p(-1), 5.0, tol_push),
+        bisect(p(1, "double", 0.5), 5.0, tol_push) if loop.has_double_support else float("nan"),
+        bisect(p(-1, "double", 0.5), 5.0, tol_push) if loop.has_double_support else float("nan"),
         bisect(g(-1), 0.01, tol_height),
         bisect(g(1), 0.01, tol_height),
         bisect(m(1), 0.05, tol_mass, grow=3),
         min(bisect(m(-1), 0.05, tol_mass, grow=3), 0.9),
-        dict(step=step, phase=phase, edge=edge, recover=recover),
+        dict(step=step, phase=phase, edge=edge, recover=recover, caps=CAPS),
     )

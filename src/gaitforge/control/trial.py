@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -18,11 +19,20 @@ from .measures import Measures, measure, multipliers
 
 
 def model_named(name: str):
+    """A built-in multibody model by name, or the model of a model file (``.toml``)."""
     from ..models import MODELS
 
+    if name.endswith(".toml"):
+        from ..modelfile.load import load_model
+
+        desc: Any = load_model(name)
+        if not hasattr(desc, "model"):
+            raise InputError(f"{name}: not a multibody model file")
+        return desc.model
     if name not in MODELS:
         raise InputError(f"unknown model {name!r} (known: {', '.join(MODELS)})")
-    return MODELS[name]()
+    factory: Any = MODELS[name]
+    return factory()
 
 
 @dataclass(frozen=True)
@@ -34,13 +44,14 @@ class Loaded:
     model: object
 
 
-def load_any(path, model=None) -> Loaded:
-    """A saved gait (``walk --save``), a time table (``.csv``) or a controller file."""
+def load_any(path, model=None, representation: str = "auto") -> Loaded:
+    """A saved gait (``walk --save``), a time table (``.csv``) or a controller file (whose
+    curves are used as they are; ``representation`` is for the constraints built from a gait)."""
     path = Path(path)
     if path.suffix.lower() == ".csv":
         model = model or model_named("five_link")
         ref = export.read_time_table(path, model)
-        return Loaded(design_controller(ref, model), ref, *reference_start(ref), model)
+        return Loaded(design_controller(ref, model, representation=representation), ref, *reference_start(ref), model)
     try:
         d = json.loads(path.read_text())
     except OSError as exc:
@@ -49,12 +60,12 @@ def load_any(path, model=None) -> Loaded:
         raise InputError(f"{path} is not JSON: {exc.msg} at line {exc.lineno}") from None
     if isinstance(d, dict) and d.get("format") == export.FORMAT:
         design, q0, v0 = export.controller_from_dict(d)
-        if q0 is None:
+        if q0 is None or v0 is None:
             raise InputError(f"controller file {path} has no start state")
         return Loaded(design, None, q0, v0, model or model_named(design.model_name))
-    model = model or model_named("five_link")
+    model = model or model_named(str(d.get("model", "five_link")) if isinstance(d, dict) else "five_link")
     ref = reference.from_dict(d)
-    return Loaded(design_controller(ref, model), ref, *reference_start(ref), model)
+    return Loaded(design_controller(ref, model, representation=representation), ref, *reference_start(ref), model)
 
 
 def parse_at(text: str, what: str, cast=float) -> tuple[float, int]:
@@ -69,6 +80,22 @@ def parse_at(text: str, what: str, cast=float) -> tuple[float, int]:
     return v, k
 
 
+def parse_push(text: str) -> tuple[float, int, float, str]:
+    """``N_S@STEP[:PHASE]``: impulse (N·s), step (from 1), phase and support. PHASE is a
+    fraction of the planned single-support time (``0.3``; default 0.5) or, prefixed by ``d``,
+    of the planned double-support time (``d0.5``: mid double support, both feet held)."""
+    head, _, phase = text.partition(":")
+    impulse, step = parse_at(head, "--push")
+    support = "double" if phase.startswith("d") else "single"
+    try:
+        frac = float(phase[1:] if support == "double" else phase) if phase else 0.5
+    except ValueError:
+        raise InputError(f"--push expects N_S@STEP[:PHASE] (PHASE 0.3 or d0.5), got {text!r}") from None
+    if not 0.0 < frac < 1.0:
+        raise InputError(f"--push: the phase must be strictly between 0 and 1, got {text!r}")
+    return impulse, step, frac, support
+
+
 def run(
     loaded: Loaded,
     steps=20,
@@ -78,7 +105,8 @@ def run(
     with_multipliers=True,
     options=ExecutionOptions(),
 ) -> tuple[ExecutionResult, Measures, np.ndarray | None]:
-    """Execute and measure; ``push`` = (N·s, step from 1), ``ground_step`` = (m, step from 1)."""
+    """Execute and measure; ``push`` = (N·s, step from 1[, phase, support]) as
+    :func:`parse_push` returns, ``ground_step`` = (m, step from 1)."""
     from ..hybrid.simulate import Ground
 
     plant = scaled_masses(loaded.model, 1.0 + mass_error) if mass_error else None
@@ -91,9 +119,9 @@ def run(
         flat = execute(loop, loaded.q0, loaded.v0, steps=k - 1, options=options, record=False) if k > 1 else None
         if flat is not None and flat.fell:
             raise InputError(f"--ground-step: the biped fell before step {k} on flat ground")
-        x0 = 0.0 if flat is None else float(flat.final_anchor[0])
+        x0 = 0.0 if flat is None or flat.final_anchor is None else float(flat.final_anchor[0])
         ground = Ground(steps=((x0 + 0.25 * loaded.design.planned.get("step_length", 0.1), h),))
-    p = None if push is None else Push(push[0], push[1] - 1, 0.5)
+    p = None if push is None else Push(push[0], push[1] - 1, *push[2:])
     res = execute(loop, loaded.q0, loaded.v0, steps=steps, ground=ground, push=p, options=options)
     lam = None
     if with_multipliers and not res.fell:
