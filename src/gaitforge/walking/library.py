@@ -306,5 +306,35 @@ def main(argv=None) -> int:
     return 0
 
 
+
+# ---------------------------------------------------------------------------- remembered reports
+REPORT_KIND = "report"
+"""Cache kind of remembered command reports (the general-biped path's summary and saved gait)."""
+
+
+def recall_report(store: Cache, parts: dict) -> dict | None:
+    """A remembered report (a JSON document) for ``parts`` (which must hold everything that
+    determines it, :func:`code_fingerprint` included), or None."""
+    key = store.key(REPORT_KIND, parts)
+    data = store.get(REPORT_KIND, key)
+    if data is None:
+        return None
+    try:
+        doc = json.loads(data.decode())
+        if not isinstance(doc, dict):
+            raise ValueError("not a JSON object")
+        return doc
+    except (ValueError, UnicodeDecodeError) as exc:
+        store.discard(store.path(REPORT_KIND, key), f"not a stored report ({exc})")
+        return None
+
+
+def remember_report(store: Cache, parts: dict, doc: dict) -> None:
+    """Store a report (JSON-able) under ``parts``."""
+    from ..io import to_jsonable
+
+    store.put(REPORT_KIND, store.key(REPORT_KIND, parts), json.dumps(to_jsonable(doc)).encode())
+
+
 if __name__ == "__main__":
     raise SystemExit(main())
