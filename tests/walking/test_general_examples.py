@@ -49,7 +49,7 @@ def test_rabbit_single_support_fixed_step(tmp_path):
     lo, hi = model.bounds.range["k1"]
     assert (lo, hi) == model.bounds.range["k2"] == (-2.5, 0.0)
     knees = np.vstack([np.array(p["q"])[:, [model.model.coordinate_index(c) for c in ("k1", "k2")]]
-                       for p in json.loads(save.read_text())["phase_data"]])
+                       for p in json.loads(save.read_text())["phases"]])
     assert knees.min() > lo + 0.05 and knees.max() < hi - 0.05
     assert d["step_length"] == pytest.approx(0.4) and d["step_time"] == pytest.approx(0.6)
     assert d["mesh_converged"] and d["resim_error"] < 1e-3 and d["max_violation"] < 1e-5

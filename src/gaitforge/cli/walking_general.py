@@ -32,7 +32,8 @@ def wants_general(args) -> bool:
 
 def render(d) -> str:
     if not d["success"]:
-        return f"FAILED: {d['status']} after {d['iterations']} iterations ({d['solve_time_s']:.2f} s)"
+        tail = f" after {d['iterations']} iterations ({d['solve_time_s']:.2f} s)" if d["iterations"] else ""
+        return f"FAILED: {d['status']}{tail}"
     lines = [
         f"gait of {d['model']} at {d['speed_m_per_min']:g} m/min ({d['sequence']}, slope {d['slope_rad']:g} rad, "
         f"objective {d['objective']})",
@@ -107,7 +108,9 @@ def cmd_walk_general(args) -> int:
         check_output_path(args.save)
     problem = general_problem(args, args.objective)
     sol = solve_general_gait(problem, mesh_tol=None if args.no_mesh_refine else args.mesh_tol)
-    return report_gait(args, sol, render, "phase_data")
+    # the saved gait's "phases" are the summary's phase entries with their knots: the layout
+    # of the five-link path's saved gait, which `gaitforge stability` and `execute` read
+    return report_gait(args, sol, render, "phases")
 
 
 def sweep_wants_general(args) -> bool:

@@ -60,11 +60,44 @@ def _array(entry, key, where, ndim):
     return a
 
 
+PAPER_CONTACTS = (("foot1",), ("foot1", "foot2"))
+"""Held contact points of the two phases the stride map replays (Hardt et al., section 3.4)."""
+
+
+def _replayable_step(doc, source: str) -> None:
+    """One InputError line unless the saved gait is the step :func:`gait_stride_map` replays.
+
+    Both walking paths save ``phases`` (the general path adds per phase its ``name`` and
+    ``contacts``, and the gait's ``sequence`` and ``slope_rad``); the stride map is built for
+    Hardt et al.'s two-phase step on level ground: single support on foot 1, double support.
+    """
+    phases = doc["phases"]
+    names = ", ".join(str(p.get("name", "?")) for p in phases if isinstance(p, dict))
+    sequence = doc.get("sequence", "paper")
+    if len(phases) != 2 or sequence != "paper":
+        raise InputError(f"{source}: the open-loop stride map replays Hardt et al.'s two-phase step (single "
+                         f"support, then double support); this gait's contact sequence {sequence!r} has "
+                         f"{len(phases)} phase(s) ({names or 'unnamed'})")
+    if not all(isinstance(p, dict) for p in phases):
+        return  # (parse_saved_gait names the phase that is not a table)
+    contacts = tuple(tuple(p.get("contacts", c)) for p, c in zip(phases, PAPER_CONTACTS))
+    if contacts != PAPER_CONTACTS:
+        raise InputError(f"{source}: the stride map holds foot1, then foot1 and foot2; this gait holds "
+                         f"{' then '.join('+'.join(c) for c in contacts)}")
+    slope = doc.get("slope_rad", 0.0)
+    if slope not in (0, 0.0, None):
+        raise InputError(f"{source}: the stride map walks on level ground; this gait was optimised on a slope "
+                         f"of {slope} rad")
+
+
 def parse_saved_gait(doc, source: str = "gait") -> SavedGait:
-    """Validate a saved-gait document (a dict as written by ``walk --save``)."""
-    if not isinstance(doc, dict) or not isinstance(doc.get("phases"), list) or len(doc["phases"]) != 2:
-        raise InputError(f"{source}: not a saved gait (expected 'phases' with two phases, as written "
+    """Validate a saved-gait document (a dict as written by ``walk --save``, either path)."""
+    if not isinstance(doc, dict) or not isinstance(doc.get("phases"), list) or not doc["phases"]:
+        raise InputError(f"{source}: not a saved gait (expected 'phases', as written "
                          "by 'gaitforge walk --save')")
+    if doc.get("success") is False:
+        raise InputError(f"{source}: the saved gait did not solve (success is false)")
+    _replayable_step(doc, source)
     phases = []
     for i, p in enumerate(doc["phases"]):
         where = f"{source}: phase {i + 1}"

@@ -13,6 +13,7 @@ map ``(phi, h) -> (phi + h, -h)`` for the compass gait whose base is leg 1.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -30,8 +31,8 @@ class JointLimits:
     actuated coordinates without a torque bound get ``default_torque``.
     """
 
-    range: object = ()
-    torque: object = ()
+    range: Any = ()
+    torque: Any = ()
     default_torque: float = 200.0
 
     def __post_init__(self):

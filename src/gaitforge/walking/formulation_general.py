@@ -39,6 +39,7 @@ import numpy as np
 from .. import multibody as mb
 from ..contact_sequence import ContactSequence
 from ..errors import InputError
+from ..multibody.model import Model
 from .biped import JointLimits, check_swap, require_walkable, swap_map
 from .collocate import Boundary, PhaseSpec
 
@@ -82,7 +83,7 @@ class GeneralProblem:
         section 3.5); ``None`` for none.
     """
 
-    model: object
+    model: Model
     sequence: ContactSequence
     speed: float = 12.0
     step_length: float | None = None
@@ -286,7 +287,7 @@ class ParameterLayout:
     @staticmethod
     def of(sequence: ContactSequence) -> "ParameterLayout":
         k = 2
-        shares = []
+        shares: list[int | float] = []
         for ph in sequence.phases:
             if isinstance(ph.duration, tuple):
                 shares.append(k)

@@ -38,7 +38,9 @@ COST_SCALE_FLOOR = 1e-3
 @dataclass(frozen=True)
 class PhaseRecord:
     """Knot values of one phase: times from the step's start, ``q, v`` (N+1, nq), ``u``
-    (N+1, nu), contact forces (N+1, 2 per held point)."""
+    (N+1, nu), contact forces (N+1, one per held row, :func:`.formulation_general.held_rows`).
+
+    ``duration_s`` is derived from ``t`` (a field, so that the saved gait carries it)."""
 
     name: str
     contacts: tuple
@@ -47,10 +49,14 @@ class PhaseRecord:
     v: np.ndarray
     u: np.ndarray
     forces: np.ndarray
+    duration_s: float = field(init=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "duration_s", float(self.t[-1] - self.t[0]))
 
     @property
     def duration(self) -> float:
-        return float(self.t[-1] - self.t[0])
+        return self.duration_s
 
 
 @dataclass(frozen=True)
@@ -75,10 +81,10 @@ class GeneralGait:
     phases: tuple
     mesh_converged: bool | None = None
     mesh_history: tuple = ()
-    w: np.ndarray = field(default=None, repr=False)
-    static: np.ndarray = field(default=None, repr=False)
-    lam_g: np.ndarray = field(default=None, repr=False)
-    lam_x: np.ndarray = field(default=None, repr=False)
+    w: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    static: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    lam_g: np.ndarray | None = field(default=None, repr=False)
+    lam_x: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def integral_udot2(self) -> float:
@@ -101,10 +107,13 @@ class GeneralGait:
             "sequence": pr.sequence.name,
             "objective": pr.objective,
             "slope_rad": pr.slope,
+            "case": ("liftoff" if pr.liftoff else "no-liftoff") + ("+ankle" if pr.foot_torque else ""),
             "formulation": "general",
             "nodes": list(self.nodes),
             "iterations": self.iterations,
             "solve_time_s": self.solve_time_s,
+            "total_iterations": None,
+            "total_solve_time_s": None,
             "objective_value": self.objective if ok else None,
             "cost_per_m": self.cost_per_m if ok else None,
             "integral_u2": self.integral_u2 if ok else None,
@@ -168,18 +177,12 @@ class GeneralNLP:
 
     def bounds_for(self, problem: GeneralProblem):
         lbw, ubw = self.tr.lbw.copy(), self.tr.ubw.copy()
-        v = problem.speed_si
-        lo = max(problem.step_length_min, v * problem.step_time_min)
-        hi = min(problem.step_length_max, v * problem.step_time_max)
+        lo, hi = step_length_interval(problem)
         if problem.step_length is not None:
             lo = hi = problem.step_length
         sc = self.tr.p_scale
         lbw[0], ubw[0] = lo / sc[0], hi / sc[0]
-        if (
-            not problem.liftoff
-            or problem.objective != "energy"
-            or not any(ph.impulse for ph in problem.sequence.phases)
-        ):
+        if not impulse_free(problem):
             ubw[1] = 0.0
         return lbw, ubw
 
@@ -190,6 +193,9 @@ class GeneralNLP:
         primal-dual from its multipliers (to follow its branch); with ``impulse`` (N s) the
         release impulse held at that value."""
         v = problem.speed_si
+        empty = empty_step_bounds(problem)
+        if empty:
+            return failed_gait(problem, self.nodes, f"infeasible step bounds (no solve): {empty}")
         J0 = self.tr.cost(w0, [v, 1.0])
         s = np.array([v, max(COST_SCALE_FLOOR, abs(J0) if np.isfinite(J0) else 1e3)])
         lbw, ubw = self.bounds_for(problem)
@@ -209,20 +215,40 @@ class GeneralNLP:
 
     def guess(self, problem: GeneralProblem, step_length: float, clearance=None, impulse=0.0) -> np.ndarray:
         p, xs, us = ik_guess(self.form, step_length, clearance)
-        p[1] = impulse if problem.liftoff else 0.0
+        p[1] = impulse if impulse_free(problem) else 0.0
         zs = _algebraic_guess(self.form, p, xs, us)
         return self.tr.pack(p, xs, us, zs)
 
     def remesh(self, sol: GeneralGait) -> np.ndarray:
         """A guess on this mesh from a solution on another (knots resampled per phase)."""
-        xs, us, zs = [], [], []
-        for ph, n in zip(sol.phases, self.nodes):
-            s_old = (ph.t - ph.t[0]) / max(ph.duration, 1e-12)
+        p = sol.w[: self.tr.n_params] * self.tr.p_scale
+        return self._resampled([(ph.t, ph.q, ph.v, ph.u) for ph in sol.phases], p)
+
+    def from_knots(self, phases, step_length: float, impulse: float = 0.0) -> np.ndarray:
+        """A guess on this mesh from any gait's knots ``[(t, q, v, u), ...]`` (one per phase of
+        this sequence, in this model's coordinates): the ground points are where the held
+        points are at each phase's first knot, the free shares the phases' durations; torque
+        columns beyond this transcription's are dropped (the five-link path's ankle columns)."""
+        form, L = self.form, self.form.layout
+        p = np.zeros(L.n)
+        p[0], p[1] = step_length, impulse
+        total = sum(float(t[-1] - t[0]) for t, *_ in phases)
+        for i, (t, q, _v, _u) in enumerate(phases):
+            if isinstance(L.shares[i], int):
+                p[L.shares[i]] = float(t[-1] - t[0]) / total
+            pts = np.asarray(mb.contact_points(form.model, q[0]))
+            for c, k in L.anchors[i].items():
+                p[k] = pts[form.model.contact_names.index(c), 0]
+        return self._resampled([(t, q, v, u[:, : form.nu[i]]) for i, (t, q, v, u) in enumerate(phases)], p)
+
+    def _resampled(self, phases, p) -> np.ndarray:
+        xs, us = [], []
+        for (t, q, v, u), n in zip(phases, self.nodes):
+            s_old = (t - t[0]) / max(float(t[-1] - t[0]), 1e-12)
             s_new = np.linspace(0, 1, n + 1)
             interp = lambda a: np.column_stack([np.interp(s_new, s_old, a[:, j]) for j in range(a.shape[1])])  # noqa: E731, B023
-            xs.append(interp(np.hstack([ph.q, ph.v])))
-            us.append(interp(ph.u))
-        p = sol.w[: self.tr.n_params] * self.tr.p_scale
+            xs.append(interp(np.hstack([q, v])))
+            us.append(interp(u))
         zs = _algebraic_guess(self.form, p, xs, us)
         return self.tr.pack(p, xs, us, zs)
 
@@ -238,6 +264,7 @@ class GeneralNLP:
                 PhaseRecord(ph.name, tuple(ph.contacts), res.times[i] + t0, x[:, : form.nq], x[:, form.nq :], u, f)
             )
             t0 += res.times[i][-1]
+        status = _clear_status(res.status)
         u2, cot = self._report(res, p, s) if finite else (np.nan, np.nan)
         drift = contact_drift(form, phases, p) if finite else np.inf
         resim = resimulate(numeric_rhs(form, p), res.times, res.x, res.u).max_error if res.success else np.inf
@@ -245,7 +272,7 @@ class GeneralNLP:
             problem,
             self.nodes,
             res.success,
-            res.status,
+            status,
             res.iterations,
             res.solve_time_s,
             res.objective,
@@ -263,6 +290,43 @@ class GeneralNLP:
             lam_g=res.lam_g,
             lam_x=res.lam_x,
         )
+
+
+def _clear_status(status: str) -> str:
+    """IPOPT's return status, or for an exception CasADi raised before IPOPT's first iteration
+    (its "Error in Function::call" text) what that means."""
+    if "Error in Function::call" in status:
+        return ("solver error: IPOPT stopped before its first iteration (CasADi could not evaluate the "
+                "problem at the start guess or refused its bounds)")
+    return status
+
+
+def step_length_interval(problem: GeneralProblem) -> tuple[float, float]:
+    """``(lo, hi)`` (m) of the free step length: its own bounds and the step-time bounds at
+    the problem's speed (``p1 = v T``)."""
+    v = problem.speed_si
+    return (max(problem.step_length_min, v * problem.step_time_min),
+            min(problem.step_length_max, v * problem.step_time_max))
+
+
+def empty_step_bounds(problem: GeneralProblem) -> str:
+    """Why no step length satisfies the step bounds at the problem's speed ("" if one does)."""
+    lo, hi = step_length_interval(problem)
+    if problem.step_length is not None or lo <= hi:
+        return ""
+    why_lo = ("step_length_min" if lo == problem.step_length_min
+              else f"speed {problem.speed:g} m/min x step_time_min {problem.step_time_min:g} s")
+    why_hi = ("step_length_max" if hi == problem.step_length_max
+              else f"speed {problem.speed:g} m/min x step_time_max {problem.step_time_max:g} s")
+    return (f"at {problem.speed:g} m/min the step length must be at least {lo:.4g} m ({why_lo}) and at most "
+            f"{hi:.4g} m ({why_hi})")
+
+
+def failed_gait(problem: GeneralProblem, nodes, status: str) -> GeneralGait:
+    """A gait that was not solved, with the reason as its status."""
+    nan = float("nan")
+    return GeneralGait(problem, tuple(nodes), False, status, 0, 0.0, nan, nan, nan, nan, nan, nan,
+                       math.inf, math.inf, math.inf, ())
 
 
 def _algebraic_guess(form, p, xs, us):
@@ -374,19 +438,27 @@ def default_step_length(problem: GeneralProblem) -> float:
     return float(np.clip(p1, lo, hi))
 
 
+def impulse_free(problem: GeneralProblem) -> bool:
+    """Whether the release impulse ``p2`` is a free variable: liftoff allowed, the paper's
+    energy objective (the other objectives would get the push for nothing), and a phase of
+    the sequence that releases with an impulse (none in the heel-toe and instantaneous
+    sequences: their impulse starts would repeat the no-impulse ones)."""
+    return problem.liftoff and problem.objective == "energy" and any(ph.impulse for ph in problem.sequence.phases)
+
+
 def starts_for(problem: GeneralProblem) -> list[tuple[float, float]]:
     """``(step length, impulse)`` guesses: three step lengths with and without an impulse, and
     the long-step, strong-impulse branch (the five-link's multistart, scaled by the model)."""
     p1 = default_step_length(problem)
     if problem.step_length is not None:
-        return [(p1, 0.0)] + ([(p1, 3.0)] if problem.liftoff else [])
+        return [(p1, 0.0)] + ([(p1, 3.0)] if impulse_free(problem) else [])
     v = problem.speed_si
     lo = max(problem.step_length_min, v * problem.step_time_min) * 1.02
     hi = min(problem.step_length_max, v * problem.step_time_max) * 0.98
     H = GeneralFormulation(problem).height
-    impulses = (0.0, 3.0) if problem.liftoff else (0.0,)
+    impulses = (0.0, 3.0) if impulse_free(problem) else (0.0,)
     out = [(float(np.clip(p1 * f, lo, hi)), imp) for f in (1.0, 0.6, 1.5) for imp in impulses]
-    if problem.liftoff:
+    if impulse_free(problem):
         out.append((float(np.clip(min(2 * p1, 0.7 * H), lo, hi)), 12.0 * problem.model.total_mass / 42.0))
     return out
 
@@ -414,7 +486,7 @@ def impulse_start(problem: GeneralProblem) -> tuple[float, float]:
     return starts_for(problem)[-1]
 
 
-def _better(a, b):
+def _better(a: GeneralGait | None, b: GeneralGait) -> GeneralGait:
     if b.success and (a is None or not a.success or b.objective < a.objective):
         return b
     return a if a is not None else b
@@ -423,9 +495,11 @@ def _better(a, b):
 def multistart_general(problem: GeneralProblem, nodes=None, starts=None) -> GeneralGait:
     """Best gait over the IK guesses of :func:`starts_for` (or the given ``(p1, p2)`` list)."""
     nlp = nlp_for(problem, nodes)
-    best = None
+    best: GeneralGait | None = None
     for D, imp in starts or starts_for(problem):
         best = _better(best, nlp.solve(problem, nlp.guess(problem, D, impulse=imp)))
+    if best is None:
+        raise ValueError("multistart_general needs at least one start")
     return best
 
 
@@ -504,7 +578,11 @@ def solve_general_gait(
     problem: GeneralProblem, mesh_tol: float | None = 0.01, max_levels: int = 3, starts=None
 ) -> GeneralGait:
     """A verified gait: multistart on the problem's mesh, then x1.5 refinement until the
-    objective changes by less than ``mesh_tol`` (relative)."""
+    objective changes by less than ``mesh_tol`` (relative). Step bounds that no step length
+    meets at the speed give a failed gait at once, its status saying which bounds."""
+    empty = empty_step_bounds(problem)
+    if empty:
+        return failed_gait(problem, problem.phase_nodes, f"infeasible step bounds (no solve): {empty}")
     if problem.objective == "cot":
         sol = cot_from_energy(problem, solve_general_gait(problem.with_(objective="energy"), None, starts=starts))
     elif problem.objective == "torque-rate":
@@ -517,11 +595,11 @@ def solve_general_gait(
             all_starts = starts_for(problem)
             starts = all_starts[:2] + (all_starts[-1:] if len(all_starts) > 2 else [])
         sol = multistart_general(problem, None, starts)
-        if problem.liftoff and problem.step_length is None:
+        if impulse_free(problem) and problem.step_length is None:
             sol = _better(sol, impulse_branch(problem, *impulse_start(problem)))
     if problem.objective == "energy" and problem.step_length is None and abs(problem.speed - EASY_SPEED) > 5.0:
         sol = _better(sol, speed_continuation(problem))
-        if problem.liftoff and problem.speed > EASY_SPEED:
+        if impulse_free(problem) and problem.speed > EASY_SPEED:
             sol = _better(sol, overshoot_continuation(problem))
     if not sol.success or mesh_tol is None:
         return sol
@@ -556,11 +634,16 @@ def require_success(sol: GeneralGait) -> GeneralGait:
 
 def speed_sweep(problem: GeneralProblem, speeds, mesh_tol: float | None = None, progress=None) -> list:
     """Gaits at ``speeds`` (m/min, in order): each from the previous one (primal warm start on
-    the same transcription) and from the multistart guesses, the cheaper kept."""
+    the same transcription), from the first two multistart guesses and, with a free impulse,
+    from the impulse branch's start (:func:`impulse_branch`); the cheapest kept."""
     out, prev = [], None
     for k, sp in enumerate(speeds):
         pr = problem.with_(speed=float(sp))
         best = multistart_general(pr, starts=starts_for(pr)[:2])
+        if impulse_free(pr) and pr.step_length is None:
+            # the long-step, strong-impulse branch is a separate local optimum that neither the
+            # default starts nor the previous speed's gait reach (as in solve_general_gait)
+            best = _better(best, impulse_branch(pr, *impulse_start(pr)))
         if prev is not None and prev.success:
             nlp = nlp_for(pr)
             best = _better(best, nlp.solve(pr, nlp.remesh(prev)))

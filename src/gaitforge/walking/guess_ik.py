@@ -143,13 +143,13 @@ def ik_guess(form, step_length: float, clearance: float | None = None):
     xs, us = [], []
     for i, n in enumerate(form.nodes):
         t = np.linspace(bounds[i], bounds[i + 1], n + 1)
-        qs = []
+        poses = []
         for tk in t:
             root = (tg.base - 0.5 * D + v * tk, y0)
             q_prev = solve_pose(model, P, Jf, tg.targets(min(tk, bounds[i + 1] - 1e-12), i), root, q_prev,
                                 q_nom, lo, hi)
-            qs.append(q_prev)
-        qs = np.array(qs)
+            poses.append(q_prev)
+        qs = np.array(poses)
         vel = np.gradient(qs, t, axis=0)
         xs.append(np.hstack([qs, vel]))
         us.append(np.zeros((n + 1, form.nu[i])))
