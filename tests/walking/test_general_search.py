@@ -86,17 +86,28 @@ def test_torque_rate_five_link_torques_continue_between_phases():
     assert rate.integral_udot2 < energy.integral_udot2 and energy.integral_u2 < rate.integral_u2
 
 
-def test_the_two_transcriptions_differ_on_the_coarsest_mesh():
-    """Why the five-link layout keeps its own path by default (docs/own_biped.md): at 12 m/min
-    without impulse the two transcriptions settle on different discrete optima on (6, 2)
-    (501.1 and 509.5 N^2 m s per metre, the docs' numbers; on (10, 4) they agree,
-    test_five_link_same_optimum_as_the_five_link_formulation)."""
+def test_on_the_coarsest_mesh_both_transcriptions_share_the_lower_optimum():
+    """At 12 m/min without impulse on (6, 2) the five-link path finds 501.1 N^2 m s per metre
+    and the general path's default IK guess 509.5 (docs/own_biped.md). Started from the
+    five-link path's optimum, the general transcription stays there (to 1e-5: the two
+    transcriptions have this optimum in common), and started from its own 509.5 the five-link
+    one moves to it: 509.5 is a second, worse local optimum of the general (implicit)
+    transcription on that mesh, not a different answer of the discretisation."""
     from gaitforge.walking.continuation import multistart
+    from gaitforge.walking.gait import nlp_for as five_link_nlp
+    from gaitforge.walking.guess import interpolate_gait
 
-    old = multistart(GaitProblem(speed=12.0, liftoff=False, nodes=(6, 2)), max_starts=1)
+    fp = GaitProblem(speed=12.0, liftoff=False, nodes=(6, 2))
+    old = multistart(fp, max_starts=1)
     pr = five_link_problem(12.0, liftoff=False).with_(nodes=(6, 2))
     nlp = gg.nlp_for(pr)
     new = nlp.solve(pr, nlp.guess(pr, 0.124))
     assert old.success and new.success
     assert old.cost_per_m == pytest.approx(501.1, abs=0.05)
     assert new.objective == pytest.approx(509.5, abs=0.05)
+    shared = nlp.solve(pr, nlp.from_knots([(p.t, p.q, p.v, p.u) for p in old.phases], old.step_length))
+    assert shared.success and shared.objective == pytest.approx(old.cost_per_m, rel=1e-5)
+    guess = interpolate_gait([(p.q, p.v, np.hstack([p.u, np.zeros((len(p.t), 2))])) for p in new.phases],
+                             [p.t for p in new.phases], (6, 2))
+    back = five_link_nlp(fp, (6, 2)).solve(fp, guess, (new.step_length, 0.0))
+    assert back.success and back.cost_per_m == pytest.approx(old.cost_per_m, rel=1e-5)
