@@ -1,5 +1,7 @@
 """Generate the numbers and figure of docs/own_biped.md: seven-link (feet, heel-toe) and
-five-link speed sweeps on the general walking path.
+five-link speed sweeps on the general walking path, every point mesh-refined (x1.5 until the
+cost per metre changes by less than MESH_TOL; the seven-link's base-mesh gaits below 40 m/min
+re-simulate poorly, docs/own_biped.md and docs/scripts/seven_link_resim.py).
 
 Run from the repository root:  PYTHONPATH=src python docs/scripts/own_biped_sweep.py
 Writes docs/img/own_biped_speed_sweep.png and docs/own_biped_sweep.json.
@@ -16,6 +18,7 @@ from gaitforge.plotting.general import figure_speed_sweep
 from gaitforge.walking.from_model import problem_from_description
 from gaitforge.walking.general_gait import speed_sweep
 
+MESH_TOL = 0.01
 SPEEDS = {
     "seven-link (feet, heel-toe)": (4.0, 6.0, 8.0, 10.0, 12.0, 15.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0),
     "five-link (point feet)": (4.0, 6.0, 8.0, 10.0, 12.0, 15.0, 20.0, 30.0),
@@ -75,13 +78,14 @@ def main():
         gaits = speed_sweep(
             pr,
             SPEEDS[label],
+            mesh_tol=MESH_TOL,
             progress=lambda k, n, g, label=label: print(
                 f"{label}: {k}/{n} {g.problem.speed} {g.success} {g.cost_per_m:.1f}", file=sys.stderr, flush=True
             ),
         )
         series[label] = gaits
         out[label] = {"rows": [g.summary() for g in gaits], "minimum": _minimum(gaits), "wall_time_s": time.time() - t}
-    save_figure(figure_speed_sweep(series, "general walking path, base meshes"), "docs/img/own_biped_speed_sweep.png")
+    save_figure(figure_speed_sweep(series, "general walking path, mesh-refined"), "docs/img/own_biped_speed_sweep.png")
     write_json("docs/own_biped_sweep.json", out)
     print(table(out))
 

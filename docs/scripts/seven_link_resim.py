@@ -7,7 +7,8 @@ interval re-integration error (gaitforge.walking.verify) with the phase, interva
 coordinate where it occurs, and the interval length there.
 
 Run from the repository root:  PYTHONPATH=src python docs/scripts/seven_link_resim.py
-Writes docs/seven_link_resim.json and the table between the markers in docs/own_biped.md.
+Writes docs/seven_link_resim.json and the table between the markers in docs/own_biped.md
+(--table-only: the table from the stored JSON).
 """
 
 import sys
@@ -79,19 +80,26 @@ def study(speed):
 
 def table(out) -> str:
     lines = ["| speed (m/min) | mesh | cost per metre | re-simulation error | where (phase, interval, state) | "
-             "interval length there (s) | contact drift (m) |", "|---|---|---|---|---|---|---|"]
+             "interval length there (s) | contact drift (m) | phase durations (s) |",
+             "|---|---|---|---|---|---|---|---|"]
     for s in out:
         for r in s["meshes"]:
             lines.append(f"| {s['speed']:g} | {tuple(r['nodes'])} | {r['cost_per_m']:.1f} | {r['resim_error']:.3g} | "
                          f"{r['worst_phase']}, {r['worst_interval']}, {r['worst_coordinate']} | "
-                         f"{r['worst_h_s']:.3f} | {r['contact_drift']:.1e} |")
+                         f"{r['worst_h_s']:.3f} | {r['contact_drift']:.1e} | "
+                         f"{', '.join(f'{d:.3f}' for d in r['durations'])} |")
     return "\n".join([BEGIN, "\n".join(lines), END])
 
 
-def main():
+def main(table_only=False):
+    """Compute (or with ``table_only`` re-read docs/seven_link_resim.json) and write the table."""
     check_output_path(JSON)
-    out = [study(v) for v in SPEEDS]
-    write_json(JSON, out)
+    if table_only:
+        import json
+        out = json.loads(JSON.read_text())
+    else:
+        out = [study(v) for v in SPEEDS]
+        write_json(JSON, out)
     block = table(out)
     text = DOC.read_text()
     if BEGIN in text:
@@ -101,4 +109,4 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    main(table_only="--table-only" in sys.argv)

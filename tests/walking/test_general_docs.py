@@ -15,3 +15,39 @@ def test_own_biped_table_is_the_sweeps():
     assert mod.table(out) in (ROOT / "docs" / "own_biped.md").read_text()
     for d in out.values():
         assert all(r["success"] for r in d["rows"])
+
+
+def _script(name):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "docs" / "scripts" / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_seven_link_resim_table_is_the_study():
+    """docs/own_biped.md's re-simulation table is the script's, and its prose holds: on every
+    refinement the error falls, the worst state is an ankle rate, the durations move < 3 %."""
+    mod = _script("seven_link_resim")
+    out = json.loads((ROOT / "docs" / "seven_link_resim.json").read_text())
+    assert mod.table(out) in (ROOT / "docs" / "own_biped.md").read_text()
+    for s in out:
+        rows = s["meshes"]
+        assert len(rows) == 3
+        errors = [r["resim_error"] for r in rows]
+        assert all(b < a for a, b in zip(errors, errors[1:]))
+        assert all(r["worst_coordinate"] in ("da1", "da2") for r in rows)
+        assert max(r["contact_drift"] for r in rows) < 5e-3
+        d0 = rows[0]["durations"]
+        assert all(abs(a - b) < 0.03 * a for r in rows for a, b in zip(d0, r["durations"]))
+
+
+def test_five_link_paths_table_is_the_comparison():
+    """The generated five-link comparison in docs/own_biped.md is the script's, and its claims
+    hold on the stored numbers: every point within 0.5 %, 12 and 50 m/min within 0.2 %."""
+    mod = _script("five_link_paths")
+    out = json.loads((ROOT / "docs" / "five_link_paths.json").read_text())
+    assert mod.tables(out) in (ROOT / "docs" / "own_biped.md").read_text()
+    worst, _ = mod.worst(out["sweep"])
+    assert abs(worst) < 0.5
+    for r in out["refined"]:
+        assert abs(r["general"]["cost_per_m"] / r["five_link"]["cost_per_m"] - 1) < 2e-3

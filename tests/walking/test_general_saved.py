@@ -96,3 +96,18 @@ def test_speed_sweep_finds_the_impulse_branch_at_50():
     (sol,) = gg.speed_sweep(pr, [50.0])
     assert sol.success and sol.impulse > 10.0
     assert sol.cost_per_m < 0.95 * default.cost_per_m
+
+
+def test_five_link_sweep_points_agree_between_the_paths():
+    """Two points of the four-case comparison of docs/own_biped.md (docs/scripts/five_link_paths.py
+    computes all 60): the five-link path's sweep and the general path's, base mesh (10, 4),
+    within the 0.5 % the comparison asks (measured: about 1e-5 at these points)."""
+    from gaitforge.walking.problem import GaitProblem
+    from gaitforge.walking.sweep import sweep
+
+    speeds = (13.71, 21.43)
+    ref = sweep(GaitProblem(), speeds, cases=((False, True),), mesh_tol=None, backward=False)
+    gen = gg.speed_sweep(five_link_problem(liftoff=False, foot_torque=True), speeds)
+    for a, b in zip(ref.gaits[(False, True)], gen):
+        assert a.success and b.success
+        assert b.cost_per_m == pytest.approx(a.cost_per_m, rel=5e-3)
