@@ -111,3 +111,21 @@ def test_five_link_sweep_points_agree_between_the_paths():
     for a, b in zip(ref.gaits[(False, True)], gen):
         assert a.success and b.success
         assert b.cost_per_m == pytest.approx(a.cost_per_m, rel=5e-3)
+
+
+def test_require_paper_step_on_documents():
+    """The check behind `stability` (and for any reader of the two-phase step) on bare documents."""
+    from gaitforge.errors import InputError
+    from gaitforge.hybrid.replay import require_paper_step
+
+    two = [{"name": "single support", "contacts": ["foot1"]}, {"name": "double support", "contacts": ["foot1", "foot2"]}]
+    require_paper_step({"phases": two})  # the five-link path's file has neither sequence nor contacts
+    require_paper_step({"phases": [{}, {}]})
+    require_paper_step({"phases": two, "sequence": "paper", "slope_rad": 0.0})
+    swapped = [{"contacts": ["foot2"]}, {"contacts": ["foot2", "foot1"]}]
+    with pytest.raises(InputError, match="holds foot2 then foot2\\+foot1"):
+        require_paper_step({"phases": swapped, "sequence": "paper"})
+    with pytest.raises(InputError, match="'heel-toe' has 4 phase"):
+        require_paper_step({"phases": [{"name": "a"}] * 4, "sequence": "heel-toe"})
+    with pytest.raises(InputError, match="slope of 0.05 rad"):
+        require_paper_step({"phases": two, "slope_rad": 0.05})

@@ -64,7 +64,7 @@ PAPER_CONTACTS = (("foot1",), ("foot1", "foot2"))
 """Held contact points of the two phases the stride map replays (Hardt et al., section 3.4)."""
 
 
-def _replayable_step(doc, source: str) -> None:
+def require_paper_step(doc, source: str = "gait") -> None:
     """One InputError line unless the saved gait is the step :func:`gait_stride_map` replays.
 
     Both walking paths save ``phases`` (the general path adds per phase its ``name`` and
@@ -97,7 +97,7 @@ def parse_saved_gait(doc, source: str = "gait") -> SavedGait:
                          "by 'gaitforge walk --save')")
     if doc.get("success") is False:
         raise InputError(f"{source}: the saved gait did not solve (success is false)")
-    _replayable_step(doc, source)
+    require_paper_step(doc, source)
     phases = []
     for i, p in enumerate(doc["phases"]):
         where = f"{source}: phase {i + 1}"
