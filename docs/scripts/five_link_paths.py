@@ -51,20 +51,46 @@ def _point(g):
             "impulse": g.impulse if ok else None, "status": g.status if g is not None else "not solved"}
 
 
+def _u6(ph):
+    """The general path's torques in the five-link path's six columns (the single-support
+    phase has no second ankle column)."""
+    return np.hstack([ph.u, np.zeros((len(ph.t), 6 - ph.u.shape[1]))])
+
+
+def cross_start(case, speed, five, general):
+    """Each transcription at one point started from the other path's gait (10, 4): whether a
+    difference between the paths is one of search (both transcriptions hold both optima) or
+    of discretisation."""
+    lift, ankle = case
+    fp = GaitProblem(speed=speed, liftoff=lift, ankle=ankle)
+    pr = general_problem(speed=speed, liftoff=lift, foot_torque=ankle)
+    nlp = nlp_for(pr)
+    g = nlp.solve(pr, nlp.from_knots(_knots(five), five.step_length, five.impulse))
+    guess = interpolate_gait([(p.q, p.v, _u6(p)) for p in general.phases], [p.t for p in general.phases], fp.nodes)
+    f = five_link_nlp(fp, fp.nodes).solve(fp, guess, (general.step_length, general.impulse))
+    return {"case": case_label(lift, ankle), "speed": speed, "five_link": _point(five), "general": _point(general),
+            "general_from_five_link": _point(g), "five_link_from_general": _point(f)}
+
+
 def four_cases(speeds):
-    """Both sweeps on (10, 4) without mesh refinement: ``{case: {"five_link": [...], "general": [...]}}``."""
+    """Both sweeps on (10, 4) without mesh refinement: ``{case: {"five_link": [...], "general": [...]}}``,
+    and the cross-starts of every point where they differ by more than 0.01 %."""
     t = time.perf_counter()
     ref = sweep(GaitProblem(), speeds, mesh_tol=None)
     t_ref = time.perf_counter() - t
-    out, t_gen = {}, 0.0
+    out, t_gen, cross = {}, 0.0, []
     for lift, ankle in CASES:
         t = time.perf_counter()
         gen = speed_sweep(general_problem(liftoff=lift, foot_torque=ankle), speeds)
         t_gen += time.perf_counter() - t
-        out[case_label(lift, ankle)] = {"five_link": [_point(g) for g in ref.gaits[(lift, ankle)]],
-                                        "general": [_point(g) for g in gen]}
+        five = ref.gaits[(lift, ankle)]
+        out[case_label(lift, ankle)] = {"five_link": [_point(g) for g in five], "general": [_point(g) for g in gen]}
+        for v, a, b in zip(speeds, five, gen):
+            if a is not None and a.success and b.success and abs(b.cost_per_m / a.cost_per_m - 1) > 1e-4:
+                cross.append(cross_start((lift, ankle), v, a, b))
         print(f"{case_label(lift, ankle)} done", file=sys.stderr, flush=True)
-    return {"speeds": list(speeds), "cases": out, "time_five_link_s": t_ref, "time_general_s": t_gen}
+    return {"speeds": list(speeds), "cases": out, "time_five_link_s": t_ref, "time_general_s": t_gen,
+            "cross": cross}
 
 
 def refined(speed):
@@ -152,6 +178,18 @@ def summary_table(out) -> str:
     return "\n".join(lines)
 
 
+def cross_table(d) -> str:
+    if not d["cross"]:
+        return "No point differs by more than 0.01 %."
+    lines = ["| point | five-link path | general path | five-link from the general gait | "
+             "general from the five-link gait |", "|---|---|---|---|---|"]
+    for r in d["cross"]:
+        lines.append(f"| {r['case']} at {r['speed']:g} m/min | {_fmt(r['five_link']['cost_per_m'])} | "
+                     f"{_fmt(r['general']['cost_per_m'])} | {_fmt(r['five_link_from_general']['cost_per_m'])} | "
+                     f"{_fmt(r['general_from_five_link']['cost_per_m'])} |")
+    return "\n".join(lines)
+
+
 def tables(out) -> str:
     """The generated block of docs/own_biped.md (between :data:`BEGIN` and :data:`END`)."""
     s = out["sweep"]
@@ -160,7 +198,10 @@ def tables(out) -> str:
         f"The four cases, cost per metre (N^2 m s / m) on (10, 4); whole sweep "
         f"{s['time_five_link_s']:.0f} s on the five-link path, {s['time_general_s']:.0f} s on the general "
         "path (a loaded two-core machine):",
-        sweep_table(s), END])
+        sweep_table(s),
+        "Where the sweeps differ by more than 0.01 %, each transcription started from the other path's gait "
+        "(cost per metre, (10, 4)):",
+        cross_table(s), END])
 
 
 def main(quick=False):

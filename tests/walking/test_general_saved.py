@@ -118,7 +118,8 @@ def test_require_paper_step_on_documents():
     from gaitforge.errors import InputError
     from gaitforge.hybrid.replay import require_paper_step
 
-    two = [{"name": "single support", "contacts": ["foot1"]}, {"name": "double support", "contacts": ["foot1", "foot2"]}]
+    two = [{"name": "single support", "contacts": ["foot1"]},
+           {"name": "double support", "contacts": ["foot1", "foot2"]}]
     require_paper_step({"phases": two})  # the five-link path's file has neither sequence nor contacts
     require_paper_step({"phases": [{}, {}]})
     require_paper_step({"phases": two, "sequence": "paper", "slope_rad": 0.0})

@@ -632,6 +632,18 @@ def require_success(sol: GeneralGait) -> GeneralGait:
     return sol
 
 
+def sweep_starts(problem: GeneralProblem) -> list[tuple[float, float]]:
+    """The fresh starts of a sweep point: the default step length, and 0.6 times it, without
+    impulse; with a free impulse also the default step with 3 N s. (The five-link path's sweep
+    starts every liftoff point from the no-liftoff gait at that speed; without that gait, the
+    no-impulse starts of both step lengths stand in for it: at 6 m/min the default step with
+    an impulse settles 1.6 % above the no-impulse optimum on (10, 4).)"""
+    starts = starts_for(problem)
+    if not impulse_free(problem):
+        return starts[:2]
+    return [s for s in starts[:4] if s[1] == 0.0] + [starts[1]]
+
+
 def speed_sweep(problem: GeneralProblem, speeds, mesh_tol: float | None = None, progress=None) -> list:
     """Gaits at ``speeds`` (m/min, in order): each from the previous one (primal warm start on
     the same transcription), from the first two multistart guesses and, with a free impulse,
@@ -639,7 +651,7 @@ def speed_sweep(problem: GeneralProblem, speeds, mesh_tol: float | None = None, 
     out, prev = [], None
     for k, sp in enumerate(speeds):
         pr = problem.with_(speed=float(sp))
-        best = multistart_general(pr, starts=starts_for(pr)[:2])
+        best = multistart_general(pr, starts=sweep_starts(pr))
         if impulse_free(pr) and pr.step_length is None:
             # the long-step, strong-impulse branch is a separate local optimum that neither the
             # default starts nor the previous speed's gait reach (as in solve_general_gait)
