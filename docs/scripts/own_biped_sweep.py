@@ -61,8 +61,31 @@ def table(out) -> str:
             f"{mn['grid_cost_per_m']:.1f} at {mn['grid_speed']:g} | {worst:.2g} |"
         )
     lines.append("| five-link, Hardt et al. (their Figure 3) | 11.2 | | | |")
-    lines.append(f"| human, E_m = 32/v + 0.005 v (Hardt et al., eq. 3) | {(32 / 0.005) ** 0.5:.1f} | | | |")
+    lines.append(f"| human, E_m = 32/v + 0.005 v (Hardt et al., eq. 3) | {HUMAN:.1f} | | | |")
     return "\n".join(lines)
+
+
+HUMAN = (32 / 0.005) ** 0.5
+"""m/min: the speed of least energy per metre of Hardt et al.'s eq. (3), E_m = 32/v + 0.005 v."""
+
+
+def answer(out) -> str:
+    """The answer paragraph of docs/own_biped.md, its ratios computed from the sweep's JSON."""
+    seven, five = out["seven-link (feet, heel-toe)"], out["five-link (point feet)"]
+    v7, v5 = seven["minimum"]["speed_m_per_min"], five["minimum"]["speed_m_per_min"]
+    s7, s5 = seven["minimum"]["step_length_m"], five["minimum"]["step_length_m"]
+    rows = [r for r in seven["rows"] if r["success"]]
+    best = min(r["cost_per_m"] for r in rows)
+    flat = [r["speed_m_per_min"] for r in rows if r["cost_per_m"] <= 1.05 * best]
+    share = np.log(v7 / v5) / np.log(HUMAN / v5)
+    return (
+        f"The answer to Hardt et al.'s question, on this model: with heel-toe feet the speed of least energy "
+        f"per metre moves from the point-footed biped's {v5:.1f} m/min (the paper's 11.2) to {v7:.1f} m/min, "
+        f"{v7 / v5:.1f} times it, with steps {s7 / s5:.1f} times longer ({s7:.2f} m against {s5:.2f} m): "
+        f"{share * 100:.0f} % of the way, on a log scale, to the human optimum of eq. (3), {HUMAN:.0f} m/min. "
+        f"The seven-link's cost per metre is within 5 % of its least on the grid at "
+        f"{', '.join(f'{v:g}' for v in flat)} m/min."
+    )
 
 
 def main():
@@ -88,6 +111,8 @@ def main():
     save_figure(figure_speed_sweep(series, "general walking path, mesh-refined"), "docs/img/own_biped_speed_sweep.png")
     write_json("docs/own_biped_sweep.json", out)
     print(table(out))
+    print()
+    print(answer(out))
 
 
 if __name__ == "__main__":

@@ -12,7 +12,9 @@ def test_own_biped_table_is_the_sweeps():
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     out = json.loads((ROOT / "docs" / "own_biped_sweep.json").read_text())
-    assert mod.table(out) in (ROOT / "docs" / "own_biped.md").read_text()
+    doc = (ROOT / "docs" / "own_biped.md").read_text()
+    assert mod.table(out) in doc
+    assert mod.answer(out) in " ".join(doc.split())  # the paragraph, as wrapped in the page
     for d in out.values():
         assert all(r["success"] for r in d["rows"])
 

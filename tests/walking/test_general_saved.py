@@ -101,7 +101,7 @@ def test_speed_sweep_finds_the_impulse_branch_at_50():
 def test_five_link_sweep_points_agree_between_the_paths():
     """Two points of the four-case comparison of docs/own_biped.md (docs/scripts/five_link_paths.py
     computes all 60): the five-link path's sweep and the general path's, base mesh (10, 4),
-    within the 0.5 % the comparison asks (measured: about 1e-5 at these points)."""
+    within the 0.5 % the comparison asks (in the whole sweep they differ by 2e-6 and 3e-5)."""
     from gaitforge.walking.problem import GaitProblem
     from gaitforge.walking.sweep import sweep
 
