@@ -84,8 +84,20 @@ def answer(out) -> str:
         f"{v7 / v5:.1f} times it, with steps {s7 / s5:.1f} times longer ({s7:.2f} m against {s5:.2f} m): "
         f"{share * 100:.0f} % of the way, on a log scale, to the human optimum of eq. (3), {HUMAN:.0f} m/min. "
         f"The seven-link's cost per metre is within 5 % of its least on the grid at "
-        f"{', '.join(f'{v:g}' for v in flat)} m/min."
+        f"{', '.join(f'{v:g}' for v in flat)} m/min. {_unconverged(out)}"
     )
+
+
+def _unconverged(out) -> str:
+    late = []
+    for label, d in out.items():
+        speeds = [f"{r['speed_m_per_min']:g}" for r in d["rows"] if not r["mesh_converged"]]
+        if speeds:
+            late.append(f"{label} at {', '.join(speeds)} m/min")
+    if not late:
+        return "Every point is mesh-converged."
+    return ("Every point is refined (x1.5, at most twice) until its cost changes by less than 1 %; still "
+            f"changing after the second refinement: {'; '.join(late)}.")
 
 
 def main():

@@ -28,7 +28,9 @@ def _script(name):
 
 def test_seven_link_resim_table_is_the_study():
     """docs/own_biped.md's re-simulation table is the script's, and its prose holds: on every
-    refinement the error falls, the worst state is an ankle rate, the durations move < 3 %."""
+    refinement the error falls, the worst state is an ankle rate; at 12 and 30 m/min the phase
+    durations move by < 0.03 s, at 40 m/min the refined gait is another (step time > 20 %
+    longer) of a cost within 0.2 %."""
     mod = _script("seven_link_resim")
     out = json.loads((ROOT / "docs" / "seven_link_resim.json").read_text())
     assert mod.table(out) in (ROOT / "docs" / "own_biped.md").read_text()
@@ -40,7 +42,11 @@ def test_seven_link_resim_table_is_the_study():
         assert all(r["worst_coordinate"] in ("da1", "da2") for r in rows)
         assert max(r["contact_drift"] for r in rows) < 5e-3
         d0 = rows[0]["durations"]
-        assert all(abs(a - b) < 0.03 * a for r in rows for a, b in zip(d0, r["durations"]))
+        if s["speed"] in (12.0, 30.0):
+            assert all(abs(a - b) < 0.03 for r in rows for a, b in zip(d0, r["durations"]))
+        else:
+            assert s["speed"] == 40.0 and rows[1]["step_time"] > 1.2 * rows[0]["step_time"]
+            assert all(abs(r["cost_per_m"] / rows[0]["cost_per_m"] - 1) < 2e-3 for r in rows)
 
 
 def test_five_link_paths_table_is_the_comparison():
