@@ -12,7 +12,7 @@ Models and Numerical Optimal Control", Table 1) on its hand-written path and on 
 
 Run from the repository root:  PYTHONPATH=src python docs/scripts/five_link_paths.py [--quick]
 Writes docs/five_link_paths.json and the tables between the markers in docs/own_biped.md
-(--quick: 3 speeds, no file written, tables printed).
+(--quick: 3 speeds, no file written, tables printed; --table-only: the tables from the stored JSON).
 """
 
 import sys
@@ -159,6 +159,13 @@ def worst(d) -> tuple[float, str]:
     return best, where
 
 
+def agreeing(d, rel=1e-4) -> tuple[int, int]:
+    """``(points, points where both paths succeeded within rel)`` of the four-case sweep."""
+    pairs = [(a["cost_per_m"], b["cost_per_m"])
+             for c in d["cases"].values() for a, b in zip(c["five_link"], c["general"])]
+    return len(pairs), sum(1 for a, b in pairs if a and b and abs(b / a - 1) <= rel)
+
+
 def summary_table(out) -> str:
     lines = ["| check | five-link path | general path | difference |", "|---|---|---|---|"]
     for r in out["refined"]:
@@ -174,6 +181,8 @@ def summary_table(out) -> str:
     lines.append(f"| (6, 2) from the other path's optimum | {_fmt(x['five_link_from_general']['cost_per_m'], '.2f')} | "
                  f"{_fmt(x['general_from_five_link']['cost_per_m'], '.2f')} | |")
     w, where = worst(out["sweep"])
+    n, close = agreeing(out["sweep"])
+    lines.append(f"| four-case sweep (10, 4): points within 0.01 % | | | {close} of {n} |")
     lines.append(f"| four-case sweep (10, 4), largest difference | | | {w:+.3f} % ({where}) |")
     return "\n".join(lines)
 
@@ -204,15 +213,23 @@ def tables(out) -> str:
         cross_table(s), END])
 
 
-def main(quick=False):
+def main(quick=False, table_only=False):
+    """Compute (``quick``: 3 speeds, nothing written) or with ``table_only`` re-read the JSON,
+    and write the tables into docs/own_biped.md."""
+    import json
+
     speeds = DEFAULT_SPEEDS[::7] if quick else DEFAULT_SPEEDS
     if not quick:
         check_output_path(JSON)
         check_output_path(DOC)
-    out = {"sweep": four_cases(speeds), "refined": [refined(12.0), refined(50.0)], "coarse": coarse_mesh_study()}
+    if table_only:
+        out = json.loads(JSON.read_text())
+    else:
+        out = {"sweep": four_cases(speeds), "refined": [refined(12.0), refined(50.0)], "coarse": coarse_mesh_study()}
     block = tables(out)
     if not quick:
-        write_json(JSON, out)
+        if not table_only:
+            write_json(JSON, out)
         text = DOC.read_text()
         head, rest = text.split(BEGIN, 1)
         write_text(DOC, head + block + rest.split(END, 1)[1])
@@ -220,4 +237,4 @@ def main(quick=False):
 
 
 if __name__ == "__main__":
-    main(quick="--quick" in sys.argv)
+    main(quick="--quick" in sys.argv, table_only="--table-only" in sys.argv)

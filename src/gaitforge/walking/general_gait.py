@@ -636,8 +636,8 @@ def sweep_starts(problem: GeneralProblem) -> list[tuple[float, float]]:
     """The fresh starts of a sweep point: the default step length, and 0.6 times it, without
     impulse; with a free impulse also the default step with 3 N s. (The five-link path's sweep
     starts every liftoff point from the no-liftoff gait at that speed; without that gait, the
-    no-impulse starts of both step lengths stand in for it: at 6 m/min the default step with
-    an impulse settles 1.6 % above the no-impulse optimum on (10, 4).)"""
+    no-impulse starts of both step lengths stand in for it: from the default step and an
+    impulse the five-link at 6 m/min settles above the no-impulse optimum, docs/own_biped.md.)"""
     starts = starts_for(problem)
     if not impulse_free(problem):
         return starts[:2]
