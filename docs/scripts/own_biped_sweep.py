@@ -1,5 +1,7 @@
 """Generate the numbers and figure of docs/own_biped.md: seven-link (feet, heel-toe) and
-five-link speed sweeps on the general walking path.
+five-link speed sweeps on the general walking path, every point mesh-refined (x1.5 until the
+cost per metre changes by less than MESH_TOL; the seven-link's base-mesh gaits below 40 m/min
+re-simulate poorly, docs/own_biped.md and docs/scripts/seven_link_resim.py).
 
 Run from the repository root:  PYTHONPATH=src python docs/scripts/own_biped_sweep.py
 Writes docs/img/own_biped_speed_sweep.png and docs/own_biped_sweep.json.
@@ -16,6 +18,7 @@ from gaitforge.plotting.general import figure_speed_sweep
 from gaitforge.walking.from_model import problem_from_description
 from gaitforge.walking.general_gait import speed_sweep
 
+MESH_TOL = 0.01
 SPEEDS = {
     "seven-link (feet, heel-toe)": (4.0, 6.0, 8.0, 10.0, 12.0, 15.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0),
     "five-link (point feet)": (4.0, 6.0, 8.0, 10.0, 12.0, 15.0, 20.0, 30.0),
@@ -58,8 +61,43 @@ def table(out) -> str:
             f"{mn['grid_cost_per_m']:.1f} at {mn['grid_speed']:g} | {worst:.2g} |"
         )
     lines.append("| five-link, Hardt et al. (their Figure 3) | 11.2 | | | |")
-    lines.append(f"| human, E_m = 32/v + 0.005 v (Hardt et al., eq. 3) | {(32 / 0.005) ** 0.5:.1f} | | | |")
+    lines.append(f"| human, E_m = 32/v + 0.005 v (Hardt et al., eq. 3) | {HUMAN:.1f} | | | |")
     return "\n".join(lines)
+
+
+HUMAN = (32 / 0.005) ** 0.5
+"""m/min: the speed of least energy per metre of Hardt et al.'s eq. (3), E_m = 32/v + 0.005 v."""
+
+
+def answer(out) -> str:
+    """The answer paragraph of docs/own_biped.md, its ratios computed from the sweep's JSON."""
+    seven, five = out["seven-link (feet, heel-toe)"], out["five-link (point feet)"]
+    v7, v5 = seven["minimum"]["speed_m_per_min"], five["minimum"]["speed_m_per_min"]
+    s7, s5 = seven["minimum"]["step_length_m"], five["minimum"]["step_length_m"]
+    rows = [r for r in seven["rows"] if r["success"]]
+    best = min(r["cost_per_m"] for r in rows)
+    flat = [r["speed_m_per_min"] for r in rows if r["cost_per_m"] <= 1.05 * best]
+    share = np.log(v7 / v5) / np.log(HUMAN / v5)
+    return (
+        f"The answer to Hardt et al.'s question, on this model: with heel-toe feet the speed of least energy "
+        f"per metre moves from the point-footed biped's {v5:.1f} m/min (the paper's 11.2) to {v7:.1f} m/min, "
+        f"{v7 / v5:.1f} times it, with steps {s7 / s5:.1f} times longer ({s7:.2f} m against {s5:.2f} m): "
+        f"{share * 100:.0f} % of the way, on a log scale, to the human optimum of eq. (3), {HUMAN:.0f} m/min. "
+        f"The seven-link's cost per metre is within 5 % of its least on the grid at "
+        f"{', '.join(f'{v:g}' for v in flat)} m/min. {_unconverged(out)}"
+    )
+
+
+def _unconverged(out) -> str:
+    late = []
+    for label, d in out.items():
+        speeds = [f"{r['speed_m_per_min']:g}" for r in d["rows"] if not r["mesh_converged"]]
+        if speeds:
+            late.append(f"{label} at {', '.join(speeds)} m/min")
+    if not late:
+        return "Every point is mesh-converged."
+    return ("Every point is refined (x1.5, at most twice) until its cost changes by less than 1 %; still "
+            f"changing after the second refinement: {'; '.join(late)}.")
 
 
 def main():
@@ -75,15 +113,18 @@ def main():
         gaits = speed_sweep(
             pr,
             SPEEDS[label],
+            mesh_tol=MESH_TOL,
             progress=lambda k, n, g, label=label: print(
                 f"{label}: {k}/{n} {g.problem.speed} {g.success} {g.cost_per_m:.1f}", file=sys.stderr, flush=True
             ),
         )
         series[label] = gaits
         out[label] = {"rows": [g.summary() for g in gaits], "minimum": _minimum(gaits), "wall_time_s": time.time() - t}
-    save_figure(figure_speed_sweep(series, "general walking path, base meshes"), "docs/img/own_biped_speed_sweep.png")
+    save_figure(figure_speed_sweep(series, "general walking path, mesh-refined"), "docs/img/own_biped_speed_sweep.png")
     write_json("docs/own_biped_sweep.json", out)
     print(table(out))
+    print()
+    print(answer(out))
 
 
 if __name__ == "__main__":
