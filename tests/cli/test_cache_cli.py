@@ -52,8 +52,8 @@ def test_info_json_and_clear_in_a_subprocess(tmp_path):
 
     text = gaitforge("cache", "info", cache_dir=cache.root)
     assert text.returncode == 0 and str(cache.root) in text.stdout
-    assert [line.split()[:2] for line in text.stdout.splitlines()[2:]] == [["gait", "1"], ["report", "0"], ["start", "2"],
-                                                                          ["total", "3"]]
+    rows = [line.split()[:2] for line in text.stdout.splitlines()[2:]]
+    assert rows == [["gait", "1"], ["report", "0"], ["start", "2"], ["total", "3"]]
 
     run = gaitforge("cache", "clear", "--kind", "start", cache_dir=cache.root)
     assert run.returncode == 0 and run.stdout == f"removed 2 start entries from {cache.root}\n"
