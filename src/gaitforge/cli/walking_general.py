@@ -110,7 +110,12 @@ def cmd_walk_general(args) -> int:
     sol = solve_general_gait(problem, mesh_tol=None if args.no_mesh_refine else args.mesh_tol)
     # the saved gait's "phases" are the summary's phase entries with their knots: the layout
     # of the five-link path's saved gait, which `gaitforge stability` and `execute` read
-    return report_gait(args, sol, render, "phases")
+    code = report_gait(args, sol, render, "phases")
+    if code or getattr(args, "execute", None) is None:
+        return code
+    from .execute import run_after_walk
+
+    return run_after_walk(sol, args)
 
 
 def sweep_wants_general(args) -> bool:

@@ -141,7 +141,7 @@ def from_solution(sol) -> GaitReference:
         sol.impulse,
         sol.cost_per_m,
         sol.problem.speed,
-        sol.problem.case,
+        str(getattr(sol.problem, "case", "")),
     )
 
 
