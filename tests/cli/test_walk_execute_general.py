@@ -14,3 +14,22 @@ def test_compass_walk_executes_straight_after_the_solve(capsys):
     run, _ = decoder.raw_decode(out[end:].lstrip())
     assert code == 0 and walk["success"] and run["steps_completed"] == 3 and not run["fell"]
     assert abs(run["cost_per_m_measured"] / run["cost_per_m_planned"] - 1) < 0.05
+
+
+def test_a_model_files_gait_is_remembered(tmp_path, monkeypatch, capsys):
+    """The general path reports its transcription build time; the same command again answers
+    from the cache with the same numbers (and the same saved gait), marked remembered."""
+    monkeypatch.setenv("GAITFORGE_CACHE_DIR", str(tmp_path / "cache"))
+    argv = ["walk", "--model", "src/gaitforge/examples/compass_gait.toml", "--speed", "12",
+            "--no-mesh-refine", "--json"]
+    docs = []
+    for i in range(2):
+        assert main([*argv, "--save", str(tmp_path / f"g{i}.json")]) == 0
+        docs.append(json.loads(capsys.readouterr().out))
+    # (0 when an earlier test in this process built the transcription already)
+    assert docs[0]["start"] == "search" and docs[0]["build_time_s"] >= 0
+    assert docs[1]["start"] == "remembered"
+    assert {k: v for k, v in docs[0].items() if k != "start"} == {k: v for k, v in docs[1].items() if k != "start"}
+    saved = [json.loads((tmp_path / f"g{i}.json").read_text()) for i in range(2)]
+    assert saved[0]["phases"] == saved[1]["phases"]
+    assert main([*argv, "--no-cache"]) == 0 and json.loads(capsys.readouterr().out)["start"] == "search"

@@ -87,19 +87,27 @@ def emit(payload: dict[str, Any], as_json: bool, render: Callable[[dict[str, Any
         sys.stdout.write(render(payload).rstrip("\n") + "\n")
 
 
-def report_gait(args, sol, render: Callable[[dict[str, Any]], str], phases_key: str) -> int:
+def report_gait(args, sol, render: Callable[[dict[str, Any]], str], phases_key: str,
+                extra: dict | None = None, remember=None) -> int:
     """Save (``--save``, only a successful gait), print and judge one solved gait.
 
     The one tail of both ``gaitforge walk`` paths: returns 0, or 1 with the solver's status
     on stderr when no gait was found (a failed solve is never reported as a result).
+    ``extra`` adds summary keys; ``remember = (cache, parts)`` stores a successful report
+    (summary and phases) for :func:`gaitforge.walking.library.recall_report`.
     """
     import dataclasses
 
     from ..io import write_json
 
-    payload = sol.summary()
+    payload = {**sol.summary(), **(extra or {})}
+    phases = [dataclasses.asdict(p) for p in sol.phases] if sol.success else []
     if args.save and sol.success:
-        write_json(args.save, {**payload, phases_key: [dataclasses.asdict(p) for p in sol.phases]})
+        write_json(args.save, {**payload, phases_key: phases})
+    if remember is not None and sol.success:
+        from ..walking.library import remember_report
+
+        remember_report(remember[0], remember[1], {"summary": payload, "phases": phases})
     emit(payload, args.json, render)
     if not sol.success:
         print(f"gaitforge walk: error: no gait found (status: {sol.status})", file=sys.stderr)

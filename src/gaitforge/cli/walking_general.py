@@ -10,7 +10,7 @@ import sys
 
 from ..errors import InputError
 from ..io import check_output_path, write_json
-from ._common import emit, parse_overrides, report_gait
+from ._common import cache_from_args, emit, parse_overrides, report_gait
 
 
 def wants_general(args) -> bool:
@@ -101,21 +101,48 @@ def general_problem(args, objective=None):
 
 
 def cmd_walk_general(args) -> int:
-    from ..walking.general_gait import solve_general_gait
+    from ..walking.library import code_fingerprint, recall_report
 
     _refuse_formulation(args)
     if args.save:
         check_output_path(args.save)
     problem = general_problem(args, args.objective)
-    sol = solve_general_gait(problem, mesh_tol=None if args.no_mesh_refine else args.mesh_tol)
+    mesh_tol = None if args.no_mesh_refine else args.mesh_tol
+    store = cache_from_args(args)
+    parts = {"problem": problem, "mesh_tol": mesh_tol, "code": code_fingerprint()}
+    # a remembered report answers at once, unless the command needs the solution object itself
+    doc = recall_report(store, parts) if getattr(args, "execute", None) is None else None
+    if doc is not None:
+        return _report_remembered(args, doc)
+    sol, build_s = _solve_timed(problem, mesh_tol)
     # the saved gait's "phases" are the summary's phase entries with their knots: the layout
     # of the five-link path's saved gait, which `gaitforge stability` and `execute` read
-    code = report_gait(args, sol, render, "phases")
+    code = report_gait(args, sol, render, "phases", extra={"build_time_s": build_s, "start": "search"},
+                       remember=(store, parts))
     if code or getattr(args, "execute", None) is None:
         return code
     from .execute import run_after_walk
 
     return run_after_walk(sol, args)
+
+
+def _solve_timed(problem, mesh_tol):
+    """The general path's solve and the seconds it spent building transcriptions."""
+    from ..walking.general_gait import built_nlps, solve_general_gait
+
+    before = built_nlps()
+    sol = solve_general_gait(problem, mesh_tol=mesh_tol)
+    built = [nlp.tr.build_time_s for key, nlp in built_nlps().items() if key not in before]
+    return sol, float(sum(built))
+
+
+def _report_remembered(args, doc: dict) -> int:
+    """Print (and save) a remembered general-path report, marked as remembered."""
+    summary = {**doc["summary"], "start": "remembered"}
+    if args.save:
+        write_json(args.save, {**summary, "phases": doc["phases"]})
+    emit(summary, args.json, render)
+    return 0
 
 
 def sweep_wants_general(args) -> bool:

@@ -424,6 +424,12 @@ def nlp_for(problem: GeneralProblem, nodes=None) -> GeneralNLP:
     return _NLP_CACHE[key]
 
 
+def built_nlps() -> dict:
+    """A snapshot of the transcriptions built so far in this process (key -> :class:`GeneralNLP`):
+    a command compares two snapshots to report what its solve spent on building them."""
+    return dict(_NLP_CACHE)
+
+
 EASY_SPEED = 12.0
 """m/min: the speed continuation starts from (the five-link's cheapest region)."""
 
