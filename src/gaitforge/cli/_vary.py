@@ -13,6 +13,7 @@ import functools
 import os
 import sys
 from pathlib import Path
+from typing import Any, Callable
 
 from ..errors import InputError
 
@@ -33,23 +34,42 @@ def add_vary_flags(parser: argparse.ArgumentParser) -> None:
                         "the speed sweep uses one only when given, see docs/sweeps.md)")
 
 
-def _point_function(model_spec: str, args):
-    """The family's point function with the model bound as TOML text, and the manifest meta."""
-    from ..modelfile import dump_model, load_model, MultibodyDescription
-    from ..study.families import oscillation_point, walking_point
+def _point_function(model_spec: str, args) -> tuple[Callable, Callable, dict]:
+    """The family's point function with the model bound as TOML text, the function that only
+    binds a point to the model (the up-front check), and the manifest meta."""
+    from ..modelfile import MultibodyDescription, dump_model, load_model
+    from ..study.families import oscillation_params, oscillation_point, walking_point, walking_problem
 
     model = load_model(model_spec)
     text = dump_model(model)
     if isinstance(model, MultibodyDescription):
-        fixed = (("liftoff", bool(args.liftoff)), ("ankle", bool(args.ankle)))
+        fixed: tuple[tuple[str, Any], ...] = (("liftoff", bool(args.liftoff)), ("ankle", bool(args.ankle)))
         if args.nodes is not None:
             fixed += (("nodes", (args.nodes, max(2, round(args.nodes * 0.4)))),)
         if args.formulation:
             fixed += (("formulation", args.formulation),)
-        fn = functools.partial(walking_point, model_toml=text, source=model_spec, problem=fixed)
-        return fn, {"family": "multibody", "model": text, "problem": [list(p) for p in fixed]}
-    fn = functools.partial(oscillation_point, model_toml=text, source=model_spec, objective=args.objective)
-    return fn, {"family": "oscillation", "model": text, "objective": args.objective}
+        bound: dict[str, Any] = {"model_toml": text, "source": model_spec, "problem": fixed}
+        meta = {"family": "multibody", "model": text, "problem": [list(p) for p in fixed]}
+        return functools.partial(walking_point, **bound), functools.partial(walking_problem, **bound), meta
+    bound = {"model_toml": text, "source": model_spec, "objective": args.objective}
+    meta = {"family": "oscillation", "model": text, "objective": args.objective}
+    return functools.partial(oscillation_point, **bound), functools.partial(oscillation_params, **bound), meta
+
+
+def check_axes(grid, bind: Callable[[dict], Any]) -> None:
+    """Refuse, before any point is computed, an axis whose name the model does not know or whose
+    START or STOP it refuses: one line naming the ``--vary``."""
+    for axis in grid.axes:
+        for value in {axis.start, axis.stop}:
+            try:
+                bind({axis.name: value})
+            except InputError as exc:
+                raise InputError(f"--vary {axis.spec}: {exc}") from None
+
+
+def print_progress(done: int, total: int, key: str, state: str) -> None:
+    """The progress line of every sweep, on stderr: ``[done/total] key: state``."""
+    print(f"[{done}/{total}] {key}: {state}", file=sys.stderr, flush=True)
 
 
 def run_vary(args) -> int:
@@ -68,13 +88,13 @@ def run_vary(args) -> int:
         raise InputError(f"--workers must be at least 1, got {args.workers}")
     grid = parse_grid(args.vary)
     model_spec = args.model or "five_link"
-    fn, meta = _point_function(model_spec, args)
+    fn, bind, meta = _point_function(model_spec, args)
+    check_axes(grid, bind)
     out = Path(args.out) if args.out else Path("sweeps") / grid.describe().replace(" ", "_").replace("/", "_")
 
     def progress(record, done, total):
         if not args.quiet:
-            state = "ok" if record.status == "ok" else f"FAILED: {record.error}"
-            print(f"[{done}/{total}] {record.key}: {state}", file=sys.stderr, flush=True)
+            print_progress(done, total, record.key, "ok" if record.status == "ok" else f"FAILED: {record.error}")
 
     summary = run_sweep(fn, grid, out, workers=args.workers, scheduler=args.scheduler, progress=progress, meta=meta)
     records = collect(out)

@@ -84,7 +84,8 @@ def _render_walk(d):
         return f"FAILED: {d['status']} after {d['iterations']} iterations ({d['solve_time_s']:.2f} s)"
     lines = [
         f"gait at {d['speed_m_per_min']:g} m/min ({d['case']}, {d['formulation']} coordinates)",
-        f"  status            {d['status']} ({d['iterations']} iterations, {d['solve_time_s']:.3f} s on the final mesh; "
+        f"  status            {d['status']} ({d['iterations']} iterations, {d['solve_time_s']:.3f} s on the final "
+        "mesh; "
         f"{d['total_iterations']} iterations, {d['total_solve_time_s']:.3f} s over all starts and meshes)",
         f"  cost per metre    {d['cost_per_m']:.6g} N^2 m s  (mesh {d['nodes']}, "
         f"{'mesh-converged' if d['mesh_converged'] else 'NOT mesh-converged'})",
@@ -128,7 +129,7 @@ def cmd_walk(args) -> int:
     return 0
 
 
-def _parse_speeds(text):
+def _parse_speeds(text: str) -> tuple[float, ...]:
     try:
         if ":" in text:
             a, b, n = text.split(":")
@@ -140,7 +141,7 @@ def _parse_speeds(text):
         raise InputError(f"--speeds expects START:STOP:COUNT or a comma list, got {text!r}") from None
 
 
-def _render_sweep(d):
+def _render_sweep(d: dict) -> str:
     lines = [f"{'case':<18}{'speed':>7}{'cost/m':>12}{'step':>8}{'impulse':>9}{'viol':>10}{'resim':>10}  mesh"]
     for r in d["rows"]:
         if r.get("cost_per_m") is None:
@@ -149,8 +150,19 @@ def _render_sweep(d):
         lines.append(f"{r['case']:<18}{r['speed_m_per_min']:>7g}{r['cost_per_m']:>12.1f}{r['step_length']:>8.3f}"
                      f"{r['impulse']:>9.2f}{r['max_violation']:>10.1e}{r['resim_error']:>10.1e}  "
                      f"{'conv' if r['mesh_converged'] else 'NOT conv'}")
-    lines.append(f"total {d['total_time_s']:.1f} s, {d['solves']} solves")
+    where = f" in {d['out']}" if d.get("out") else ""
+    lines.append(f"{d['skipped']} of {d['total']} search steps stored already{where}, {d['computed']} computed; "
+                 f"{d['total_time_s']:.1f} s, {d['solves']} solves")
     return "\n".join(lines)
+
+
+def _cases(text: str):
+    from ..walking.sweep import CASES, case_label
+
+    cases = CASES if text == "all" else tuple(c for c in CASES if case_label(*c) in text.split(","))
+    if not cases:
+        raise InputError(f"--cases: none of {text!r} is a case (no-liftoff, no-liftoff+ankle, liftoff, liftoff+ankle)")
+    return cases
 
 
 def cmd_sweep(args) -> int:
@@ -160,10 +172,10 @@ def cmd_sweep(args) -> int:
         check_output_path(args.figures, directory=True)
     if args.out:
         check_output_path(args.out, directory=True)
-    _single_threaded_blas()
     if args.vary:
         from ._vary import run_vary
 
+        _single_threaded_blas()
         return run_vary(args)
     if args.model is not None and _is_oscillation(args.model):
         raise InputError(f"--model {args.model}: an oscillation model sweeps with --vary NAME=START:STOP:COUNT")
@@ -171,58 +183,73 @@ def cmd_sweep(args) -> int:
     from .walking_general import cmd_sweep_general, sweep_wants_general
 
     if sweep_wants_general(args):
+        _single_threaded_blas()
         return cmd_sweep_general(args, _parse_speeds(args.speeds))
     # --- end of general biped path ---
+    return _speed_sweep(args)
+
+
+def _speed_sweep(args) -> int:
+    """The four-case speed sweep (:mod:`gaitforge.study.speed_sweep`), in the result folder
+    ``--out`` if given (resumed from the steps stored there), else in memory."""
+    from ..study.speed_sweep import run_speed_study
     from ..walking.problem import GaitProblem
-    from ..walking.sweep import CASES, sweep
+    from ._vary import print_progress
 
     kw = {}
     if args.nodes is not None:
         kw["nodes"] = _nodes(args.nodes)
     model, bounds, _ = _model_and_bounds(args)
     base = GaitProblem(formulation=args.formulation, bounds=bounds, model=model, **kw)
-    cases = CASES if args.cases == "all" else tuple(
-        c for c in CASES if (("liftoff" if c[0] else "no-liftoff") + ("+ankle" if c[1] else "")) in args.cases.split(","))
-    if not cases:
-        raise InputError(f"--cases: none of {args.cases!r} is a case (no-liftoff, no-liftoff+ankle, liftoff, liftoff+ankle)")
+    cases = _cases(args.cases)
     if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers must be at least 1, got {args.workers}")
     # the speed sweep splits into two case groups (no ankle / ankle): two processes at most
     workers = args.workers if args.workers is not None else min(2, os.cpu_count() or 1)
-
-    def progress(done, total, message):
-        if not args.quiet:
-            print(f"[{done}/{total}] {message}", file=sys.stderr, flush=True)
-
-    if args.out:
-        payload, res = _speed_study(args, base, cases, workers, progress)
-    else:
-        res = sweep(base, _parse_speeds(args.speeds), cases, workers=workers, progress=progress)
-        payload = {"rows": res.table(), "total_time_s": res.total_time_s, "solves": res.solves}
+    speeds = _axis_speeds(args.speeds) if args.out else _parse_speeds(args.speeds)
+    meta = {"bounds": dataclasses.asdict(base.bounds), "nodes": list(base.nodes), "formulation": base.formulation,
+            "model": args.model}
+    _single_threaded_blas()
+    summary = run_speed_study(base, speeds, cases, args.out, meta, workers=workers,
+                              progress=None if args.quiet else print_progress)
+    res = summary.result
+    rows = [dict(r.result or {}) if r.status == "ok" else
+            {"case": _case_label(cases[int(r.point["case"])]), "speed_m_per_min": r.point["speed"],
+             "status": r.error, "cost_per_m": None} for r in summary.records]
+    payload = {"out": os.fspath(args.out) if args.out else None, "total": summary.total,
+               "skipped": summary.skipped, "computed": summary.computed, "failed": summary.failed,
+               "complete": summary.failed == 0, "rows": rows, "points": [r.to_json() for r in summary.records],
+               "total_time_s": res.total_time_s, "solves": res.solves}
     if args.save:
         write_json(args.save, payload)
-    if args.figures and res is None:
-        print(f"gaitforge sweep: {args.out} already holds every point; figures are drawn only by a run "
-              "that computes the sweep", file=sys.stderr)
-    elif args.figures:
+    if args.figures:
         from ..io import save_figure
         from ..plotting.walking import figure_energy, figure_step_length
 
         save_figure(figure_energy(res), f"{args.figures}/fig3_energy.png")
         save_figure(figure_step_length(res), f"{args.figures}/fig4_step_length.png")
     emit(payload, args.json, _render_sweep)
-    failed = [r for r in payload["rows"] if r.get("cost_per_m") is None]
-    if failed:
-        # a sweep with a hole in it is not a success: say which points, exit 1
-        where = ", ".join(f"{r['case']} at {r['speed_m_per_min']:g} m/min ({r['status']})" for r in failed[:5])
-        more = f" and {len(failed) - 5} more" if len(failed) > 5 else ""
-        print(f"gaitforge sweep: error: {len(failed)} of {len(payload['rows'])} gaits failed: {where}{more}",
-              file=sys.stderr)
-        return 1
-    return 0
+    return _sweep_exit(rows)
 
 
-def _axis_speeds(text):
+def _case_label(case) -> str:
+    from ..walking.sweep import case_label
+
+    return case_label(*case)
+
+
+def _sweep_exit(rows: list[dict]) -> int:
+    """0, or 1 with the failed points named: a sweep with a hole in it is not a success."""
+    failed = [r for r in rows if r.get("cost_per_m") is None]
+    if not failed:
+        return 0
+    where = ", ".join(f"{r['case']} at {r['speed_m_per_min']:g} m/min ({r['status']})" for r in failed[:5])
+    more = f" and {len(failed) - 5} more" if len(failed) > 5 else ""
+    print(f"gaitforge sweep: error: {len(failed)} of {len(rows)} gaits failed: {where}{more}", file=sys.stderr)
+    return 1
+
+
+def _axis_speeds(text: str) -> tuple[float, ...]:
     """The speeds of ``--speeds START:STOP:COUNT`` exactly as the result folder's axis has them."""
     from ..study.grid import Axis
 
@@ -234,33 +261,6 @@ def _axis_speeds(text):
     if axis.count < 1:
         raise InputError(f"--speeds: COUNT must be at least 1, got {axis.count}")
     return axis.values
-
-
-def _speed_study(args, base, cases, workers, progress):
-    """The speed sweep in the result folder ``args.out`` (:mod:`gaitforge.study.speed_sweep`):
-    returns ``(payload, SweepResult or None when every point was stored already)``."""
-    from ..study.speed_sweep import run_speed_study
-    from ..walking.sweep import case_label, sweep
-
-    speeds = _axis_speeds(args.speeds)
-    ran = []
-
-    def run():
-        ran.append(sweep(base, speeds, cases, workers=workers, progress=progress))
-        return ran[0]
-
-    meta = {"bounds": dataclasses.asdict(base.bounds), "nodes": list(base.nodes), "formulation": base.formulation,
-            "model": args.model}
-    summary = run_speed_study(run, speeds, cases, args.out, meta)
-    rows = []
-    for r in summary.records:
-        case = cases[int(r.point["case"])]
-        head = {"case": case_label(*case), "speed_m_per_min": r.point["speed"]}
-        rows.append({**r.result, **head} if r.status == "ok" else {**head, "status": r.error, "cost_per_m": None})
-    res = ran[0] if ran else None
-    payload = {"out": os.fspath(args.out), "computed": summary.computed, "rows": rows,
-               "total_time_s": res.total_time_s if res else 0.0, "solves": res.solves if res else 0}
-    return payload, res
 
 
 def _is_oscillation(spec: str) -> bool:

@@ -25,9 +25,9 @@ closed-loop multipliers and push margins.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
-from typing import TYPE_CHECKING
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
@@ -252,17 +252,54 @@ PUSH = (-1.0, 1)
 """The push of the stride-map figure: N·s (backward), in single support of step 2 (0-based 1)."""
 
 
-@functools.lru_cache(maxsize=2)
-def _optimum(speed: float):
-    """The five-link minimum-energy gait of Hardt et al. at ``speed`` (m/min), liftoff allowed,
-    no ankle torque, on a refined mesh (shared by the closed-loop and stability stages)."""
-    from ..walking.continuation import solve_gait
-    from ..walking.problem import GaitProblem
+class SharedOptima:
+    """The optima and closed-loop multipliers of one reproduce run, computed once each.
 
-    sol = solve_gait(GaitProblem(speed=speed), mesh_tol=0.01)
-    if not sol.success:
-        raise RuntimeError(f"the {speed:g} m/min optimum did not solve ({sol.status})")
-    return sol
+    The closed-loop and stability stages both need the 12 m/min optimum and its closed-loop
+    multipliers. :func:`stages` creates one of these for the stages it returns, so the results
+    live as long as the caller keeps those stages, and two callers never share them.
+    """
+
+    def __init__(self) -> None:
+        self._optima: dict[float, Any] = {}
+        self._multipliers: dict[float, Any] = {}
+
+    def optimum(self, speed: float):
+        """The five-link minimum-energy gait of Hardt et al. at ``speed`` (m/min), liftoff
+        allowed, no ankle torque, on a refined mesh."""
+        if speed not in self._optima:
+            from ..walking.continuation import solve_gait
+            from ..walking.problem import GaitProblem
+
+            sol = solve_gait(GaitProblem(speed=speed), mesh_tol=0.01)
+            if not sol.success:
+                raise RuntimeError(f"the {speed:g} m/min optimum did not solve ({sol.status})")
+            self._optima[speed] = sol
+        return self._optima[speed]
+
+    def closed_loop_multipliers(self, speed: float):
+        """Multipliers of the closed-loop stride map (sorted by modulus), fixed-point residual."""
+        if speed not in self._multipliers:
+            from ..control.execution import ExecutionOptions
+            from ..control.measures import multipliers
+
+            loop, (q0, v0), _ = _loop(self.optimum(speed))
+            out = multipliers(loop, q0, v0, settle=3, options=ExecutionOptions(rtol=1e-8, atol=1e-9))
+            if out is None:
+                raise RuntimeError(f"the {speed:g} m/min closed loop fell while its multipliers were computed")
+            self._multipliers[speed] = (out[0], out[2])
+        return self._multipliers[speed]
+
+
+@dataclass(frozen=True)
+class _WithOptima:
+    """A stage's ``run(ctx)`` that reads the pipeline's :class:`SharedOptima`."""
+
+    fn: Callable[[Context, SharedOptima], StageOutput]
+    shared: SharedOptima
+
+    def __call__(self, ctx: Context) -> StageOutput:
+        return self.fn(ctx, self.shared)
 
 
 def _loop(sol):
@@ -277,25 +314,12 @@ def _loop(sol):
     return ClosedLoop(design_controller(ref, model), model), reference_start(ref), model
 
 
-@functools.lru_cache(maxsize=2)
-def _closed_loop_multipliers(speed: float):
-    """Multipliers of the closed-loop stride map (sorted by modulus), fixed-point residual."""
-    from ..control.execution import ExecutionOptions
-    from ..control.measures import multipliers
-
-    loop, (q0, v0), _ = _loop(_optimum(speed))
-    out = multipliers(loop, q0, v0, settle=3, options=ExecutionOptions(rtol=1e-8, atol=1e-9))
-    if out is None:
-        raise RuntimeError(f"the {speed:g} m/min closed loop fell while its multipliers were computed")
-    return out[0], out[2]
-
-
-def _walk(speed: float, quick: bool, ctx: Context, done: int, total: int) -> dict:
+def _walk(speed: float, quick: bool, ctx: Context, done: int, total: int, shared: SharedOptima) -> dict:
     """One optimum walked in closed loop: measures, and the pushed run for the stride map."""
     from ..control.execution import Push, execute
     from ..control.measures import measure
 
-    sol = _optimum(speed)
+    sol = shared.optimum(speed)
     ctx.progress(done + 1, total, f"{speed:g} m/min: walking")
     loop, start, model = _loop(sol)
     plain, pushed_steps = _steps(quick)
@@ -307,7 +331,7 @@ def _walk(speed: float, quick: bool, ctx: Context, done: int, total: int) -> dic
     lam = resid = None
     if not quick:
         ctx.progress(done + 2, total, f"{speed:g} m/min: closed-loop multipliers")
-        lam, resid = _closed_loop_multipliers(speed)
+        lam, resid = shared.closed_loop_multipliers(speed)
     return {"speed": speed, "solution": sol, "result": res, "pushed": pushed, "model": model, "loop": loop,
             "start": start, "measures": measure(res, loop.design.planned), "multipliers": lam, "residual": resid}
 
@@ -394,7 +418,7 @@ def _closed_loop_text(walks, margin_rows, quick: bool) -> str:
     return "\n\n".join([head] + parts)
 
 
-def _run_closed_loop(ctx: Context) -> StageOutput:
+def _run_closed_loop(ctx: Context, shared: SharedOptima) -> StageOutput:
     from ..plotting.execution import figure_stride_convergence, figure_tracking_errors, write_execution_gif
 
     speeds = _speeds(ctx.quick)
@@ -402,7 +426,7 @@ def _run_closed_loop(ctx: Context) -> StageOutput:
     walks = []
     for k, speed in enumerate(speeds):
         ctx.progress(3 * k, total, f"{speed:g} m/min: solving the optimum")
-        walks.append(_walk(speed, ctx.quick, ctx, 3 * k, total))
+        walks.append(_walk(speed, ctx.quick, ctx, 3 * k, total, shared))
     ctx.progress(total, total, "margins" if not ctx.quick else "done")
     margin_rows, margin_raw = _margin_rows(walks, ctx.quick)
     cols = ["speed (m/min)", "steps", "cost/m planned", "cost/m measured", "relative", "speed planned",
@@ -459,13 +483,13 @@ def figure_multiplier_moduli(series) -> Figure:
     return fig
 
 
-def _run_stability(ctx: Context) -> StageOutput:
+def _run_stability(ctx: Context, shared: SharedOptima) -> StageOutput:
     from ..hybrid.replay import gait_stride_map, knot_monodromy
     from ..models import five_link
 
     speed = SPEEDS[0]
     ctx.progress(0, 3, f"{speed:g} m/min optimum")
-    sol = _optimum(speed)
+    sol = shared.optimum(speed)
     ctx.progress(1, 3, "open-loop monodromy")
     model = five_link()
     gait = _saved_gait(sol)
@@ -475,7 +499,7 @@ def _run_stability(ctx: Context) -> StageOutput:
     closed = None
     if not ctx.quick:
         ctx.progress(2, 3, "closed-loop multipliers")
-        closed = _closed_loop_multipliers(speed)[0]
+        closed = shared.closed_loop_multipliers(speed)[0]
     ctx.progress(3, 3, "done")
     assert not mono.stable, "the open-loop optimum is expected to be unstable (the torso is an inverted pendulum)"
     series = [("open loop (replayed torques)", mono.multipliers)]
@@ -515,9 +539,12 @@ def _run_stability(ctx: Context) -> StageOutput:
 
 
 def stages() -> list[Stage]:
+    """The section's stages; the closed-loop and stability stages share one :class:`SharedOptima`."""
+    shared = SharedOptima()
     return [
         Stage("beyond_passive", "Passive walking: the simplest walker and the compass gait", PAPER, _run_passive),
-        Stage("beyond_closed_loop", "The optimal gaits walked in closed loop", PAPER, _run_closed_loop),
+        Stage("beyond_closed_loop", "The optimal gaits walked in closed loop", PAPER,
+              _WithOptima(_run_closed_loop, shared)),
         Stage("beyond_stability", "Open-loop versus closed-loop stability of the 12 m/min optimum", PAPER,
-              _run_stability),
+              _WithOptima(_run_stability, shared)),
     ]

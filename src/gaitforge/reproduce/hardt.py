@@ -16,9 +16,10 @@ and no mesh check.
 
 from __future__ import annotations
 
-import functools
 import re
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -45,32 +46,48 @@ def _nodes(quick: bool):
     return (6, 3) if quick else (10, 4)
 
 
-@functools.lru_cache(maxsize=2)
-def _sweep_cached(quick: bool):
-    from ..walking.problem import GaitProblem
-    from ..walking.sweep import sweep
+class SharedSweep:
+    """The four-case sweep of one reproduce run, computed by the first stage that needs it.
 
-    return sweep(GaitProblem(nodes=_nodes(quick), bounds=_paper_bounds()), _speeds(quick), nodes=_nodes(quick),
-                 mesh_tol=None if quick else 0.01, progress=_PROGRESS[0], backward=not quick,
-                 workers=1 if quick else 2)
+    Several stages read the same sweep (the table and figures, the findings, the gaits at 12 and
+    50 m/min). :func:`stages` creates one of these for the stages it returns, so the sweep lives
+    as long as its caller keeps those stages, and two callers never share one.
+    """
+
+    def __init__(self) -> None:
+        self._results: dict[bool, Any] = {}
+
+    def get(self, ctx: Context):
+        """The sweep of ``ctx``'s mode (quick or full), reporting its progress to ``ctx``."""
+        if ctx.quick not in self._results:
+            from ..walking.collocate import single_threaded_blas
+            from ..walking.problem import GaitProblem
+            from ..walking.sweep import sweep
+
+            single_threaded_blas()   # the pipeline is an entry point: before IPOPT is first loaded
+            quick = ctx.quick
+            base = GaitProblem(nodes=_nodes(quick), bounds=_paper_bounds())
+            self._results[quick] = sweep(base, _speeds(quick), nodes=_nodes(quick), mesh_tol=None if quick else 0.01,
+                                         progress=ctx.progress, backward=not quick, workers=1 if quick else 2)
+        return self._results[ctx.quick]
 
 
-_PROGRESS = [None]
+@dataclass(frozen=True)
+class _WithSweep:
+    """A stage's ``run(ctx)`` that reads the pipeline's :class:`SharedSweep`."""
+
+    fn: Callable[[Context, SharedSweep], StageOutput]
+    shared: SharedSweep
+
+    def __call__(self, ctx: Context) -> StageOutput:
+        return self.fn(ctx, self.shared)
 
 
-def _sweep(ctx: Context):
-    from ..walking.collocate import single_threaded_blas
-
-    single_threaded_blas()   # the pipeline is an entry point: before IPOPT is first loaded
-    _PROGRESS[0] = ctx.progress
-    return _sweep_cached(ctx.quick)
-
-
-def _run_sweep(ctx: Context) -> StageOutput:
+def _run_sweep(ctx: Context, shared: SharedSweep) -> StageOutput:
     from ..plotting.walking import figure_energy, figure_step_length
     from ..walking.findings import step_length_fit
 
-    res = _sweep(ctx)
+    res = shared.get(ctx)
     rows = res.table()
     cols = ["case", "speed_m_per_min", "status", "cost_per_m", "step_length", "step_time", "impulse",
             "iterations", "max_violation", "resim_error", "mesh_converged"]
@@ -94,11 +111,11 @@ def _run_sweep(ctx: Context) -> StageOutput:
                        text=text)
 
 
-def _run_findings(ctx: Context) -> StageOutput:
+def _run_findings(ctx: Context, shared: SharedSweep) -> StageOutput:
     from ..walking.findings import ankle_effect, interior_minimum, liftoff_savings, step_length_fit
     from ..walking.sweep import case_label
 
-    res = _sweep(ctx)
+    res = shared.get(ctx)
     v = np.array(res.speeds)
     comps, rows = [], []
     for c in res.cases:
@@ -136,11 +153,11 @@ def _run_findings(ctx: Context) -> StageOutput:
                        raw={"rows": [[str(x) if isinstance(x, (bool, np.bool_)) else x for x in r] for r in rows]})
 
 
-def _run_gaits(ctx: Context) -> StageOutput:
+def _run_gaits(ctx: Context, shared: SharedSweep) -> StageOutput:
     from ..plotting.walking import figure_trajectories, write_walk_gif
     from ..walking.sweep import CASES, case_label
 
-    res = _sweep(ctx)
+    res = shared.get(ctx)
     v = np.array(res.speeds)
     from ..walking.continuation import multistart
     from ..walking.gait import SolverCache
@@ -176,7 +193,8 @@ def _run_gaits(ctx: Context) -> StageOutput:
     for s in (12.0, 50.0):
         sol = picked[(s, (True, False))]
         if sol.success:
-            anims[f"hardt_walk_{int(s)}"] = (lambda path, sol=sol: write_walk_gif(sol, path, steps=2 if ctx.quick else 4))
+            steps = 2 if ctx.quick else 4
+            anims[f"hardt_walk_{int(s)}"] = (lambda path, sol=sol, steps=steps: write_walk_gif(sol, path, steps=steps))
     rows = []
     for (s, c), sol in picked.items():
         u = np.vstack([p.u for p in sol.phases]) if sol.success else np.zeros((1, 6))
@@ -198,17 +216,16 @@ def _run_sensitivity(ctx: Context) -> StageOutput:
     from ..walking.findings import interior_minimum, sensitivity
     from ..walking.problem import GaitProblem
 
-    if ctx.quick:
-        values, speeds = (0.99, 0.999), (6.0, 12.0, 25.0)
-    else:
-        values, speeds = (0.99, 0.995, 0.998, 0.999, 1.0), (4.0, 6.0, 9.0, 12.0, 16.0, 20.0, 30.0, 40.0)
+    values: tuple[float, ...] = (0.99, 0.999) if ctx.quick else (0.99, 0.995, 0.998, 0.999, 1.0)
+    speeds: tuple[float, ...] = (6.0, 12.0, 25.0) if ctx.quick else (4.0, 6.0, 9.0, 12.0, 16.0, 20.0, 30.0, 40.0)
     base = GaitProblem(liftoff=False, nodes=_nodes(ctx.quick), bounds=_paper_bounds())
     study = sensitivity(base, values, speeds, progress=ctx.progress, backward=not ctx.quick,
                         starts=1)
     rows, comps = [], []
     for val, (v, c, st) in study.items():
         m = interior_minimum(v, c)
-        rows.append([val, m.interior, m.speed, m.cost, float(np.interp(m.speed, v, st)) if np.isfinite(m.speed) else None])
+        step = float(np.interp(m.speed, v, st)) if np.isfinite(m.speed) else None
+        rows.append([val, m.interior, m.speed, m.cost, step])
         comps.append(Comparison(f"speed of least energy with r_max = {val} m (no liftoff, no ankle)", 12.0, m.speed,
                                 "m/min", remark="interior" if m.interior else "at the sweep's end"))
     table = Table("hardt_sensitivity_rmax", "Energy minimum versus the leg-length bound r_max",
@@ -240,7 +257,7 @@ def _run_friction(ctx: Context) -> StageOutput:
     from ..walking.findings import interior_minimum, sensitivity
     from ..walking.problem import GaitProblem
 
-    values = (0.5, None) if ctx.quick else FRICTION_VALUES
+    values: Sequence[Any] = (0.5, None) if ctx.quick else FRICTION_VALUES
     speeds = (8.0, 12.0, 16.0) if ctx.quick else (8.0, 10.0, 12.0, 14.0, 17.0)
     base = GaitProblem(liftoff=True, nodes=_nodes(ctx.quick), bounds=_paper_bounds())
     study = sensitivity(base, values, speeds, progress=ctx.progress, backward=False, starts=1,
@@ -266,10 +283,14 @@ def _run_friction(ctx: Context) -> StageOutput:
 
 
 def stages() -> list[Stage]:
+    """The pipeline's stages; those that read the sweep share one :class:`SharedSweep`."""
+    shared = SharedSweep()
     return [
-        Stage("hardt_sweep", "Energy and step length versus speed (Figures 3-4)", PAPER, _run_sweep),
-        Stage("hardt_findings", "Findings of section 6 versus the paper", PAPER, _run_findings),
-        Stage("hardt_gaits", "Gaits at 12 and 50 m/min (Figures 5-8, animations)", PAPER, _run_gaits),
+        Stage("hardt_sweep", "Energy and step length versus speed (Figures 3-4)", PAPER,
+              _WithSweep(_run_sweep, shared)),
+        Stage("hardt_findings", "Findings of section 6 versus the paper", PAPER, _WithSweep(_run_findings, shared)),
+        Stage("hardt_gaits", "Gaits at 12 and 50 m/min (Figures 5-8, animations)", PAPER,
+              _WithSweep(_run_gaits, shared)),
         Stage("hardt_sensitivity", "Which modelling choice gives the interior minimum (r_max)", PAPER,
               _run_sensitivity),
         Stage("hardt_friction", "Energy minimum versus the friction coefficient (a cone the paper omits)", PAPER,

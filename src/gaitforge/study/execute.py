@@ -147,6 +147,7 @@ def run_sweep(
             if rec is None or rec.status != "ok":
                 pending.append(point)
         skipped = total - len(pending)
+        outcomes: Iterator[tuple[Point, Outcome]]
         if not pending:
             outcomes = iter(())
         elif scheduler is not None:
@@ -155,7 +156,8 @@ def run_sweep(
             outcomes = ((p, evaluate_point(fn, p.as_dict())) for p in pending)
         else:
             outcomes = _on_processes(fn, pending, min(n_workers, len(pending)))
-        done, computed, failures = skipped, 0, []
+        done, computed = skipped, 0
+        failures: list[tuple[str, str]] = []
         for point, (status, result, error) in outcomes:
             record = PointResult(point.index, point.key, point.as_dict(), status, result, error)
             store.write(record)

@@ -34,6 +34,7 @@ FORMAT = "gaitforge-sweep/1"
 TMP_PREFIX = ".tmp-"
 MANIFEST_TMP_SUFFIX = "*.json"
 
+fcntl: Any
 try:  # POSIX only; elsewhere the folder is simply not locked.
     import fcntl
 except ImportError:  # pragma: no cover - Windows

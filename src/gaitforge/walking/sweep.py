@@ -7,9 +7,17 @@ no-liftoff gait at the same speed and from the neighbour with an impulse kick), 
 cheapest verified solution. Neighbour starts are primal-dual (:func:`.continuation.starts_for`):
 they follow a branch; the kicks, a long-step strong-impulse start at the top speed and a
 continuation from 12 m/min are primal and explore. Then each case is restarted from the other
-cases' gaits where those bound it (:func:`_cross_seed`). A start repeated on the same NLP is not
+cases' gaits where those bound it (:func:`seeds`). A start repeated on the same NLP is not
 re-solved (the sweep's :class:`.gait.SolverCache` keeps every solve). Every kept gait is re-solved
 on a 1.5x finer mesh; the point is *mesh-converged* when the cost moved by less than ``mesh_tol``.
+
+The work is a sequence of :class:`Step` s, one pass at one (case, speed): ``search`` (first
+pass), ``downward`` (downward pass), ``verify`` (re-simulation and mesh check) and ``seed``
+(cross-seeding, and the mesh check of a gait it changed). A :class:`SearchLog` is told each
+step's outcome (:class:`StepState`) as it is known and hands back the stored ones, which the
+search then uses instead of recomputing them: since every step is deterministic given the
+outcomes before it, a sweep resumed from any stored prefix gives the uninterrupted result
+(:mod:`gaitforge.study.speed_sweep` stores the steps in a result folder).
 
 With ``workers=2`` the two ankle groups run in two processes that exchange their search
 results for the cross-seeding; the result is the serial one, bit for bit.
@@ -18,9 +26,12 @@ results for the cross-seeding; the result is the serial one, bit for bit.
 from __future__ import annotations
 
 import dataclasses
+import functools
+import queue
+import threading
 import time
 from dataclasses import dataclass
-from typing import Callable, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -30,8 +41,15 @@ from .gait import GaitSolution, SolverCache, nlp_for
 from .mesh import finer
 from .problem import GaitProblem
 
-CASES = ((False, False), (False, True), (True, False), (True, True))
+Case = tuple[bool, bool]
+"""``(liftoff, ankle)``."""
+
+CASES: tuple[Case, ...] = ((False, False), (False, True), (True, False), (True, True))
 """(liftoff, ankle) for the four cases, in the order the continuation needs them."""
+
+STEP_KINDS = ("search", "downward", "verify", "seed")
+"""The passes of a sweep, in the order they run for a case group."""
+
 
 @dataclass(frozen=True)
 class SearchStrategy:
@@ -75,7 +93,7 @@ class SearchStrategy:
     mesh_factor: float = 1.5
     same_branch_impulse: float = 1.0
 
-    def on_impulse_branch(self, sol) -> bool:
+    def on_impulse_branch(self, sol: GaitSolution | None) -> bool:
         """Whether ``sol`` succeeded with an impulse above :attr:`impulse_branch`."""
         return sol is not None and sol.success and sol.impulse > self.impulse_branch
 
@@ -100,7 +118,7 @@ class SweepResult:
     """Best gait per (case, speed); ``None`` where every start failed."""
 
     speeds: tuple[float, ...]
-    cases: tuple[tuple[bool, bool], ...]
+    cases: tuple[Case, ...]
     gaits: dict
     total_time_s: float
     solves: int
@@ -109,7 +127,7 @@ class SweepResult:
         rows = []
         for c in self.cases:
             for v, g in zip(self.speeds, self.gaits[c]):
-                row = {"case": case_label(*c), "speed_m_per_min": v}
+                row: dict[str, Any] = {"case": case_label(*c), "speed_m_per_min": v}
                 if g is None or not g.success:
                     row.update(status=g.status if g else "not solved", cost_per_m=None)
                 else:
@@ -117,65 +135,170 @@ class SweepResult:
                 rows.append(row)
         return rows
 
-    def costs(self, case) -> np.ndarray:
+    def costs(self, case: Case) -> np.ndarray:
         return np.array([g.cost_per_m if g is not None and g.success else np.nan for g in self.gaits[case]])
 
-    def step_lengths(self, case) -> np.ndarray:
+    def step_lengths(self, case: Case) -> np.ndarray:
         return np.array([g.step_length if g is not None and g.success else np.nan for g in self.gaits[case]])
 
 
-def _search_group(base, speeds, cases, nodes, backward, mesh_tol, tick=None, cache=None,
-                  strategy: SearchStrategy = DEFAULT_STRATEGY):
+# --------------------------------------------------------------------------- steps and their log
+@dataclass(frozen=True)
+class Step:
+    """One unit of a sweep's work: the pass ``kind`` (one of :data:`STEP_KINDS`) at one point.
+
+    ``index`` is the position of ``speed`` (m/min) in the sweep's speeds.
+    """
+
+    kind: str
+    case: Case
+    index: int
+    speed: float
+
+
+@dataclass(frozen=True)
+class StepState:
+    """What a step leaves for the steps after it.
+
+    ``gaits`` holds, for ``search`` and ``downward``, the kept gait and the impulse-branch gait
+    followed from here (``None`` when off the branch; the same object as the kept gait when
+    they coincide); for ``verify`` and ``seed``, the kept gait and the fine-mesh solve of its
+    mesh check (``None`` when none ran). ``changed``: the cross-seeding replaced the gait.
+    """
+
+    gaits: tuple[GaitSolution | None, ...]
+    solves: int
+    changed: bool = False
+
+
+class SearchLog:
+    """The steps already done (``stored``, by :class:`Step`) and where new ones are reported.
+
+    ``on_record(step, state)`` is called once per computed step, as soon as it is known (from a
+    worker's step too, in the calling process).
+    """
+
+    def __init__(self, stored: Mapping[Step, StepState] | None = None,
+                 on_record: Callable[[Step, StepState], None] | None = None):
+        self.stored: dict[Step, StepState] = dict(stored or {})
+        self.on_record = on_record
+
+    def recall(self, step: Step) -> StepState | None:
+        return self.stored.get(step)
+
+    def record(self, step: Step, state: StepState) -> None:
+        if self.on_record is not None:
+            self.on_record(step, state)
+
+    def restricted(self, cases: Sequence[Case]) -> dict[Step, StepState]:
+        """The stored steps of ``cases`` (what a worker searching them needs)."""
+        return {s: v for s, v in self.stored.items() if s.case in cases}
+
+
+def step_count(n_speeds: int, n_cases: int, backward: bool) -> int:
+    """How many :class:`Step` s a sweep has (the downward pass has none at the top speed)."""
+    return n_cases * (3 * n_speeds + (n_speeds - 1 if backward else 0))
+
+
+def progress_units(n_speeds: int, n_cases: int, backward: bool) -> int:
+    """How many ticks a sweep reports: per case and speed the first pass, the downward pass
+    (if any) and the verification with its mesh check."""
+    return n_cases * n_speeds * (3 if backward else 2)
+
+
+def _point_message(what: str, liftoff: bool, ankle: bool, speed: float, sol: GaitSolution | None) -> str:
+    cost = f"{sol.cost_per_m:.1f}" if sol is not None and sol.success else "no gait"
+    return f"{what} {case_label(liftoff, ankle)} at {speed:g} m/min: {cost}"
+
+
+@dataclass(frozen=True)
+class _Search:
+    """Everything the passes share: the sweep's settings, the solver cache, the log, the ticks."""
+
+    base: GaitProblem
+    speeds: tuple[float, ...]
+    nodes: tuple[int, int]
+    mesh_tol: float | None
+    backward: bool
+    strategy: SearchStrategy
+    cache: SolverCache
+    log: SearchLog
+    tick: Callable[[str], None]
+
+    def problem(self, case: Case, i: int) -> GaitProblem:
+        return self.base.with_(speed=self.speeds[i], liftoff=case[0], ankle=case[1], step_length=None)
+
+    def step(self, kind: str, case: Case, i: int, compute: Callable[[], StepState]) -> StepState:
+        """The stored outcome of a step, or ``compute()`` it and record it."""
+        step = Step(kind, case, i, self.speeds[i])
+        state = self.log.recall(step)
+        if state is None:
+            state = compute()
+            self.log.record(step, state)
+        return state
+
+
+def _ok(sol: GaitSolution | None) -> bool:
+    return sol is not None and sol.success
+
+
+# --------------------------------------------------------------------------- the passes
+def _search_group(s: _Search, cases: Sequence[Case]) -> tuple[dict, int]:
     """Continuation search, verification and mesh check of a group of cases sharing the ankle
-    setting (the unit of work of one process). ``tick(message)`` is called once per point and
-    pass (:func:`progress_units`). Returns ``(gaits, solves)``."""
-    tick = tick or (lambda message: None)
+    setting (the unit of work of one process). Returns ``(gaits, solves)``."""
     gaits: dict = {}
     solves = 0
     for liftoff, ankle in cases:
-        prob = [base.with_(speed=v, liftoff=liftoff, ankle=ankle, step_length=None) for v in speeds]
+        case = (liftoff, ankle)
         # gaits of the group's already-swept case at the same speed (no-liftoff -> liftoff)
         same_speed = [[gaits[c][i] for c in gaits if (c[0] <= liftoff and c[1] == ankle)]
-                      for i in range(len(speeds))]
-        best, n = _first_pass(prob, same_speed, nodes, strategy, cache, tick)
+                      for i in range(len(s.speeds))]
+        best, n = _first_pass(s, case, same_speed)
         solves += n
-        if backward:
-            solves += _downward_pass(prob, best, nodes, strategy, cache, tick)
-        gaits[(liftoff, ankle)] = best
+        if s.backward:
+            solves += _downward_pass(s, case, best)
+        gaits[case] = best
     for case in cases:
-        gaits[case], n = _verify_case(base, speeds, case, gaits[case], nodes, mesh_tol, tick=tick, cache=cache,
-                                      strategy=strategy)
+        gaits[case], n = _verify_pass(s, case, gaits[case])
         solves += n
     return gaits, solves
 
 
-def _first_pass(prob, same_speed, nodes, strategy, cache, tick):
+def _first_pass(s: _Search, case: Case, same_speed: list) -> tuple[list, int]:
     """Outward from the speed nearest ``strategy.anchor_speed``, up to the top, then down to the
     bottom, each point from its neighbour (and the same-speed gaits). Returns ``(best, solves)``."""
-    speeds = np.array([pr.speed for pr in prob])
-    a = int(np.argmin(np.abs(speeds - strategy.anchor_speed)))
-    order = list(range(a, len(prob))) + list(range(a - 1, -1, -1))
-    best: list = [None] * len(prob)
+    speeds = np.array(s.speeds)
+    a = int(np.argmin(np.abs(speeds - s.strategy.anchor_speed)))
+    order = list(range(a, len(speeds))) + list(range(a - 1, -1, -1))
+    best: list = [None] * len(speeds)
     prev = chain = None     # chain: the impulse branch, followed even where it is not the best
     solves = 0
     for i in order:
-        pr = prob[i]
         if i == a - 1:
-            prev, chain = (best[a] if best[a] is not None and best[a].success else None), None
-        neigh = [n for n in [prev] + same_speed[i] if n is not None and n.success]
-        sol, chain, n = _neighbour_starts(pr, neigh, chain, nodes, strategy, cache)
-        solves += n
-        if sol is None or not sol.success:
-            k = strategy.cold_starts_liftoff if pr.liftoff else strategy.cold_starts
-            sol = better(sol, multistart(pr, nodes, max_starts=k, verify=False, cache=cache))
-            solves += k
-        if pr.liftoff and i == len(prob) - 1:
-            sol, n = _top_speed_starts(pr, sol, nodes, strategy, cache)
-            solves += n
+            prev, chain = (best[a] if _ok(best[a]) else None), None
+        state = s.step("search", case, i, functools.partial(_search_point, s, case, i, prev, chain, same_speed[i]))
+        sol, chain = state.gaits
+        solves += state.solves
         best[i] = sol
-        prev = sol if sol.success else prev
-        tick(_point_message("searched", pr.liftoff, pr.ankle, pr.speed, sol))
+        prev = sol if _ok(sol) else prev
+        s.tick(_point_message("searched", *case, s.speeds[i], sol))
     return best, solves
+
+
+def _search_point(s: _Search, case: Case, i: int, prev, chain, same_speed: list) -> StepState:
+    """The first pass at one point: neighbour starts, cold starts if none succeeded, and at the
+    top speed of a liftoff case the starts that reach the impulse branch."""
+    pr = s.problem(case, i)
+    neigh = [n for n in [prev] + same_speed if _ok(n)]
+    sol, chain, solves = _neighbour_starts(pr, neigh, chain, s.nodes, s.strategy, s.cache)
+    if not _ok(sol):
+        k = s.strategy.cold_starts_liftoff if pr.liftoff else s.strategy.cold_starts
+        sol = better(sol, multistart(pr, s.nodes, max_starts=k, verify=False, cache=s.cache))
+        solves += k
+    if pr.liftoff and i == len(s.speeds) - 1:
+        sol, n = _top_speed_starts(pr, sol, s.nodes, s.strategy, s.cache)
+        solves += n
+    return StepState((sol, chain), solves)
 
 
 def _neighbour_starts(pr, neigh, chain, nodes, strategy, cache):
@@ -217,72 +340,76 @@ def _top_speed_starts(pr, sol, nodes, strategy, cache):
     return sol, 1 + steps + 2
 
 
-def _downward_pass(prob, best, nodes, strategy, cache, tick):
+def _downward_pass(s: _Search, case: Case, best: list) -> int:
     """From the top speed down, each point restarted primal-dual from the point above (and, for
     liftoff cases, the impulse branch followed too); improves ``best`` in place. Returns solves."""
     prev = chain = None
     solves = 0
-    for i in reversed(range(len(prob))):
-        pr = prob[i]
+    for i in reversed(range(len(best))):
         if prev is not None:
-            neigh = [prev] + ([chain] if chain is not None and chain is not prev else [])
-            sol = multistart(pr, nodes, neighbours=neigh, max_starts=len(neigh), verify=False, dual=True,
-                             cache=cache)
-            solves += len(neigh)
-            best[i] = better(best[i], sol)
-            if pr.liftoff and chain is not None and chain is not prev:
-                c = multistart(pr, nodes, neighbours=(chain,), max_starts=1, verify=False, dual=True, cache=cache)
-                chain = c if strategy.on_impulse_branch(c) else None
-            elif pr.liftoff:
-                chain = sol if strategy.on_impulse_branch(sol) else None
-        prev = best[i] if best[i] is not None and best[i].success else prev
-        tick(_point_message("downward pass", pr.liftoff, pr.ankle, pr.speed, best[i]))
+            state = s.step("downward", case, i, functools.partial(_downward_point, s, case, i, best[i], prev, chain))
+            best[i], chain = state.gaits
+            solves += state.solves
+        prev = best[i] if _ok(best[i]) else prev
+        s.tick(_point_message("downward pass", *case, s.speeds[i], best[i]))
     return solves
 
 
-def progress_units(n_speeds: int, n_cases: int, backward: bool) -> int:
-    """How many ticks a sweep reports: per case and speed the first pass, the downward pass
-    (if any) and the verification with its mesh check."""
-    return n_cases * n_speeds * (3 if backward else 2)
+def _downward_point(s: _Search, case: Case, i: int, kept, prev, chain) -> StepState:
+    """The downward pass at one point: ``kept`` improved by the starts from ``prev`` (the point
+    above) and ``chain`` (the impulse branch there, if another gait)."""
+    pr = s.problem(case, i)
+    neigh = [prev] + ([chain] if chain is not None and chain is not prev else [])
+    sol = multistart(pr, s.nodes, neighbours=neigh, max_starts=len(neigh), verify=False, dual=True, cache=s.cache)
+    kept = better(kept, sol)
+    if pr.liftoff and chain is not None and chain is not prev:
+        c = multistart(pr, s.nodes, neighbours=(chain,), max_starts=1, verify=False, dual=True, cache=s.cache)
+        chain = c if s.strategy.on_impulse_branch(c) else None
+    elif pr.liftoff:
+        chain = sol if s.strategy.on_impulse_branch(sol) else None
+    return StepState((kept, chain), len(neigh))
 
 
-def _point_message(what, liftoff, ankle, speed, sol):
-    cost = f"{sol.cost_per_m:.1f}" if sol is not None and sol.success else "no gait"
-    return f"{what} {case_label(liftoff, ankle)} at {speed:g} m/min: {cost}"
-
-
-def _verify_case(base, speeds, case, best, nodes, mesh_tol, only=None, tick=None, cache=None,
-                 strategy: SearchStrategy = DEFAULT_STRATEGY):
-    """Re-simulate and mesh-check the kept gaits of one case (indices ``only``, default all)."""
-    tick = tick or (lambda message: None)
+def _verify_pass(s: _Search, case: Case, best: list) -> tuple[list, int]:
+    """Re-simulate and mesh-check the kept gaits of one case. Returns ``(gaits, solves)``."""
     best = list(best)
     solves = 0
-    last = None
-    for i, v in enumerate(speeds):
-        if only is not None and i not in only:
-            continue
-        pr = base.with_(speed=v, liftoff=case[0], ankle=case[1], step_length=None)
+    last = None     # the previous point's fine-mesh solve: the mesh check's dual start
+    for i in range(len(best)):
+        state = s.step("verify", case, i, functools.partial(_verify_point, s, case, i, best[i], last))
+        best[i], fine = state.gaits
+        solves += state.solves
+        if fine is not None:
+            last = fine if fine.success else None
         g = best[i]
-        if g is None or not g.success:
-            tick(_point_message("verified (before cross-seeding)", *case, v, g))
-            continue
-        g = nlp_for(pr, nodes, cache=cache).verify(g)
-        if mesh_tol is not None and g.success:
-            fine = finer(nodes, strategy.mesh_factor)
-            guess, p = as_guess(g, fine)
-            # the interpolated gait is a good primal start; the previous speed's fine-mesh
-            # multipliers, when on the same branch, a good dual one (11 instead of 17 iterations)
-            duals = last if last is not None and abs(last.impulse - g.impulse) < strategy.same_branch_impulse else None
-            h = nlp_for(pr, fine, cache=cache).solve(pr, guess, p, verify=False, warm=duals)
-            last = h if h.success else None
-            solves += 1
-            conv = bool(h.success and abs(h.cost_per_m - g.cost_per_m) < mesh_tol * abs(h.cost_per_m))
-            hist = ((*nodes, g.cost_per_m),) + (((*fine, h.cost_per_m),) if h.success else ())
-            g = dataclasses.replace(g, mesh_converged=conv, mesh_history=hist)
-        best[i] = g
-        tick(_point_message("verified (before cross-seeding)", *case, v, g) + (
-            "" if g.mesh_converged is None else f", mesh {'converged' if g.mesh_converged else 'NOT converged'}"))
+        mesh = "" if g is None or g.mesh_converged is None else (
+            f", mesh {'converged' if g.mesh_converged else 'NOT converged'}")
+        s.tick(_point_message("verified (before cross-seeding)", *case, s.speeds[i], g) + mesh)
     return best, solves
+
+
+def _verify_point(s: _Search, case: Case, i: int, g, last) -> StepState:
+    if not _ok(g):
+        return StepState((g, None), 0)
+    g, fine, solves = _verified(s, case, i, g, last)
+    return StepState((g, fine), solves)
+
+
+def _verified(s: _Search, case: Case, i: int, g: GaitSolution, last):
+    """``g`` re-simulated and mesh-checked: ``(gait, fine-mesh solve or None, solves)``."""
+    pr = s.problem(case, i)
+    g = nlp_for(pr, s.nodes, cache=s.cache).verify(g)
+    if s.mesh_tol is None or not g.success:
+        return g, None, 0
+    fine = finer(s.nodes, s.strategy.mesh_factor)
+    guess, p = as_guess(g, fine)
+    # the interpolated gait is a good primal start; the previous speed's fine-mesh
+    # multipliers, when on the same branch, a good dual one (11 instead of 17 iterations)
+    duals = last if last is not None and abs(last.impulse - g.impulse) < s.strategy.same_branch_impulse else None
+    h = nlp_for(pr, fine, cache=s.cache).solve(pr, guess, p, verify=False, warm=duals)
+    conv = bool(h.success and abs(h.cost_per_m - g.cost_per_m) < s.mesh_tol * abs(h.cost_per_m))
+    hist = ((*s.nodes, g.cost_per_m),) + (((*fine, h.cost_per_m),) if h.success else ())
+    return dataclasses.replace(g, mesh_converged=conv, mesh_history=hist), h, 1
 
 
 def seeds(source_case, source: GaitSolution | None, case, mine: GaitSolution | None) -> bool:
@@ -303,7 +430,7 @@ def seeds(source_case, source: GaitSolution | None, case, mine: GaitSolution | N
     return other_branch or (restriction and source.cost_per_m < mine.cost_per_m)
 
 
-def _cross_seed(base, speeds, targets, snapshot, nodes, mesh_tol, cache=None):
+def _seed_group(s: _Search, targets: Sequence[Case], snapshot: dict) -> tuple[dict, int]:
     """Restart each case of ``targets`` from the other cases' gaits of ``snapshot`` at the same
     speed where :func:`seeds` says so; verify and mesh-check what changed.
 
@@ -315,56 +442,81 @@ def _cross_seed(base, speeds, targets, snapshot, nodes, mesh_tol, cache=None):
     out, solves = {}, 0
     for c in targets:
         best = list(snapshot[c])
-        changed = set()
-        for i, v in enumerate(speeds):
-            mine = best[i]
-            for other in snapshot:
-                g = snapshot[other][i]
-                if not seeds(other, g, c, mine):
-                    continue
-                pr = base.with_(speed=v, liftoff=c[0], ankle=c[1], step_length=None)
-                nlp = nlp_for(pr, nodes, cache=cache)
-                if nlp.same_structure(g):
-                    sol = nlp.solve(pr, w0=g.w, verify=False)
-                else:
-                    guess, p = as_guess(g, nodes)
-                    sol = nlp.solve(pr, guess, p, verify=False)
-                solves += 1
-                new = better(mine, sol)
-                if new is not mine:
-                    changed.add(i)
-                mine = new
-            best[i] = mine
-        if changed:
-            best, n = _verify_case(base, speeds, c, best, nodes, mesh_tol, only=changed, cache=cache)
-            solves += n
+        last = None     # the previous changed point's fine-mesh solve
+        for i in range(len(best)):
+            state = s.step("seed", c, i, functools.partial(_seed_point, s, c, i, snapshot, last))
+            best[i], fine = state.gaits
+            solves += state.solves
+            if state.changed and fine is not None:
+                last = fine if fine.success else None
         out[c] = best
     return out, solves
 
 
-def _group_worker(job, conn, ticks=None, strategy: SearchStrategy = DEFAULT_STRATEGY):
+def _seed_point(s: _Search, c: Case, i: int, snapshot: dict, last) -> StepState:
+    """Cross-seeding at one point, then the verification and mesh check if the gait changed."""
+    original = mine = snapshot[c][i]
+    solves = 0
+    for other in snapshot:
+        g = snapshot[other][i]
+        if not seeds(other, g, c, mine):
+            continue
+        pr = s.problem(c, i)
+        nlp = nlp_for(pr, s.nodes, cache=s.cache)
+        if nlp.same_structure(g):
+            sol = nlp.solve(pr, w0=g.w, verify=False)
+        else:
+            guess, p = as_guess(g, s.nodes)
+            sol = nlp.solve(pr, guess, p, verify=False)
+        solves += 1
+        mine = better(mine, sol)
+    if mine is original:
+        return StepState((mine, None), solves)
+    mine, fine, n = _verified(s, c, i, mine, last)
+    return StepState((mine, fine), solves + n, changed=True)
+
+
+# --------------------------------------------------------------------------- running a sweep
+@dataclass(frozen=True)
+class _Job:
+    """A case group's share of a sweep, as sent to a worker process (picklable)."""
+
+    base: GaitProblem
+    speeds: tuple[float, ...]
+    group: tuple[Case, ...]
+    nodes: tuple[int, int]
+    backward: bool
+    mesh_tol: float | None
+    strategy: SearchStrategy
+    stored: dict
+
+    def search(self, cache: SolverCache, log: SearchLog, tick: Callable[[str], None]) -> _Search:
+        return _Search(self.base, self.speeds, self.nodes, self.mesh_tol, self.backward, self.strategy, cache, log,
+                       tick)
+
+
+def _group_worker(job: _Job, up, down) -> None:
     """One process's share of a parallel sweep: search its case group, hand the result to the
-    parent, receive every group's results, cross-seed its own cases, hand those back. Progress
-    messages go to the queue ``ticks`` (its feeder thread never blocks the search)."""
+    parent, receive every group's results, cross-seed its own cases, hand those back. Ticks
+    and step outcomes go up the same pipe, in order, as they happen."""
     try:
         single_threaded_blas()   # before this process loads IPOPT
-        base, speeds, group, nodes, backward, mesh_tol = job
-        cache = SolverCache(memo=True)
-        conn.send(("ok", _search_group(*job, tick=ticks.put if ticks is not None else None, cache=cache,
-                                         strategy=strategy)))
-        snapshot = conn.recv()
-        conn.send(("ok", _cross_seed(base, speeds, group, snapshot, nodes, mesh_tol, cache)))
+        log = SearchLog(job.stored, lambda step, state: up.send(("step", step, state)))
+        s = job.search(SolverCache(memo=True), log, lambda message: up.send(("tick", message)))
+        up.send(("ok", _search_group(s, job.group)))
+        snapshot = down.recv()
+        up.send(("ok", _seed_group(s, job.group, snapshot)))
     except KeyboardInterrupt:  # Ctrl-C reaches the whole process group: the parent stops too
-        _send_quietly(conn, ("interrupted", None))
+        _send_quietly(up, ("interrupted", None))
     except BaseException as exc:  # the parent re-raises it; a dead pipe would only hang it
         import traceback
 
-        _send_quietly(conn, ("error", f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"))
+        _send_quietly(up, ("error", f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"))
     finally:
-        conn.close()
+        up.close()
 
 
-def _send_quietly(conn, message):
+def _send_quietly(conn, message) -> None:
     """Send to the parent unless it is gone already (it terminates us after an interrupt)."""
     try:
         conn.send(message)
@@ -372,87 +524,98 @@ def _send_quietly(conn, message):
         pass
 
 
-def _receive(conn, proc):
-    tag, payload = conn.recv()
-    if tag == "interrupted":
-        raise KeyboardInterrupt
-    if tag != "ok":
-        raise RuntimeError(f"sweep worker {proc.name} failed: {payload}")
-    return payload
+class _Worker:
+    """A spawned process searching one case group, and the thread here that reads its pipe.
+
+    The reader hands ticks to ``tick`` and step outcomes to ``log.record`` at once (so that a
+    result folder fills while the worker runs) and queues the group's results for
+    :meth:`receive`, preserving the worker's order.
+    """
+
+    def __init__(self, ctx, job: _Job, name: str, log: SearchLog, tick: Callable[[str], None]):
+        up_read, up_write = ctx.Pipe(duplex=False)
+        down_read, self.down = ctx.Pipe(duplex=False)
+        self.proc = ctx.Process(target=_group_worker, args=(job, up_write, down_read), name=name, daemon=True)
+        self.proc.start()
+        up_write.close()
+        down_read.close()
+        self.results: queue.Queue = queue.Queue()
+        self.reader = threading.Thread(target=self._read, args=(up_read, log, tick), daemon=True)
+        self.reader.start()
+
+    def _read(self, conn, log: SearchLog, tick: Callable[[str], None]) -> None:
+        try:
+            while True:
+                message = conn.recv()
+                if message[0] == "tick":
+                    tick(message[1])
+                elif message[0] == "step":
+                    log.record(message[1], message[2])
+                else:
+                    self.results.put(message)
+        except (EOFError, OSError):
+            self.results.put(("error", f"sweep worker {self.proc.name} exited"))
+        finally:
+            conn.close()
+
+    def receive(self):
+        tag, payload = self.results.get()
+        if tag == "interrupted":
+            raise KeyboardInterrupt
+        if tag != "ok":
+            raise RuntimeError(f"sweep worker {self.proc.name} failed: {payload}")
+        return payload
+
+    def stop(self) -> None:
+        """Terminate the process if still running; wait for it and for the reader (which may be
+        writing a step's file: it finishes that file first)."""
+        if self.proc.is_alive():
+            self.proc.terminate()
+        self.proc.join(timeout=5.0)
+        self.reader.join(timeout=5.0)
+        self.down.close()
 
 
-def _run_parallel(jobs, tick=None, cache=None, strategy: SearchStrategy = DEFAULT_STRATEGY):
+def _run_parallel(jobs: list[_Job], log: SearchLog, tick: Callable[[str], None], cache: SolverCache):
     """Run the last job here and every other one in its own process (spawned: CasADi and IPOPT
     are not fork-safe) through :func:`_group_worker`. The last group (ankle torques) is the
     heavier one and this process saves the start-up of a new one, which balances the two.
-    The workers' progress messages reach ``tick`` through a queue read by a thread here.
     Returns ``(search results, cross-seed results)`` in job order."""
     import multiprocessing as mp
-    import threading
 
     ctx = mp.get_context("spawn")
-    procs, conns = [], []
-    ticks = ctx.Queue() if tick is not None else None
-    listener = None
-    if ticks is not None:
-        listener = threading.Thread(target=lambda: [tick(m) for m in iter(ticks.get, None)], daemon=True)
-        listener.start()
+    workers: list[_Worker] = []
     try:
         for k, job in enumerate(jobs[:-1]):
-            parent, child = ctx.Pipe()
-            proc = ctx.Process(target=_group_worker, args=(job, child, ticks, strategy), name=f"sweep-group-{k}",
-                               daemon=True)
-            proc.start()
-            child.close()
-            procs.append(proc)
-            conns.append(parent)
-        mine = _search_group(*jobs[-1], tick=tick, cache=cache, strategy=strategy)
-        searched = [_receive(c, p) for c, p in zip(conns, procs)] + [mine]
-        snapshot = {}
-        for gaits, _ in searched:
-            snapshot.update(gaits)
-        for c in conns:
-            c.send(snapshot)
-        base, speeds, group, nodes, _, mesh_tol = jobs[-1]
-        mine = _cross_seed(base, speeds, group, snapshot, nodes, mesh_tol, cache)
-        seeded = [_receive(c, p) for c, p in zip(conns, procs)] + [mine]
-        for proc in procs:
-            proc.join()
+            workers.append(_Worker(ctx, job, f"sweep-group-{k}", log, tick))
+        s = jobs[-1].search(cache, log, tick)
+        mine = _search_group(s, jobs[-1].group)
+        searched = [w.receive() for w in workers] + [mine]
+        snapshot = _merge(searched)
+        for w in workers:
+            w.down.send(snapshot)
+        mine = _seed_group(s, jobs[-1].group, snapshot)
+        seeded = [w.receive() for w in workers] + [mine]
         return searched, seeded
     finally:
         # after an interrupt or an error: no worker outlives the sweep
-        for proc in procs:
-            if proc.is_alive():
-                proc.terminate()
-        for proc in procs:
-            proc.join(timeout=5.0)
-        if listener is not None:
-            ticks.put(None)
-            listener.join(timeout=5.0)
+        for w in workers:
+            w.stop()
 
 
-def sweep(base: GaitProblem, speeds: Sequence[float] = DEFAULT_SPEEDS, cases=CASES, nodes=None,
-          mesh_tol: float | None = 0.01, progress: Callable[[int, int, str], None] | None = None,
-          backward: bool = True, workers: int = 1, strategy: SearchStrategy = DEFAULT_STRATEGY) -> SweepResult:
-    """Sweep ``speeds`` (m/min) for ``cases`` = (liftoff, ankle) pairs with free step length.
-
-    ``backward=False`` skips the downward pass (quicker, may keep a worse local optimum);
-    ``strategy`` holds the search's knobs (:class:`SearchStrategy`).
-    ``workers=2`` runs the no-ankle and ankle case groups in two processes; the result is the
-    same as with one (each group is searched the same way; the cross-seeding reads only the
-    search results of both, exchanged between the processes).
-    """
-    return _sweep(base, speeds, cases, nodes, mesh_tol, progress, backward, workers, strategy)
+def _merge(results: Sequence[tuple[dict, int]]) -> dict:
+    merged: dict = {}
+    for gaits, _ in results:
+        merged.update(gaits)
+    return merged
 
 
-def _counter(progress, total):
+def _counter(progress: Callable[[int, int, str], None], total: int) -> Callable[[str], None]:
     """``tick(message)`` -> ``progress(done, total, message)``, safe to call from two threads."""
-    import threading
-
     lock = threading.Lock()
     done = [0]
 
-    def tick(message):
+    def tick(message: str) -> None:
         with lock:
             done[0] = min(done[0] + 1, total)
             progress(done[0], total, message)
@@ -460,33 +623,57 @@ def _counter(progress, total):
     return tick
 
 
-def _sweep(base, speeds, cases, nodes, mesh_tol, progress, backward, workers, strategy):
+def _locked(log: SearchLog) -> SearchLog:
+    """``log`` with its records serialised (a worker's reader thread records too)."""
+    lock = threading.Lock()
+    on_record = log.on_record
+
+    def record(step: Step, state: StepState) -> None:
+        with lock:
+            if on_record is not None:
+                on_record(step, state)
+
+    return SearchLog(log.stored, record)
+
+
+def sweep(base: GaitProblem, speeds: Sequence[float] = DEFAULT_SPEEDS, cases: Sequence[Case] = CASES,
+          nodes: Sequence[int] | None = None, mesh_tol: float | None = 0.01,
+          progress: Callable[[int, int, str], None] | None = None, backward: bool = True, workers: int = 1,
+          strategy: SearchStrategy = DEFAULT_STRATEGY, log: SearchLog | None = None) -> SweepResult:
+    """Sweep ``speeds`` (m/min) for ``cases`` = (liftoff, ankle) pairs with free step length.
+
+    ``backward=False`` skips the downward pass (quicker, may keep a worse local optimum);
+    ``strategy`` holds the search's knobs (:class:`SearchStrategy`).
+    ``workers=2`` runs the no-ankle and ankle case groups in two processes; the result is the
+    same as with one (each group is searched the same way; the cross-seeding reads only the
+    search results of both, exchanged between the processes).
+    ``log`` (:class:`SearchLog`) receives every step's outcome and supplies stored ones, which
+    are used instead of recomputed: the result is the same as without them.
+    ``progress(done, total, message)`` is called once per point and pass (:func:`progress_units`).
+    """
     t0 = time.perf_counter()
-    nodes = tuple(nodes or base.nodes)
-    speeds = tuple(float(v) for v in speeds)
-    groups = [tuple(c for c in cases if c[1] == ankle) for ankle in (False, True)]
-    groups = [g for g in groups if g]
-    jobs = [(base, speeds, g, nodes, backward, mesh_tol) for g in groups]
-    units = progress_units(len(speeds), len(cases), backward)
-    tick = _counter(progress, units) if progress else None
+    nodes_ = tuple(nodes or base.nodes)
+    speeds_ = tuple(float(v) for v in speeds)
+    log = _locked(log or SearchLog())
+    groups = [g for g in (tuple(c for c in cases if c[1] == ankle) for ankle in (False, True)) if g]
+    jobs = [_Job(base, speeds_, g, (int(nodes_[0]), int(nodes_[1])), backward, mesh_tol, strategy,
+                 log.restricted(g)) for g in groups]
+    units = progress_units(len(speeds_), len(cases), backward)
+    tick = _counter(progress, units) if progress else (lambda message: None)
     cache = SolverCache(memo=True)     # this sweep's transcriptions and solves, dropped with it
     if workers > 1 and len(groups) > 1:
-        searched, seeded = _run_parallel(jobs, tick, cache, strategy)
+        searched, seeded = _run_parallel(jobs, log, tick, cache)
     else:
-        searched = [_search_group(*job, tick=tick, cache=cache, strategy=strategy) for job in jobs]
-        snapshot = {}
-        for gaits, _ in searched:
-            snapshot.update(gaits)
-        seeded = [_cross_seed(base, speeds, g, snapshot, nodes, mesh_tol, cache) for g in groups]
-    gaits: dict = {}
-    solves = 0
-    for gd, n in searched + seeded:
-        gaits.update(gd)
-        solves += n
+        s = jobs[0].search(cache, log, tick)
+        searched = [_search_group(s, job.group) for job in jobs]
+        snapshot = _merge(searched)
+        seeded = [_seed_group(s, job.group, snapshot) for job in jobs]
+    gaits = _merge(searched + seeded)
+    solves = sum(n for _, n in searched + seeded)
     ordered = {c: gaits[c] for c in cases}
     if progress is not None:
         kept = [g for c in cases for g in ordered[c]]
-        ok = sum(1 for g in kept if g is not None and g.success)
-        conv = sum(1 for g in kept if g is not None and g.success and g.mesh_converged)
+        ok = sum(1 for g in kept if _ok(g))
+        conv = sum(1 for g in kept if _ok(g) and g.mesh_converged)
         progress(units, units, f"sweep done: {ok}/{len(kept)} gaits after cross-seeding, {conv} mesh-converged")
-    return SweepResult(speeds, tuple(cases), ordered, time.perf_counter() - t0, solves)
+    return SweepResult(speeds_, tuple(cases), ordered, time.perf_counter() - t0, solves)
