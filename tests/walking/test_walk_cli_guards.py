@@ -147,8 +147,9 @@ def test_bad_sizes_and_domains_are_one_line_exit_2(argv, words):
 
 def test_speed_sweep_in_a_result_folder_stores_every_point_and_resumes(tmp_path):
     # --out is no longer accepted and ignored: the speed sweep fills a study folder (manifest,
-    # one atomic file per point); a rerun with every point stored computes nothing; another
-    # sweep in the same folder is refused; the stored costs are the library sweep's.
+    # one atomic file per point and per search step); a rerun with every step stored computes
+    # nothing; another sweep in the same folder is refused; the stored costs are the library
+    # sweep's. (Resumption from a killed run: tests/study/test_speed_study.py.)
     import json
 
     from gaitforge.walking.problem import GaitProblem
@@ -160,11 +161,13 @@ def test_speed_sweep_in_a_result_folder_stores_every_point_and_resumes(tmp_path)
     code, text, err = run_cli(argv)
     assert code == 0, err
     first = json.loads(text)
-    assert first["computed"] is True and len(list((out / "points").glob("*.json"))) == 2
-    assert (out / "sweep.json").exists()
+    # 2 speeds, 1 case: 2 search, 1 downward (none at the top speed), 2 verify, 2 seed steps
+    assert (first["computed"], first["skipped"], first["total"]) == (7, 0, 7)
+    assert len(list((out / "points").glob("*.json"))) == 2 and (out / "sweep.json").exists()
     code, text, _ = run_cli(argv)
     again = json.loads(text)
-    assert code == 0 and again["computed"] is False and again["rows"] == first["rows"]
+    assert code == 0 and (again["computed"], again["skipped"]) == (0, 7) and again["rows"] == first["rows"]
+    assert again["solves"] == first["solves"] and again["points"] == first["points"]
     ref = sweep(GaitProblem(nodes=(6, 2)), (12.0, 16.0), ((False, False),), workers=1)
     assert [r["cost_per_m"] for r in first["rows"]] == pytest.approx(list(ref.costs((False, False))), rel=1e-12)
     code, _, err = run_cli(argv[:2] + ["12:20:2"] + argv[3:])

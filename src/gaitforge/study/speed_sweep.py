@@ -31,6 +31,7 @@ import dataclasses
 import functools
 import json
 import os
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
@@ -264,7 +265,7 @@ def read_state(path: Path, base):
         gaits = [_gait_from(fields, f"g{k}", arrays, base) for k, fields in enumerate(head["gaits"])]
         held = tuple(None if r < 0 else gaits[r] for r in head["refs"])
         return StepState(held, int(head["solves"]), bool(head["changed"]))
-    except (OSError, ValueError, KeyError, TypeError, IndexError):
+    except (OSError, EOFError, ValueError, KeyError, TypeError, IndexError, zipfile.BadZipFile):
         return None
 
 
