@@ -43,25 +43,54 @@ def _same_gait(a, b):
             and a.mesh_history == b.mesh_history and np.array_equal(a.w, b.w) and a.problem == b.problem)
 
 
+class _CountBuilds:
+    """Count the NLP transcriptions built while active (each costs seconds: none may be wasted)."""
+
+    def __enter__(self):
+        from gaitforge.walking import gait
+
+        self.original, self.meshes = gait.WalkingNLP.__init__, []
+
+        def counted(nlp, problem, nodes=None, *args, **kwargs):
+            self.meshes.append((problem.ankle, tuple(nodes or problem.nodes)))
+            self.original(nlp, problem, nodes, *args, **kwargs)
+
+        gait.WalkingNLP.__init__ = counted
+        return self
+
+    def __exit__(self, *exc):
+        from gaitforge.walking import gait
+
+        gait.WalkingNLP.__init__ = self.original
+
+
 @pytest.fixture(scope="module")
 def recorded():
-    """An uninterrupted small sweep with every step's outcome, in the order they were known."""
+    """An uninterrupted small sweep with every step's outcome, in the order they were known,
+    and the NLPs it built."""
     steps = []
-    res = sweep(GaitProblem(nodes=COARSE), SPEEDS, CASES, nodes=COARSE, mesh_tol=0.01, workers=1,
-                log=SearchLog(on_record=lambda step, state: steps.append((step, state))))
-    return res, steps
+    with _CountBuilds() as builds:
+        res = sweep(GaitProblem(nodes=COARSE), SPEEDS, CASES, nodes=COARSE, mesh_tol=0.01, workers=1,
+                    log=SearchLog(on_record=lambda step, state: steps.append((step, state))))
+    return res, steps, builds.meshes
 
 
-def test_every_step_is_recorded_once(recorded):
-    res, steps = recorded
+def test_every_step_is_recorded_once_and_each_nlp_built_once(recorded):
+    res, steps, built = recorded
     assert len(steps) == len({s for s, _ in steps}) == step_count(len(SPEEDS), len(CASES), backward=True)
     assert res.solves == sum(state.solves for _, state in steps)
+    # one ankle setting: the search mesh and the mesh check's 1.5x finer one, each built once
+    assert sorted(built) == [(False, COARSE), (False, (9, 3))]
+    with _CountBuilds() as again:
+        sweep(GaitProblem(nodes=COARSE), SPEEDS, CASES, nodes=COARSE, mesh_tol=0.01, workers=1,
+              log=SearchLog(dict(steps)))
+    assert again.meshes == []      # a fully stored sweep builds nothing
 
 
 @pytest.mark.parametrize("fraction", [0.3, 0.7])
 def test_a_sweep_resumed_from_a_stored_prefix_is_the_uninterrupted_one(recorded, fraction):
     # what an interrupted run leaves: the first k steps; the resumed sweep computes the rest
-    res, steps = recorded
+    res, steps, _ = recorded
     k = int(len(steps) * fraction)
     computed = []
     again = sweep(GaitProblem(nodes=COARSE), SPEEDS, CASES, nodes=COARSE, mesh_tol=0.01, workers=1,
@@ -75,7 +104,7 @@ def test_a_sweep_resumed_from_a_stored_prefix_is_the_uninterrupted_one(recorded,
 def test_a_step_file_holds_the_state_exactly(recorded, tmp_path):
     from gaitforge.io import save_npz
 
-    _, steps = recorded
+    _, steps, _ = recorded
     # a downward or search state whose kept gait is also the branch followed, if the sweep has one
     aliased = [st for s, st in steps if len(st.gaits) == 2 and st.gaits[0] is st.gaits[1]]
     state = next(st for s, st in steps if s.kind == "verify" and st.gaits[1] is not None)
@@ -98,7 +127,7 @@ def test_a_step_file_holds_the_state_exactly(recorded, tmp_path):
 
 
 def test_study_folder_matches_the_library_sweep_and_reruns_to_nothing(recorded, tmp_path):
-    res, steps = recorded
+    res, steps, _ = recorded
     base = GaitProblem(nodes=COARSE)
     lines = []
     first = run_speed_study(base, SPEEDS, CASES, tmp_path / "s", {}, workers=1,
