@@ -35,7 +35,8 @@ def points_of(folder):
 
 def test_oscillation_vary_matches_direct_calls_and_resumes(tmp_path):
     out = tmp_path / "s"
-    argv = ["sweep", "--model", "four-link", "--vary", "m2=10:30:3", "--workers", "1", "--out", str(out), "--json", "--quiet"]
+    argv = ["sweep", "--model", "four-link", "--vary", "m2=10:30:3", "--workers", "1", "--out", str(out), "--json",
+            "--quiet"]
     code, text, _ = run_cli(argv)
     assert code == 0
     payload = json.loads(text)
@@ -53,7 +54,8 @@ def test_oscillation_vary_matches_direct_calls_and_resumes(tmp_path):
 
 def test_vary_rejects_a_different_grid_in_the_same_folder(tmp_path):
     out = str(tmp_path / "s")
-    assert run_cli(["sweep", "--model", "two-link", "--vary", "k_o=50:60:2", "--workers", "1", "--out", out, "--quiet"])[0] == 0
+    first = ["sweep", "--model", "two-link", "--vary", "k_o=50:60:2", "--workers", "1", "--out", out, "--quiet"]
+    assert run_cli(first)[0] == 0
     code, _, err = run_cli(["sweep", "--model", "two-link", "--vary", "k_o=50:70:2", "--workers", "1", "--out", out])
     assert code == 2 and len(err.strip().splitlines()) == 1
 
@@ -78,7 +80,7 @@ def test_killed_cli_sweep_reruns_to_the_uninterrupted_result(tmp_path):
     proc = subprocess.Popen([sys.executable, *argv, "--out", str(killed)], stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
     deadline = time.time() + 60
-    while time.time() < deadline and len(list((killed / "points").glob("*.json")) if (killed / "points").exists() else []) < 3:
+    while time.time() < deadline and len(list(killed.glob("points/*.json"))) < 3:
         time.sleep(0.02)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
