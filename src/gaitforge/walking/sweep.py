@@ -498,34 +498,29 @@ class _Job:
 def _group_worker(job: _Job, up, down) -> None:
     """One process's share of a parallel sweep: search its case group, hand the result to the
     parent, receive every group's results, cross-seed its own cases, hand those back. Ticks
-    and step outcomes go up the same pipe, in order, as they happen."""
+    and step outcomes go up the same queue, in order, as they happen; its feeder thread sends
+    them, so the search never waits for the parent to read (a parent busy in IPOPT holds the
+    interpreter lock its reader thread needs)."""
     try:
         single_threaded_blas()   # before this process loads IPOPT
-        log = SearchLog(job.stored, lambda step, state: up.send(("step", step, state)))
-        s = job.search(SolverCache(memo=True), log, lambda message: up.send(("tick", message)))
-        up.send(("ok", _search_group(s, job.group)))
+        log = SearchLog(job.stored, lambda step, state: up.put(("step", step, state)))
+        s = job.search(SolverCache(memo=True), log, lambda message: up.put(("tick", message)))
+        up.put(("ok", _search_group(s, job.group)))
         snapshot = down.recv()
-        up.send(("ok", _seed_group(s, job.group, snapshot)))
+        up.put(("ok", _seed_group(s, job.group, snapshot)))
     except KeyboardInterrupt:  # Ctrl-C reaches the whole process group: the parent stops too
-        _send_quietly(up, ("interrupted", None))
+        up.put(("interrupted", None))
     except BaseException as exc:  # the parent re-raises it; a dead pipe would only hang it
         import traceback
 
-        _send_quietly(up, ("error", f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"))
+        up.put(("error", f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"))
     finally:
-        up.close()
-
-
-def _send_quietly(conn, message) -> None:
-    """Send to the parent unless it is gone already (it terminates us after an interrupt)."""
-    try:
-        conn.send(message)
-    except (BrokenPipeError, EOFError, OSError):
-        pass
+        up.put(("end", None))
+        down.close()
 
 
 class _Worker:
-    """A spawned process searching one case group, and the thread here that reads its pipe.
+    """A spawned process searching one case group, and the thread here that reads its queue.
 
     The reader hands ticks to ``tick`` and step outcomes to ``log.record`` at once (so that a
     result folder fills while the worker runs) and queues the group's results for
@@ -533,30 +528,42 @@ class _Worker:
     """
 
     def __init__(self, ctx, job: _Job, name: str, log: SearchLog, tick: Callable[[str], None]):
-        up_read, up_write = ctx.Pipe(duplex=False)
+        self.up = ctx.Queue()
         down_read, self.down = ctx.Pipe(duplex=False)
-        self.proc = ctx.Process(target=_group_worker, args=(job, up_write, down_read), name=name, daemon=True)
+        self.proc = ctx.Process(target=_group_worker, args=(job, self.up, down_read), name=name, daemon=True)
         self.proc.start()
-        up_write.close()
         down_read.close()
         self.results: queue.Queue = queue.Queue()
-        self.reader = threading.Thread(target=self._read, args=(up_read, log, tick), daemon=True)
+        self.reader = threading.Thread(target=self._read, args=(log, tick), daemon=True)
         self.reader.start()
 
-    def _read(self, conn, log: SearchLog, tick: Callable[[str], None]) -> None:
-        try:
-            while True:
-                message = conn.recv()
-                if message[0] == "tick":
-                    tick(message[1])
-                elif message[0] == "step":
-                    log.record(message[1], message[2])
-                else:
-                    self.results.put(message)
-        except (EOFError, OSError):
-            self.results.put(("error", f"sweep worker {self.proc.name} exited"))
-        finally:
-            conn.close()
+    def _next(self):
+        """The worker's next message; an error once it is gone without saying so."""
+        while True:
+            try:
+                return self.up.get(timeout=0.5)
+            except queue.Empty:
+                if not self.proc.is_alive():
+                    try:    # what its feeder flushed just before the exit
+                        return self.up.get(timeout=0.5)
+                    except queue.Empty:
+                        return ("gone", f"sweep worker {self.proc.name} exited")
+            except (EOFError, OSError):
+                return ("gone", f"sweep worker {self.proc.name} exited")
+
+    def _read(self, log: SearchLog, tick: Callable[[str], None]) -> None:
+        while True:
+            message = self._next()
+            if message[0] == "end":
+                return
+            if message[0] == "tick":
+                tick(message[1])
+            elif message[0] == "step":
+                log.record(message[1], message[2])
+            else:
+                self.results.put(message)
+                if message[0] == "gone":
+                    return
 
     def receive(self):
         tag, payload = self.results.get()
@@ -574,6 +581,7 @@ class _Worker:
         self.proc.join(timeout=5.0)
         self.reader.join(timeout=5.0)
         self.down.close()
+        self.up.close()
 
 
 def _run_parallel(jobs: list[_Job], log: SearchLog, tick: Callable[[str], None], cache: SolverCache):
