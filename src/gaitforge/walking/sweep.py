@@ -501,6 +501,7 @@ def _group_worker(job: _Job, up, down) -> None:
     and step outcomes go up the same queue, in order, as they happen; its feeder thread sends
     them, so the search never waits for the parent to read (a parent busy in IPOPT holds the
     interpreter lock its reader thread needs)."""
+    _exit_with_parent()
     try:
         single_threaded_blas()   # before this process loads IPOPT
         log = SearchLog(job.stored, lambda step, state: up.put(("step", step, state)))
@@ -517,6 +518,21 @@ def _group_worker(job: _Job, up, down) -> None:
     finally:
         up.put(("end", None))
         down.close()
+
+
+def _exit_with_parent() -> None:
+    """Exit when the parent dies (a SIGKILL cannot stop its workers): a queue's ``put`` never
+    fails, so without this the worker would search on for nobody."""
+    import os
+
+    parent = os.getppid()
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(3)
+
+    threading.Thread(target=watch, name="gaitforge-parent-watch", daemon=True).start()
 
 
 class _Worker:
