@@ -67,15 +67,16 @@ import threading
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 import casadi as ca
 import numpy as np
 
 from ..errors import InputError
 
-Dynamics = Callable[[ca.SX, ca.SX, ca.SX, ca.SX], ca.SX]
-"""``f(x, u, p, s) -> xdot`` on CasADi SX (``p`` parameters, ``s`` static parameters)."""
+Dynamics = Callable[..., Any]
+"""``f(x, u, p, s) -> xdot`` on CasADi SX (``p`` parameters, ``s`` static parameters), or
+``f(x, u, p, s, z)`` for a phase with algebraic variables ``z``."""
 
 
 @dataclass(frozen=True)
@@ -99,8 +100,8 @@ class PhaseSpec:
     u_ub: Sequence[float]
     x_scale: Sequence[float]
     u_scale: Sequence[float]
-    integrand: Callable[[ca.SX, ca.SX, ca.SX, ca.SX], ca.SX] | None = None
-    path: Callable[[ca.SX, ca.SX, ca.SX, ca.SX], ca.SX] | None = None
+    integrand: Callable[..., Any] | None = None
+    path: Callable[..., Any] | None = None
     path_lb: Sequence[float] = ()
     path_ub: Sequence[float] = ()
     path_at_midpoints: bool = False
@@ -108,7 +109,7 @@ class PhaseSpec:
     z_lb: Sequence[float] = ()
     z_ub: Sequence[float] = ()
     z_scale: Sequence[float] = ()
-    residual: Callable | None = None
+    residual: Callable[..., Any] | None = None
 
     def __post_init__(self):
         if self.n_intervals < 1:
@@ -122,6 +123,8 @@ class PhaseSpec:
             np.asarray(self.u_lb) > np.asarray(self.u_ub)
         ):
             raise InputError(f"phase {self.name}: a lower bound exceeds its upper bound")
+        if self.nz and self.residual is None:
+            raise InputError(f"phase {self.name}: {self.nz} algebraic variables need a residual")
 
 
 @dataclass(frozen=True)
@@ -131,7 +134,7 @@ class Trajectory:
     x: list          # N+1 state vectors
     u: list          # N+1 control vectors
     duration: object
-    z: list = None   # N+1 algebraic vectors (None entries when the phase has none)
+    z: list | None = None   # N+1 algebraic vectors (None entries when the phase has none)
 
 
 @dataclass(frozen=True)
@@ -158,10 +161,10 @@ class CollocationResult:
     x: list               # per phase: (N+1, nx)
     u: list               # per phase: (N+1, nu)
     max_violation: float
-    w: np.ndarray = field(repr=False, default=None)
-    lam_g: np.ndarray = field(repr=False, default=None)
-    lam_x: np.ndarray = field(repr=False, default=None)
-    z: list = None        # per phase: (N+1, nz) algebraic knot values
+    w: np.ndarray | None = field(repr=False, default=None)
+    lam_g: np.ndarray | None = field(repr=False, default=None)
+    lam_x: np.ndarray | None = field(repr=False, default=None)
+    z: list | None = None        # per phase: (N+1, nz) algebraic knot values
 
 
 WARM_START_OPTIONS = {
@@ -298,13 +301,20 @@ def _phase_variables(ph: PhaseSpec, nlp: _NLPParts, separated: bool):
 
 def _phase_functions(ph: PhaseSpec, p, s):
     """``f(x, u, z)`` and ``path(x, u, z)`` of a phase with the parameters bound (``path`` None)."""
+    dyn, pth = ph.dynamics, ph.path
     if ph.nz:
-        f = lambda x, u, z: ph.dynamics(x, u, p, s, z)  # noqa: E731
-        path = (lambda x, u, z: ph.path(x, u, p, s, z)) if ph.path else None  # noqa: E731
+        def f(x, u, z):
+            return dyn(x, u, p, s, z)
+
+        def path(x, u, z):
+            return pth(x, u, p, s, z)
     else:
-        f = lambda x, u, z: ph.dynamics(x, u, p, s)  # noqa: E731
-        path = (lambda x, u, z: ph.path(x, u, p, s)) if ph.path else None  # noqa: E731
-    return f, path
+        def f(x, u, z):
+            return dyn(x, u, p, s)
+
+        def path(x, u, z):
+            return pth(x, u, p, s)
+    return f, (path if pth is not None else None)
 
 
 def _phase_constraints(ph: PhaseSpec, X, U, Z, XM, ZM, h, p, s, nlp: _NLPParts, cost=0):
@@ -318,6 +328,7 @@ def _phase_constraints(ph: PhaseSpec, X, U, Z, XM, ZM, h, p, s, nlp: _NLPParts, 
     The cost is the running cost by Simpson's rule on the same midpoints.
     """
     f, pathf = _phase_functions(ph, p, s)
+    residual = ph.residual if ph.nz else None
     xs = np.asarray(ph.x_scale, float)
     F = [f(X[k], U[k], Z[k]) for k in range(ph.n_intervals + 1)]
     for k in range(ph.n_intervals):
@@ -329,16 +340,16 @@ def _phase_constraints(ph: PhaseSpec, X, U, Z, XM, ZM, h, p, s, nlp: _NLPParts, 
         if XM[k] is not None:
             xm = XM[k]
             nlp.constrain((xm - x_cubic) / xs, 0.0, 0.0, f"{ph.name}: midpoint interpolation interval {k}")
-        if ph.nz:
-            nlp.constrain(ph.residual(xm, um, zm, p, s), 0.0, 0.0, f"{ph.name}: algebraic residual at midpoint {k}")
+        if residual is not None:
+            nlp.constrain(residual(xm, um, zm, p, s), 0.0, 0.0, f"{ph.name}: algebraic residual at midpoint {k}")
         if ph.integrand is not None:
             cost = cost + simpson(ph.integrand(X[k], U[k], p, s), ph.integrand(xm, um, p, s),
                                   ph.integrand(X[k + 1], U[k + 1], p, s), h)
         if pathf is not None and ph.path_at_midpoints:
             nlp.constrain(pathf(xm, um, zm), ph.path_lb, ph.path_ub, f"{ph.name}: path at midpoint {k}")
     for k in range(ph.n_intervals + 1):
-        if ph.nz:
-            nlp.constrain(ph.residual(X[k], U[k], Z[k], p, s), 0.0, 0.0, f"{ph.name}: algebraic residual at knot {k}")
+        if residual is not None:
+            nlp.constrain(residual(X[k], U[k], Z[k], p, s), 0.0, 0.0, f"{ph.name}: algebraic residual at knot {k}")
         if pathf is not None:
             nlp.constrain(pathf(X[k], U[k], Z[k]), ph.path_lb, ph.path_ub, f"{ph.name}: path at knot {k}")
     return cost

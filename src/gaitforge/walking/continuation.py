@@ -11,6 +11,7 @@ since the impulse branch is only found from a nonzero impulse, docs/walking.md) 
 from __future__ import annotations
 
 import dataclasses
+from typing import overload
 
 import numpy as np
 
@@ -45,7 +46,13 @@ TIE = 1e-9
 """Relative cost difference below which two gaits count as equally cheap (the first is kept)."""
 
 
-def better(a: GaitSolution | None, b: GaitSolution | None) -> GaitSolution | None:
+@overload
+def better(a: GaitSolution | None, b: GaitSolution) -> GaitSolution: ...
+@overload
+def better(a: GaitSolution, b: GaitSolution | None) -> GaitSolution: ...
+@overload
+def better(a: GaitSolution | None, b: GaitSolution | None) -> GaitSolution | None: ...
+def better(a, b):
     """The one rule for keeping the better of two gaits, used by every search in this package.
 
     A successful gait beats a failed or missing one; of two successful gaits ``b`` replaces
@@ -59,6 +66,13 @@ def better(a: GaitSolution | None, b: GaitSolution | None) -> GaitSolution | Non
     return a
 
 
+def totals(sol: GaitSolution) -> tuple[float, int]:
+    """IPOPT seconds and iterations that led to ``sol`` (its own when no total is recorded)."""
+    t = sol.total_solve_time_s if sol.total_solve_time_s is not None else sol.solve_time_s
+    it = sol.total_iterations if sol.total_iterations is not None else sol.iterations
+    return t, it
+
+
 def starts_for(problem: GaitProblem, nodes, neighbours=(), nlp=None, dual=False):
     """Initial guesses ``(guess, p, warm)`` to try: neighbouring solutions first, then default
     guesses. A neighbour solved on the same transcription starts from its own decision vector
@@ -68,7 +82,7 @@ def starts_for(problem: GaitProblem, nodes, neighbours=(), nlp=None, dual=False)
     neighbour's branch for a cheaper one; a primal-dual start takes about half the iterations
     but stays on the neighbour's branch: use it to *follow* a branch.
     """
-    out = []
+    out: list[tuple] = []
     for sol in neighbours:
         if sol is not None and sol.success:
             if nlp is not None and nlp.same_structure(sol) and problem.step_length is None:
@@ -104,7 +118,7 @@ def multistart(problem: GaitProblem, nodes=None, neighbours=(), max_starts=None,
     """
     nodes = tuple(nodes or problem.nodes)
     nlp = nlp_for(problem, nodes, solver, cache)
-    best = None
+    best: GaitSolution | None = None
     starts = starts_for(problem, nodes, neighbours, nlp, dual=dual)
     if max_starts:
         starts = starts[:max_starts]
@@ -129,6 +143,8 @@ def multistart(problem: GaitProblem, nodes=None, neighbours=(), max_starts=None,
         best = better(best, sol)
         if stop_on_first and best.success:
             break
+    if best is None:
+        raise RuntimeError(f"no start could be built for {problem.speed} m/min")
     if best.success and verify:
         best = nlp.verify(best)
     return dataclasses.replace(best, total_solve_time_s=total_time, total_iterations=total_iter)
@@ -151,12 +167,13 @@ def overshoot_continuation(problem: GaitProblem, nodes=None, overshoot: float = 
                        cache=cache)
     if not sol.success:
         return sol
-    t, it = sol.total_solve_time_s or sol.solve_time_s, sol.total_iterations or sol.iterations
+    t, it = totals(sol)
     back = max(1, int(np.ceil((top - problem.speed) / step)))
     for v in np.linspace(top, problem.speed, back + 1)[1:]:
         sol = multistart(problem.with_(speed=float(v)), nodes, neighbours=(sol,), max_starts=1,
                          verify=False, dual=True, cache=cache)
-        t, it = t + sol.total_solve_time_s, it + sol.total_iterations
+        dt, dit = totals(sol)
+        t, it = t + dt, it + dit
         if not sol.success:
             break
     if sol.success:
@@ -173,16 +190,17 @@ def continuation(problem: GaitProblem, nodes=None, steps: int = 4,
                      verify=False, cache=cache)
     if not sol.success:
         return sol
-    t, it = sol.total_solve_time_s, sol.total_iterations
+    t, it = totals(sol)
     for v in np.linspace(EASY_SPEED, problem.speed, steps + 1)[1:]:
         target = problem.with_(speed=float(v))
         sol = multistart(target, nodes, neighbours=(sol,), max_starts=1, verify=False, cache=cache)
-        t, it = t + sol.total_solve_time_s, it + sol.total_iterations
+        dt, dit = totals(sol)
+        t, it = t + dt, it + dit
         if not sol.success:
             return dataclasses.replace(sol, total_solve_time_s=t, total_iterations=it)
     sol = multistart(problem, nodes, neighbours=(sol,), max_starts=1, cache=cache)
-    return dataclasses.replace(sol, total_solve_time_s=t + sol.total_solve_time_s,
-                               total_iterations=it + sol.total_iterations)
+    dt, dit = totals(sol)
+    return dataclasses.replace(sol, total_solve_time_s=t + dt, total_iterations=it + dit)
 
 
 def impulse_branch_start(problem: GaitProblem, nodes, cache: SolverCache | None = None):
@@ -242,7 +260,7 @@ def search_gait(problem: GaitProblem, solver="ipopt", cache: SolverCache | None 
     continuations in speed from an easy gait when the speed is far from it."""
     cache = cache or SolverCache()
     sol = multistart(problem, problem.nodes, solver=solver, max_starts=2, cache=cache)
-    t_total, it_total = sol.total_solve_time_s, sol.total_iterations
+    t_total, it_total = totals(sol)
     if problem.liftoff and problem.step_length is None:
         # the impulse branch (long steps, strong push) is a separate local optimum
         s2 = impulse_branch_start(problem, problem.nodes, cache)
@@ -256,13 +274,11 @@ def search_gait(problem: GaitProblem, solver="ipopt", cache: SolverCache | None 
     if "Infeasible" not in sol.status and (not sol.success or abs(problem.speed - EASY_SPEED) > 5.0):
         steps = int(np.ceil(abs(problem.speed - EASY_SPEED) / 4.0))
         c = continuation(problem, problem.nodes, steps=max(1, steps), cache=cache)
-        t_total += c.total_solve_time_s or c.solve_time_s
-        it_total += c.total_iterations or c.iterations
+        t_total, it_total = t_total + totals(c)[0], it_total + totals(c)[1]
         sol = better(sol, c)
         if problem.liftoff and problem.step_length is None and problem.speed > EASY_SPEED:
             o = overshoot_continuation(problem, problem.nodes, cache=cache)
-            t_total += o.total_solve_time_s or o.solve_time_s
-            it_total += o.total_iterations or o.iterations
+            t_total, it_total = t_total + totals(o)[0], it_total + totals(o)[1]
             sol = better(sol, o)
     if sol.success and not np.isfinite(sol.resim_error):
         sol = nlp_for(problem, problem.nodes, solver, cache).verify(sol)
@@ -277,7 +293,7 @@ def refine_mesh(problem: GaitProblem, sol: GaitSolution, mesh_tol: float | None 
     history = [(sol.nodes[0], sol.nodes[1], sol.cost_per_m)]
     converged = False
     current = sol
-    total_t, total_it = sol.total_solve_time_s or sol.solve_time_s, sol.total_iterations or sol.iterations
+    total_t, total_it = totals(sol)
     for _ in range(max_levels - 1):
         nodes = finer(current.nodes, 1.5)
         g, p = as_guess(current, nodes)

@@ -60,14 +60,14 @@ class GaitSolution:
     phases: tuple[PhaseData, PhaseData]
     mesh_converged: bool | None = None
     mesh_history: tuple = ()
-    w: np.ndarray = field(default=None, repr=False)
-    static: np.ndarray = field(default=None, repr=False)
+    w: np.ndarray | None = field(default=None, repr=False)
+    static: np.ndarray | None = field(default=None, repr=False)
     total_solve_time_s: float | None = None
     """IPOPT time summed over every start, relaxation and mesh level that led here."""
     total_iterations: int | None = None
-    lam_g: np.ndarray = field(default=None, repr=False)
+    lam_g: np.ndarray | None = field(default=None, repr=False)
     """IPOPT's constraint and bound multipliers (of the problem scaled by ``static[1]``)."""
-    lam_x: np.ndarray = field(default=None, repr=False)
+    lam_x: np.ndarray | None = field(default=None, repr=False)
     start: str = "search"
     """Where the coarse-mesh solve started: ``"search"`` (the default starts and continuations),
     ``"stored start"`` (a :class:`~.library.GaitLibrary` start) or ``"remembered"`` (the whole
@@ -115,7 +115,8 @@ class WalkingNLP:
     def __init__(self, problem: GaitProblem, nodes=None, solver="ipopt", options=None, memo=None):
         self.problem = problem
         # (SolverCache, this NLP's key in it): the cache whose memo stores this NLP's solves
-        self._memo, self._memo_tag = memo if memo is not None else (None, None)
+        self._memo: SolverCache | None = memo[0] if memo is not None else None
+        self._memo_tag = memo[1] if memo is not None else None
         self.nodes = tuple(nodes or problem.nodes)
         self.model = problem.model if problem.model is not None else _model()
         self.form = formulation_class(problem.formulation)(self.model, problem, self.nodes)
@@ -156,7 +157,7 @@ class WalkingNLP:
         (the continuation step of a sweep)."""
         duals = None
         if warm is not None:
-            if not self.same_structure(warm) or warm.lam_g is None:
+            if not self.same_structure(warm) or warm.lam_g is None or warm.lam_x is None or warm.static is None:
                 raise InputError("a primal-dual warm start needs a solution of the same transcription")
             duals = (warm.lam_g, warm.lam_x, warm.static[1])
             if w0 is None and guess_phases is None:
@@ -180,16 +181,17 @@ class WalkingNLP:
             # IPOPT minimises J / s[1]: the multipliers scale with 1 / s[1]
             lam_g0, lam_x0 = duals[0] * (duals[2] / s[1]), duals[1] * (duals[2] / s[1])
         key = None
-        if self._memo is not None and self._memo.memo is not None:
+        memo = self._memo
+        if memo is not None and memo.memo is not None:
             key = (self._memo_tag, problem, np.clip(w0, lbw, ubw).tobytes(), s.tobytes(), lbw.tobytes(), ubw.tobytes(),
-                   None if duals is None else (lam_g0.tobytes(), lam_x0.tobytes()))
-            hit = self._memo.recall(key)
+                   None if lam_g0 is None or lam_x0 is None else (lam_g0.tobytes(), lam_x0.tobytes()))
+            hit = memo.recall(key)
             if hit is not None:
                 return self.verify(hit) if verify else hit
         res = self.tr.solve(w0, s, lam_g0, lam_x0, lbw=lbw, ubw=ubw)
-        if key is not None:
+        if key is not None and memo is not None:
             sol = self._finish(problem, res, s, False)
-            self._memo.store(key, sol)
+            memo.store(key, sol)
             return self.verify(sol) if verify else sol
         return self._finish(problem, res, s, verify)
 
