@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -208,12 +209,8 @@ class GeneralNLP:
         if warm is not None and warm.lam_g is not None:
             # IPOPT minimises J / s[1]: the multipliers scale with 1 / s[1]
             lam = (warm.lam_g * warm.static[1] / s[1], warm.lam_x * warm.static[1] / s[1])
-        saved = self.tr.lbw, self.tr.ubw
-        self.tr.lbw, self.tr.ubw = lbw, ubw
-        try:
-            res = self.tr.solve(w0, s, *lam)
-        finally:
-            self.tr.lbw, self.tr.ubw = saved
+        # the bounds of this solve only: the shared transcription is never modified
+        res = self.tr.solve(w0, s, *lam, lbw=lbw, ubw=ubw)
         return self._finish(problem, res, s)
 
     def guess(self, problem: GeneralProblem, step_length: float, clearance=None, impulse=0.0) -> np.ndarray:
@@ -410,7 +407,9 @@ def contact_drift(form, phases, p) -> float:
     return worst
 
 
-_NLP_CACHE: dict = {}
+_NLP_CACHE: OrderedDict = OrderedDict()
+MAX_NLPS = 32
+"""Transcriptions the general path keeps per process (least recently used go first)."""
 
 
 def nlp_for(problem: GeneralProblem, nodes=None) -> GeneralNLP:
@@ -419,8 +418,12 @@ def nlp_for(problem: GeneralProblem, nodes=None) -> GeneralNLP:
         problem.with_(speed=12.0 if problem.step_length is None else problem.speed, step_length=None, liftoff=True),
         tuple(nodes or problem.phase_nodes),
     )
-    if key not in _NLP_CACHE:
+    if key in _NLP_CACHE:
+        _NLP_CACHE.move_to_end(key)
+    else:
         _NLP_CACHE[key] = GeneralNLP(problem, nodes)
+        while len(_NLP_CACHE) > MAX_NLPS:
+            _NLP_CACHE.popitem(last=False)
     return _NLP_CACHE[key]
 
 
