@@ -89,6 +89,13 @@ def test_the_key_changes_with_the_problem_and_the_structure_ignores_the_speed():
     assert structure_parts(a, (10, 4)) == structure_parts(b, (10, 4))
     assert structure_digest(a, (10, 4)) != structure_digest(c, (10, 4))
     assert structure_digest(a, (10, 4)) != structure_digest(a, (15, 6))
+    # a user's model enters by its content: one body 1 g heavier is another structure
+    from gaitforge.models import five_link
+
+    m = five_link()
+    heavier = dataclasses.replace(m, bodies=(dataclasses.replace(m.bodies[0], mass=m.bodies[0].mass + 1e-3),
+                                             *m.bodies[1:]))
+    assert structure_digest(GaitProblem(model=m), (10, 4)) != structure_digest(GaitProblem(model=heavier), (10, 4))
 
 
 def test_start_table_keeps_one_gait_per_speed_and_finds_the_nearest():

@@ -44,6 +44,16 @@ def cache_from_args(args: argparse.Namespace) -> Cache:
     return Cache.default(no_cache=bool(getattr(args, "no_cache", False)))
 
 
+def parse_step_length(text):
+    """``--step-length``: ``None`` (free) for absent or ``auto``, else metres (one line, exit 2)."""
+    if text in (None, "auto"):
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        raise InputError(f"--step-length must be 'auto' or metres, got {text!r}") from None
+
+
 def add_set_flag(parser: argparse.ArgumentParser) -> None:
     """Add the repeatable ``--set NAME=VALUE`` parameter override."""
     parser.add_argument(

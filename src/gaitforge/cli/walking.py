@@ -16,7 +16,7 @@ import sys
 
 from ..errors import InputError
 from ..io import check_output_path, write_json
-from ._common import add_output_flags, add_set_flag, emit, parse_overrides, report_gait
+from ._common import add_output_flags, add_set_flag, emit, parse_overrides, parse_step_length, report_gait
 from ._vary import add_vary_flags
 
 
@@ -70,15 +70,6 @@ def _nodes(n):
     return (n, max(2, round(n * 0.4)))
 
 
-def _step_length(text):
-    if text in (None, "auto"):
-        return None
-    try:
-        return float(text)
-    except ValueError:
-        raise InputError(f"--step-length must be 'auto' or metres, got {text!r}") from None
-
-
 def _render_walk(d):
     if not d["success"]:
         return f"FAILED: {d['status']} after {d['iterations']} iterations ({d['solve_time_s']:.2f} s)"
@@ -115,7 +106,7 @@ def cmd_walk(args) -> int:
         check_output_path(args.save)
     model, bounds, hints = _model_and_bounds(args)
     speed = args.speed if args.speed is not None else float(hints.get("speed", 12.0))
-    problem = GaitProblem(speed=speed, step_length=_step_length(args.step_length), liftoff=args.liftoff,
+    problem = GaitProblem(speed=speed, step_length=parse_step_length(args.step_length), liftoff=args.liftoff,
                           ankle=args.ankle, formulation=args.formulation, bounds=bounds, model=model, **kw)
     _single_threaded_blas()
     # remembered results and stored starts (gaitforge.walking.library) in the user's cache

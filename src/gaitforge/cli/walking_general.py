@@ -10,7 +10,7 @@ import sys
 
 from ..errors import InputError
 from ..io import check_output_path, write_json
-from ._common import cache_from_args, emit, parse_overrides, report_gait
+from ._common import cache_from_args, emit, parse_overrides, parse_step_length, report_gait
 
 
 def wants_general(args) -> bool:
@@ -75,22 +75,13 @@ def _refuse_formulation(args) -> None:
                          "contact dynamics)")
 
 
-def _step_length(text):
-    if text in (None, "auto"):
-        return None
-    try:
-        return float(text)
-    except ValueError:
-        raise InputError(f"--step-length must be 'auto' or metres, got {text!r}") from None
-
-
 def general_problem(args, objective=None):
     """The :class:`GeneralProblem` of the command line: model file, [walking], --set, flags."""
     from ..modelfile import resolve_multibody_model
     from ..walking.from_model import problem_from_description, sequence_for
 
     desc = resolve_multibody_model(args.model or "five_link")
-    step = _step_length(getattr(args, "step_length", None))
+    step = parse_step_length(getattr(args, "step_length", None))
     problem = problem_from_description(
         desc, parse_overrides(args.overrides), speed=getattr(args, "speed", None), step_length=step,
         liftoff=args.liftoff, foot_torque=args.ankle or None, slope=getattr(args, "slope", None),

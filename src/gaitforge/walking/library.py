@@ -65,7 +65,7 @@ def code_fingerprint() -> str:
 def _problem_parts(problem: GaitProblem, *, with_speed: bool) -> dict:
     parts = {f.name: getattr(problem, f.name) for f in dataclasses.fields(problem)
              if f.name not in ("model", "speed", "nodes")}
-    parts["model"] = "five_link" if problem.model is None else repr(problem.model)
+    parts["model"] = "five_link" if problem.model is None else problem.model
     if with_speed:
         parts["speed"] = problem.speed
         parts["nodes"] = list(problem.nodes)
