@@ -23,6 +23,7 @@ from mb_lagrange import derive  # noqa: E402
 from conftest import CONTACT_SETS, MODEL_FACTORIES, random_state  # noqa: E402
 from gaitforge import multibody as mb  # noqa: E402
 from gaitforge.io import write_text  # noqa: E402
+from gaitforge.memo import Memo  # noqa: E402
 from gaitforge.multibody import reduced as rd  # noqa: E402
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "multibody.md"
@@ -74,11 +75,12 @@ def reduced(name, c):
     rng = np.random.default_rng(31)
     e1 = e2 = 0.0
     qs, vs = ca.SX.sym("q", m.nq), ca.SX.sym("v", m.nq)
+    memo = Memo()
     for _ in range(REDUCED_STATES):
         xi, xid, anc = tr._random_reduced(m, c, rng)
         tau = m.actuation @ rng.normal(0, 20, m.nu)
         a, _ = rd.reduced_forward_dynamics(m, c, xi, xid, tau, anc)
-        b = rd.reduced_dynamics_eq12(m, c, xi, xid, tau, anc)[0]
+        b = rd.reduced_dynamics_eq12(m, c, xi, xid, tau, anc, memo=memo)[0]
         q, v = rd.full_state(m, c, xi, xid, anc)
         qdd, _ = mb.constrained_dynamics(m, q, v, tau, c)
         Jx = ca.jacobian(rd.reduced_state(m, c, qs, vs, anc)[0], qs)

@@ -9,6 +9,7 @@ import pytest
 from conftest import MODEL_FACTORIES
 from gaitforge import multibody as mb
 from gaitforge.errors import InputError
+from gaitforge.memo import Memo
 from gaitforge.multibody import reduced as rd
 
 # (model, held contacts): single support (5 DOF for the five-link), double support (3 DOF),
@@ -42,6 +43,7 @@ def test_reduced_accelerations_equal_constrained_accelerations_and_eq12(name, co
     model = MODEL_FACTORIES[name]()
     rng = np.random.default_rng(31)
     worst_map = worst_eq12 = 0.0
+    memo = Memo()
     for _ in range(20):
         xi, xid, anchors = _random_reduced(model, contacts, rng)
         tau = model.actuation @ rng.normal(0, 20, model.nu)
@@ -60,10 +62,14 @@ def test_reduced_accelerations_equal_constrained_accelerations_and_eq12(name, co
         worst_map = max(worst_map, np.abs(xdd - mapped).max() / scale)
         assert np.allclose(f, fc, rtol=1e-9, atol=1e-9)
         # (2) the explicit reduced dynamics of eq. 12 (X^T M X ξ̈ = X^T(tau - h - M Ẋ ξ̇))
-        x12 = rd.reduced_dynamics_eq12(model, contacts, xi, xid, tau, anchors)[0]
+        x12 = rd.reduced_dynamics_eq12(model, contacts, xi, xid, tau, anchors, memo=memo)[0]
         worst_eq12 = max(worst_eq12, np.abs(xdd - x12).max() / scale)
     assert worst_map < 1e-9, worst_map
     assert worst_eq12 < 1e-9, worst_eq12
+    assert memo.builds == 1 and memo.hits == 19
+    # the memoised function is the one built afresh
+    fresh = rd.reduced_dynamics_eq12(model, contacts, xi, xid, tau, anchors)[0]
+    assert np.array_equal(fresh, x12)
 
 
 @pytest.mark.parametrize("name,contacts", CASES)

@@ -70,7 +70,6 @@ def test_reduced_coordinates_of_the_five_link():
 def _instructions(solve_spd=None):
     if solve_spd is not None:
         _backend._CasadiBackend.solve_spd = staticmethod(solve_spd)
-    _backend.casadi_function.cache_clear()
     f = _backend.casadi_function(five_link(), "constrained_dynamics", ("foot1",))
     return f.n_instructions(), codegen.jacobian_function(f).n_instructions()
 
@@ -83,7 +82,6 @@ def test_ltdl_factorisation_halves_the_expressions(monkeypatch):
     monkeypatch.setattr(_backend._CasadiBackend, "solve_spd", _backend._CasadiBackend.solve_spd)
     plain = _instructions(lambda A, B, parents=None: ca.solve(A, B))
     monkeypatch.undo()
-    _backend.casadi_function.cache_clear()  # later tests get the LTDL functions again
     for printed, value in zip((ltdl, ltdl_jac, general, general_jac), own + plain):
         assert abs(int(printed) / value - 1) < 0.05, (printed, value)
     assert own[0] < 0.6 * plain[0] and own[1] < 0.6 * plain[1]  # "about half"

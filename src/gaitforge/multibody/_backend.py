@@ -6,16 +6,17 @@ Every algorithm of the engine is written once, on lists of scalars, against a ti
 * NumPy (or plain Python / ``casadi.DM``) input runs the implementation on Python floats and
   returns ``numpy.ndarray`` s. Complex input is kept complex, so a complex-step derivative of the
   NumPy route is available (used by the benchmark).
-* CasADi ``SX`` or ``MX`` input is passed to a ``casadi.Function`` built once per (model,
-  function, static arguments) from ``SX`` symbols by the same implementation and cached; calling
-  it returns ``SX`` (inlined) or ``MX`` (a call node) expressions.
+* CasADi ``SX`` input runs the same implementation on the symbols, giving ``SX`` expressions;
+  ``MX`` input is passed to a ``casadi.Function`` built from ``SX`` symbols by the implementation,
+  giving an ``MX`` call node. Nothing is memoised here: a caller that evaluates one function
+  many times builds it once with :func:`casadi_function` and keeps it (or keeps it in the
+  :class:`gaitforge.memo.Memo` of its computation).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
 from typing import Callable
 
 import casadi as ca
@@ -224,26 +225,33 @@ def _symbolic_vector(x, n: int, kind, what: str, fname: str):
 
 
 def evaluate(model, name: str, static: tuple, *args):
-    """Run implementation ``name`` on NumPy numbers or through its cached CasADi Function."""
+    """Run implementation ``name`` on NumPy numbers, on SX symbols, or (MX) through its CasADi Function."""
     impl, sig = _REGISTRY[name]
     sizes = sig.sizes(model, *static)
     if any(_is_symbolic(a) for a in args):
         kind = ca.MX if any(isinstance(a, ca.MX) for a in args) else ca.SX
         cargs = [_symbolic_vector(a, n, kind, w, name) for a, n, w in zip(args, sizes, sig.inputs)]
-        f = casadi_function(model, name, *static)
-        out = f(*cargs)
-        return out
+        if kind is ca.MX:
+            return casadi_function(model, name, *static)(*cargs)
+        outs = _traced(impl, model, static, cargs)
+        return outs[0] if len(outs) == 1 else tuple(outs)
     nargs = [_numeric_vector(a, n, w, name) for a, n, w in zip(args, sizes, sig.inputs)]
     return impl(NUMPY, model, *static, *nargs)
 
 
-@lru_cache(maxsize=512)
+def _traced(impl, model, static: tuple, syms: list) -> list:
+    """The implementation's outputs on SX column vectors ``syms``, each as an SX."""
+    out = impl(CASADI, model, *static, *[CASADI.tolist(s) for s in syms])
+    outs = list(out) if isinstance(out, tuple) else [out]
+    return [o if isinstance(o, ca.SX) else ca.SX(o) for o in outs]
+
+
 def casadi_function(model, name: str, *static) -> ca.Function:
     """The ``casadi.Function`` (SX graph) of implementation ``name`` for ``model``.
 
-    Built once per (model, name, static arguments) and cached. Inputs are the column vectors
-    named in the implementation's signature; outputs as the NumPy route, with vectors as
-    columns.
+    Built afresh on every call (milliseconds for the five-link): a caller evaluating it often
+    keeps the result. Inputs are the column vectors named in the implementation's signature;
+    outputs as the NumPy route, with vectors as columns.
 
     >>> from gaitforge.models import five_link
     >>> f = casadi_function(five_link(), "mass_matrix")
@@ -255,10 +263,7 @@ def casadi_function(model, name: str, *static) -> ca.Function:
     impl, sig = _REGISTRY[name]
     sizes = sig.sizes(model, *static)
     syms = [ca.SX.sym(w, n) for w, n in zip(sig.inputs, sizes)]
-    out = impl(CASADI, model, *static, *[CASADI.tolist(s) for s in syms])
-    outs = list(out) if isinstance(out, tuple) else [out]
-    outs = [o if isinstance(o, ca.SX) else ca.SX(o) for o in outs]
-    return ca.Function(name, syms, outs, list(sig.inputs), list(sig.outputs))
+    return ca.Function(name, syms, _traced(impl, model, static, syms), list(sig.inputs), list(sig.outputs))
 
 
 def as_contacts(model, contacts) -> tuple[str, ...]:

@@ -28,12 +28,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
 
 import casadi as ca
 import numpy as np
 
 from gaitforge.errors import InputError
+from gaitforge.memo import Memo, built
 from gaitforge.multibody._backend import CASADI, NUMPY, as_contacts, evaluate, generalized_forces, register
 from gaitforge.multibody.contact import contact_terms, solve_contact
 from gaitforge.multibody.kinematics import forward_pass, point_jacobian_rows, world_columns
@@ -94,7 +94,6 @@ def _leg(model, contact: str) -> Leg:
     return Leg(contact, model.q_index[t][0], model.q_index[s][0], -ky, -py, tuple(thigh.joint.position))
 
 
-@lru_cache(maxsize=128)
 def _reduced(model, contacts: tuple[str, ...]) -> ReducedCoordinates:
     root = model.bodies[0]
     if root.joint.type != "floating":
@@ -327,9 +326,10 @@ def reduced_forward_dynamics(model, contacts, xi, xi_dot, tau, anchors):
     return evaluate(model, "reduced_forward_dynamics", (rc.contacts,), xi, xi_dot, tau, anchors)
 
 
-@lru_cache(maxsize=64)
-def _eq12_function(model, contacts) -> ca.Function:
-    rc = _reduced(model, contacts)
+def eq12_function(model, contacts) -> ca.Function:
+    """``casadi.Function (xi, xi_dot, tau, anchors) -> (xi_ddot, M_xi, X)`` of Hardt et al., eq. (12)
+    (see :func:`reduced_dynamics_eq12`), built afresh: a caller evaluating it often keeps it."""
+    rc = _reduced(model, as_contacts(model, contacts))
     xi, xid = ca.SX.sym("xi", rc.n), ca.SX.sym("xi_dot", rc.n)
     tau, anc = ca.SX.sym("tau", model.nq), ca.SX.sym("anchors", 2 * len(contacts))
     q = CASADI.vector(_positions(CASADI, rc, CASADI.tolist(xi), CASADI.tolist(anc)))
@@ -345,13 +345,14 @@ def _eq12_function(model, contacts) -> ca.Function:
     return ca.Function("reduced_eq12", [xi, xid, tau, anc], [ca.solve(Mxi, rhs), Mxi, X])
 
 
-def reduced_dynamics_eq12(model, contacts, xi, xi_dot, tau, anchors):
+def reduced_dynamics_eq12(model, contacts, xi, xi_dot, tau, anchors, memo: Memo | None = None):
     """ξ̈ from the explicit reduced dynamics of Hardt et al., eq. (12).
 
     M_ξ ξ̈ = X^T (tau - h - M Ẋ ξ̇) with M_ξ = X^T M X and X = dq/dξ by automatic
     differentiation. Slower than :func:`reduced_forward_dynamics`; it exists as the independent
     route that checks the algorithm (and to expose M_ξ). Arguments as
-    :func:`reduced_forward_dynamics`.
+    :func:`reduced_forward_dynamics`; ``memo`` (a :class:`gaitforge.memo.Memo`) keeps the
+    built :func:`eq12_function` for repeated calls.
 
     Returns
     -------
@@ -361,7 +362,7 @@ def reduced_dynamics_eq12(model, contacts, xi, xi_dot, tau, anchors):
     """
     rc = reduced_coordinates(model, contacts)
     tau = generalized_forces(model, tau, "reduced_dynamics_eq12")
-    f = _eq12_function(model, rc.contacts)
+    f = built(memo, ("reduced_eq12", model, rc.contacts), lambda: eq12_function(model, rc.contacts))
     args = (xi, xi_dot, tau, anchors)
     if any(isinstance(a, (ca.SX, ca.MX)) for a in args):
         return f(*args)
