@@ -90,3 +90,26 @@ def test_u2_breakdown_adds_up(walk50, ref50):
     assert sum(float(np.sum(w)) for w in by.values()) == pytest.approx(total, rel=1e-9)
     planned = planned_u2_by_phase(ref50)
     assert sum(float(np.sum(w)) for w in planned.values()) == pytest.approx(ref50.integral_u2, rel=1e-12)
+
+
+def test_memoised_and_unmemoised_executions_agree(ref50, model):
+    # the laws and the plant's dynamics built once in a caller's Memo and shared by two loops
+    # (one on a 3 % heavier plant, as a mass-error bisection does) walk exactly as loops that
+    # build everything afresh
+    from gaitforge.control.loop import scaled_masses
+    from gaitforge.memo import Memo
+
+    d = ds.design_controller(ref50, model)
+    q0, v0 = reference_start(ref50)
+    memo = Memo()
+    heavy = scaled_masses(model, 1.03)
+    shared = [ClosedLoop(d, model, memo=memo), ClosedLoop(d, model, heavy, memo=memo)]
+    fresh = [ClosedLoop(d, model), ClosedLoop(d, model, heavy)]
+    assert shared[1]._ss is shared[0]._ss and fresh[1]._ss is not fresh[0]._ss
+    assert memo.hits >= 2 and len(memo) == memo.builds
+    for a, b in zip(shared, fresh):
+        ra, rb = execute(a, q0, v0, steps=3, record=False), execute(b, q0, v0, steps=3, record=False)
+        assert ra.steps_completed == rb.steps_completed == 3
+        for sa, sb in zip(ra.steps, rb.steps):
+            assert sa.integral_u2 == pytest.approx(sb.integral_u2, rel=1e-12)
+            assert sa.step_length == pytest.approx(sb.step_length, rel=1e-12)

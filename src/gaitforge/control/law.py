@@ -1,4 +1,5 @@
-"""The closed-loop feedback laws as CasADi functions (built once per model and structure).
+"""The closed-loop feedback laws as CasADi functions (built once per model and structure when the
+caller passes a :class:`gaitforge.memo.Memo`).
 
 Single support (Westervelt, Grizzle, Chevallereau, Choi & Morris, *Feedback Control of Dynamic
 Bipedal Robot Locomotion*, 2007, ch. 5): outputs ``y = q_a - h_d(s(q))`` on the actuated
@@ -27,12 +28,11 @@ those of the saturated torque (returned with the unsaturated one, so saturation 
 
 from __future__ import annotations
 
-from functools import lru_cache
-
 import casadi as ca
 import numpy as np
 
 from .. import multibody as mb
+from ..memo import Memo, built
 from . import bezier
 from .design import root_indices
 
@@ -98,9 +98,15 @@ def fade_out(w):
     return ca.if_else(w < 0, 1.0, ca.if_else(w > 1, 0.0, 1 - 3 * w**2 + 2 * w**3))
 
 
-@lru_cache(maxsize=16)
 def single_support_function(
-    model, kind: str, shape: tuple, ff_shape: tuple, phase_variable: str, linearisation: str, stance: str = "foot1"
+    model,
+    kind: str,
+    shape: tuple,
+    ff_shape: tuple,
+    phase_variable: str,
+    linearisation: str,
+    stance: str = "foot1",
+    memo: Memo | None = None,
 ) -> ca.Function:
     """``(q, v, anchor, theta_range, alpha, ff, kp, kd, umax, correction, blend, cone) ->
     (qdd, u, u_raw, f, y, ydot, s, points)``.
@@ -109,8 +115,16 @@ def single_support_function(
     (:func:`~.bezier.curve` of ``kind``), ``theta_range`` = (θ+, θ−). ``correction`` (nu, 2) and
     ``blend`` = (s0, width) add the transient term of :func:`transient_correction` to the
     constraint (zeros: none). ``cone`` > 0 keeps the stance foot inside that friction cone
-    (:func:`cone_projection`; 0: the plain law).
+    (:func:`cone_projection`; 0: the plain law). ``memo``: the caller's store of built functions
+    (None: built afresh).
     """
+    key = ("single_support_law", model, kind, tuple(shape), tuple(ff_shape), phase_variable, linearisation, stance)
+    return built(
+        memo, key, lambda: _single_support(model, kind, shape, ff_shape, phase_variable, linearisation, stance)
+    )
+
+
+def _single_support(model, kind, shape, ff_shape, phase_variable, linearisation, stance) -> ca.Function:
     nq, nu = model.nq, model.nu
     q, v = ca.SX.sym("q", nq), ca.SX.sym("v", nq)
     anchor, th = ca.SX.sym("anchor", 2), ca.SX.sym("theta_range", 2)
@@ -147,9 +161,14 @@ def single_support_function(
     )
 
 
-@lru_cache(maxsize=16)
 def double_support_function(
-    model, kind: str, shape: tuple, ff_shape: tuple, rear: str = "foot1", front: str = "foot2"
+    model,
+    kind: str,
+    shape: tuple,
+    ff_shape: tuple,
+    rear: str = "foot1",
+    front: str = "foot2",
+    memo: Memo | None = None,
 ) -> ca.Function:
     """``(sigma, q, v, anchors, T, alpha, ff, kp, kd, umax, correction, shift) -> (a0, B, f0, F,
     u_ls, null, y, ydot, points)``.
@@ -163,8 +182,14 @@ def double_support_function(
     transient), and with ``shift`` = Δ (3,), how far the front foot landed from where the
     optimum put it, it ends at the optimum's liftoff state relative to the *front* foot (the
     next stance foot), where the next single support starts on its constraint. Zeros: the
-    optimum's motion relative to the rear foot, in time.
+    optimum's motion relative to the rear foot, in time. ``memo``: the caller's store of built
+    functions (None: built afresh).
     """
+    key = ("double_support_law", model, kind, tuple(shape), tuple(ff_shape), rear, front)
+    return built(memo, key, lambda: _double_support(model, kind, shape, ff_shape, rear, front))
+
+
+def _double_support(model, kind, shape, ff_shape, rear, front) -> ca.Function:
     nq, nu = model.nq, model.nu
     sig, T = ca.SX.sym("sigma"), ca.SX.sym("T")
     q, v = ca.SX.sym("q", nq), ca.SX.sym("v", nq)
@@ -225,14 +250,18 @@ def friction_shift(f_base, f_null, mu: float) -> float:
     return float(max(cands or [0.0], key=lambda z: float(np.min(a + b * z))))
 
 
-@lru_cache(maxsize=16)
-def plant_function(model, contacts: tuple[str, ...]) -> ca.Function:
+def plant_function(model, contacts: tuple[str, ...], memo: Memo | None = None) -> ca.Function:
     """``(q, v, u, anchors) -> (qdd, f, points)``: the plant's constrained dynamics with the
     actuator torques ``u`` (nu,) and the held ``contacts`` stabilised on ``anchors`` (2 k,).
 
     Used when the simulated biped differs from the controller's model (a mass error); otherwise
-    the law's own accelerations (same model) are used.
+    the law's own accelerations (same model) are used. ``memo``: the caller's store of built
+    functions (None: built afresh).
     """
+    return built(memo, ("plant", model, tuple(contacts)), lambda: _plant(model, tuple(contacts)))
+
+
+def _plant(model, contacts: tuple[str, ...]) -> ca.Function:
     q, v = ca.SX.sym("q", model.nq), ca.SX.sym("v", model.nq)
     u, anchors = ca.SX.sym("u", model.nu), ca.SX.sym("anchors", 2 * len(contacts))
     a0, B, f0, F, pts = _affine_contact_dynamics(model, contacts, q, v, anchors)

@@ -17,6 +17,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..hybrid.simulate import BufferedFunction, phase_functions
+from ..memo import Memo
 from .design import ControllerDesign
 from .law import double_support_function, friction_shift, plant_function, single_support_function
 
@@ -68,6 +69,10 @@ class ClosedLoop:
     plant: Any = None
     friction_margin: float = 0.95
     """The double-support torque distribution keeps |f_t| <= margin x friction x f_n."""
+    memo: Memo | None = field(default=None, repr=False, compare=False)
+    """The caller's store of built CasADi functions (the laws, the plant's dynamics): a
+    computation that builds many loops (a robustness bisection over mass errors, a sweep) passes
+    one; None builds them afresh."""
     _ss: ca.Function = field(init=False, repr=False)
     _ds: ca.Function | None = field(init=False, repr=False)
 
@@ -80,13 +85,14 @@ class ClosedLoop:
             )
         self.plant = self.plant if self.plant is not None else m
         self._same = self.plant is m
+        memo = self.memo
         self._ss = single_support_function(
-            m, d.representation, d.alpha_single.shape, d.ff_single.shape, d.phase_variable, d.linearisation
+            m, d.representation, d.alpha_single.shape, d.ff_single.shape, d.phase_variable, d.linearisation, memo=memo
         )
         self._ds = (
             None
             if d.alpha_double is None
-            else double_support_function(m, d.representation, d.alpha_double.shape, d.ff_double.shape)
+            else double_support_function(m, d.representation, d.alpha_double.shape, d.ff_double.shape, memo=memo)
         )
         self._ss_par = [
             ca.DM([d.theta_plus, d.theta_minus]),
@@ -105,11 +111,11 @@ class ClosedLoop:
                 ca.DM(d.gains_double.kd),
                 ca.DM(d.torque_limit),
             ]
-        self._plant1 = plant_function(self.plant, ("foot1",))
-        self._plant2 = plant_function(self.plant, ("foot1", "foot2"))
+        self._plant1 = plant_function(self.plant, ("foot1",), memo)
+        self._plant2 = plant_function(self.plant, ("foot1", "foot2"), memo)
         self.kernel_functions = (
-            phase_functions(self.plant, ("foot1",)),
-            phase_functions(self.plant, ("foot1", "foot2")),
+            phase_functions(self.plant, ("foot1",), memo),
+            phase_functions(self.plant, ("foot1", "foot2"), memo),
         )
         self._single_law, self._single_closed = self._single_buffers()
         self._perm, self._swap = _leg_swap(self.plant, self._ds is not None)

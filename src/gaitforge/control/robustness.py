@@ -19,6 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..hybrid.simulate import Ground
+from ..memo import Memo
 from .execution import ExecutionOptions, Push, execute
 from .loop import ClosedLoop, scaled_masses
 
@@ -87,7 +88,7 @@ def ground_step_survived(loop, q0, v0, height, step=2, edge=0.25, recover=10, op
 
 def mass_error_survived(loop, q0, v0, fraction, recover=10, options=ExecutionOptions()) -> bool:
     plant = scaled_masses(loop.model, 1.0 + fraction)
-    other = ClosedLoop(loop.design, loop.model, plant, loop.friction_margin)
+    other = ClosedLoop(loop.design, loop.model, plant, loop.friction_margin, memo=loop.memo)
     return not execute(other, q0, v0, steps=recover, options=options, record=False).fell
 
 
@@ -105,7 +106,11 @@ def margins(
     tol_mass=0.01,
     options=ExecutionOptions(),
 ) -> Margins:
-    """All margins (bisection tolerances: push N·s, height m, mass fraction)."""
+    """All margins (bisection tolerances: push N·s, height m, mass fraction). The mass-error
+    probes rebuild the loop on each scaled plant: they share one store of built functions
+    (``loop.memo``, or a new one), so the controller's laws are built once."""
+    if loop.memo is None:
+        loop = ClosedLoop(loop.design, loop.model, loop.plant, loop.friction_margin, memo=Memo())
     p = lambda s, sup="single", ph=phase: lambda x: push_survived(  # noqa: E731
         loop, q0, v0, s * x, step, ph, recover, options, sup
     )

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
+from ..memo import Memo
 from . import export, reference
 from .design import ControllerDesign, design_controller
 from .execution import ExecutionOptions, ExecutionResult, Push, execute, reference_start
@@ -104,15 +105,19 @@ def run(
     mass_error=0.0,
     with_multipliers=True,
     options=ExecutionOptions(),
+    memo: Memo | None = None,
 ) -> tuple[ExecutionResult, Measures, np.ndarray | None]:
     """Execute and measure; ``push`` = (N·s, step from 1[, phase, support]) as
-    :func:`parse_push` returns, ``ground_step`` = (m, step from 1)."""
+    :func:`parse_push` returns, ``ground_step`` = (m, step from 1). The execution and the
+    stride map share one store of built functions (``memo``, a new one when None)."""
     from ..hybrid.simulate import Ground
+
+    memo = Memo() if memo is None else memo
 
     plant = scaled_masses(loaded.model, 1.0 + mass_error) if mass_error else None
     if mass_error and not -0.9 < mass_error:
         raise InputError(f"--mass-error must be above -0.9, got {mass_error}")
-    loop = ClosedLoop(loaded.design, loaded.model, plant)
+    loop = ClosedLoop(loaded.design, loaded.model, plant, memo=memo)
     ground = Ground()
     if ground_step is not None:
         h, k = ground_step
@@ -125,17 +130,17 @@ def run(
     res = execute(loop, loaded.q0, loaded.v0, steps=steps, ground=ground, push=p, options=options)
     lam = None
     if with_multipliers and not res.fell:
-        out = closed_loop_multipliers(loaded, plant)
+        out = closed_loop_multipliers(loaded, plant, memo)
         lam = None if out is None else out[0]
     return res, measure(res, loaded.design.planned), lam
 
 
-def closed_loop_multipliers(loaded: Loaded, plant=None):
+def closed_loop_multipliers(loaded: Loaded, plant=None, memo: Memo | None = None):
     """The closed-loop stride map's multipliers under ``loaded``'s controller (three settling
     steps, rtol 1e-8): ``(lambdas by decreasing modulus, fixed point, residual)`` or None if it
     fell (:func:`.measures.multipliers`)."""
     return multipliers(
-        ClosedLoop(loaded.design, loaded.model, plant),
+        ClosedLoop(loaded.design, loaded.model, plant, memo=memo),
         loaded.q0,
         loaded.v0,
         settle=3,

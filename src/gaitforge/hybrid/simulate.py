@@ -40,6 +40,7 @@ from scipy.integrate import solve_ivp
 
 from gaitforge.contact_sequence import ContactSequence, swap_permutation
 from gaitforge.errors import InputError
+from gaitforge.memo import Memo, built
 from gaitforge.multibody import (
     body_poses,
     constrained_dynamics,
@@ -203,9 +204,14 @@ class PhaseFunctions:
         return out[:n], out[n:n + k], out[n + k:n + k + p], out[n + k + p:]
 
 
-def phase_functions(model: Model, contacts: tuple[str, ...]) -> PhaseFunctions:
+def phase_functions(model: Model, contacts: tuple[str, ...], memo: Memo | None = None) -> PhaseFunctions:
     """CasADi function of the constrained dynamics (Hardt et al., eq. 9–10), the contact
-    points and the body frame origins for the contact set ``contacts``."""
+    points and the body frame origins for the contact set ``contacts``; ``memo``: the caller's
+    store of built functions (None: built afresh)."""
+    return built(memo, ("phase_functions", model, tuple(contacts)), lambda: _phase_functions(model, tuple(contacts)))
+
+
+def _phase_functions(model: Model, contacts: tuple[str, ...]) -> PhaseFunctions:
     n = model.nq
     z = ca.SX.sym("z", 3 * n)
     q, v, tau = z[:n], z[n:2 * n], z[2 * n:]
