@@ -44,22 +44,44 @@ def test_quintic_constraints_give_the_optimum_torques_at_every_knot(ref12, model
     assert np.allclose(acc, np.asarray(qdd, float).ravel(), atol=1e-8)
 
 
-def test_landing_extension_continues_the_end_motion(ref12, model):
-    # past the planned touchdown the constraint keeps the optimum's end slope plus a ramp that
-    # lowers the swing foot by landing_descent per unit s (no abrupt stop of every joint,
-    # which slipped the stance foot on a 2 mm step down): C¹ at s = 1, and at s = 1.3 the
-    # change of slope moves the swing foot straight down (its Jacobian), the stance joints not
+def test_landing_extension_is_c1_and_keeps_the_swing_foot_going_down(ref50, model):
+    # past the planned touchdown the constraint is C¹ with the optimum at s = 1, and on the
+    # posture it prescribes (the stance foot held, the phase advancing) the swing foot keeps
+    # going down: reconstructed here independently by solving the stance foot's closure for
+    # the torso angle and hip height at s = 1.1 (least squares on the contact points)
+    from scipy.optimize import least_squares
+
     from gaitforge.control import bezier
 
-    d = ds.design_controller(ref12, model, landing_descent=0.1)
+    d = ds.design_controller(ref50, model)
     c = lambda s: bezier.curve(d.representation, d.alpha_single, s)  # noqa: E731
     h = 1e-6
-    left, right = (c(1.0) - c(1 - h)) / h, (c(1 + h) - c(1.0)) / h
-    assert np.allclose(left, right, atol=1e-3)
-    extra = (c(1.3) - c(1.3 - h)) / h - left
-    assert np.allclose(extra[:2], 0.0, atol=1e-4)
-    J2 = np.asarray(mb.contact_jacobian(model, ref12.single.q[-1], ["foot2"]), float)[:, 5:7]
-    assert np.allclose(J2 @ extra[2:], [0.0, -0.1], atol=1e-4)
+    assert np.allclose((c(1.0) - c(1 - h)) / h, (c(1 + h) - c(1.0)) / h, atol=1e-3)
+    q_end = ref50.single.q[-1]
+    y_end = float(np.asarray(mb.contact_points(model, q_end), float)[1, 1])
+
+    def foot2_height(s):
+        q = q_end.copy()
+        q[3:7] = c(s)
+        q[1] = d.theta_plus + s * (d.theta_minus - d.theta_plus)  # hip_x: the phase variable
+
+        def stance(z):
+            q[[0, 2]] = z
+            return np.asarray(mb.contact_points(model, q), float)[0]
+
+        least_squares(stance, q_end[[0, 2]], xtol=1e-14, ftol=1e-14)
+        return float(np.asarray(mb.contact_points(model, q), float)[1, 1])
+
+    # the foot's height per unit s: the optimum's touchdown rate, then 0.05 m per unit s more
+    # downward ramped in over 0.2 (landing_rate), integrated: Δ²·0.05/0.4 below the touchdown
+    sdot = ref50.single.v[-1, 1] / (d.theta_minus - d.theta_plus)
+    rate = float((np.asarray(mb.contact_jacobian(model, q_end, ["foot2"]), float) @ ref50.single.v[-1])[1]) / sdot
+    for delta in (0.025, 0.05, 0.1):
+        expected = y_end + rate * delta - 0.05 * delta**2 / (2 * ds.LANDING_RAMP)
+        assert foot2_height(1 + delta) == pytest.approx(expected, abs=2e-5)
+    assert foot2_height(1.1) < y_end - 1e-3
+    d = ds.design_controller(ref50, model, landing_descent=0.0)  # every joint continued linearly
+    assert foot2_height(1.1) > y_end + 0.01  # the plain continuation lifts the foot by centimetres
 
 
 def test_polynomial_fit_error_is_reported(ref50, model):
@@ -195,7 +217,8 @@ def test_landing_shaping_keeps_the_orbit_and_adds_the_landing_speed(ref50, model
     q, v = ref50.single.q[-1], ref50.single.v[-1].copy()
     sdot = v[model.q_index[0][1]] / (plain.theta_minus - plain.theta_plus)
     n = len(idx)
-    dv = (P1[1 + n :, -2] - P0[1 + n :, -2]) * sdot  # the slope at the last knot s = 1
+    end = int(np.argmin(np.abs(knots - 1.0)))  # the knot s = 1 (the landing extension follows)
+    dv = (P1[1 + n :, end] - P0[1 + n :, end]) * sdot  # the slope at s = 1
     v2 = v.copy()
     v2[idx] += dv
     vy0 = mb.contact_velocities(model, q, v, ["foot2"])[1]

@@ -113,3 +113,26 @@ def test_memoised_and_unmemoised_executions_agree(ref50, model):
         for sa, sb in zip(ra.steps, rb.steps):
             assert sa.integral_u2 == pytest.approx(sb.integral_u2, rel=1e-12)
             assert sa.step_length == pytest.approx(sb.step_length, rel=1e-12)
+
+
+@pytest.mark.parametrize("gait, height", [("50", 0.001), ("12", 0.003)])
+def test_the_landing_extension_reaches_a_lower_floor(gait, height, model):
+    # the optimum lands tangentially: with every joint continued linearly past s = 1 the swing
+    # foot never reaches a floor lower by a millimetre (the step falls), with the landing
+    # extension it lands there (the step over the edge is completed, its front foot on the
+    # lower floor)
+    from pathlib import Path
+
+    from gaitforge.control import reference
+    from gaitforge.hybrid.simulate import Ground
+
+    ref = reference.load(Path(__file__).parent / "data" / f"gait{gait}.json")
+    q0, v0 = reference_start(ref)
+    for descent, lands in ((0.05, True), (0.0, False)):
+        loop = ClosedLoop(ds.design_controller(ref, model, landing_descent=descent), model)
+        flat = execute(loop, q0, v0, steps=2, record=False)
+        edge = float(flat.final_anchor[0]) + 0.25 * loop.design.planned["step_length"]
+        res = execute(loop, q0, v0, steps=3, ground=Ground(steps=((edge, -height),)), record=False)
+        assert (res.steps_completed >= 3) == lands, res.fall_reason
+        if lands:
+            assert res.final_anchor is None or res.final_anchor[1] == pytest.approx(-height, abs=1e-6)

@@ -187,7 +187,7 @@ def design_controller(
     linearisation: str = "exact",
     samples: int = 400,
     touchdown_min_phase: float = 0.85,
-    landing_descent: float = 0.1,
+    landing_descent: float = 0.05,
     landing_speed: float = 0.0,
     landing_start: float = 0.8,
     blend_phase: float = DEFAULT_BLEND_PHASE,
@@ -216,10 +216,15 @@ def design_controller(
         "feedforward" (the optimum's torques plus the PD correction through the decoupling
         matrix; with zero gains it is the open-loop optimum)
     touchdown_min_phase : touchdown is detected only for s above this value
-    landing_descent : past the planned touchdown (s > 1) the swing foot is driven down by this
-        much per unit s (m) on top of the optimum's end motion (composite curves; 0: plain
-        linear continuation). The optimum lands tangentially, so without it a perturbed foot
-        skims past the ground.
+    landing_descent : past the planned touchdown (s > 1) the swing foot's downward speed grows
+        by this much (m per unit s, ramped in over :data:`LANDING_RAMP`) on the landing
+        extension of :func:`_landing_extension` (composite curves; 0: the plain linear
+        continuation of every joint, which at 50 m/min swings the foot forward and up). The
+        optimum lands tangentially, so without it a lower floor is never reached. 0.05 with a
+        ramp of 0.2: at 12 m/min both legs are almost straight at the touchdown and the foot
+        comes down by lowering the hip (the stance knee bends), which a faster descent would
+        ask at close to the acceleration of gravity (measured: 0.1 over 0.05 slipped the stance
+        foot at s = 1.002 on a 1 mm step down).
     landing_speed : extra downward swing-foot speed (m/s) at the planned touchdown (composite
         curves; 0: the optimum's own, almost tangential landing). Added by the swing-leg joints
         over ``landing_start <= s <= 1`` as the cubic bump of :func:`_landing_shaping`: the
@@ -287,31 +292,97 @@ def _phase_and_rate(kind, q, v, model):
     return np.arctan2(dx, dy), (vx * dy - dx * vy) / (dx * dx + dy * dy)
 
 
-LANDING_SPAN = 0.2
-"""Width in s of the landing extension past the planned touchdown (s = 1 ... 1.2)."""
+LANDING_KNOTS = (0.025, 0.05, 0.1, 0.2, 0.3)
+"""Phases past the planned touchdown (s - 1) where the landing extension places a knot; after
+the last the curves continue linearly."""
+LANDING_RAMP = 0.2
+"""Width in s over which the swing foot's extra descent speed ramps in (after it, the foot goes
+down ``landing_descent`` per unit s faster than at the planned touchdown)."""
+LANDING_SUBSTEPS = 20
+"""Classical Runge–Kutta steps per knot interval of the landing extension's path."""
 
 
-def _landing_knot(model, q_end, idx, values, slopes, descent):
-    """Append a knot at s = 1 + LANDING_SPAN where every joint keeps the optimum's end slope
-    and the swing leg's joints add a downward swing-foot velocity of ``descent`` (m per unit
-    s), ramped in over the span (C¹ at s = 1, the extension's value consistent with the ramp).
+def landing_rate(rate_end, delta, descent, ramp=None):
+    """The swing foot's vertical velocity per unit s at ``s = 1 + delta`` on the landing
+    extension: the optimum's touchdown value ``rate_end`` (C¹ with the optimum) less
+    ``descent`` (m per unit s) ramped in linearly over :data:`LANDING_RAMP`."""
+    return rate_end - descent * min(delta / (LANDING_RAMP if ramp is None else ramp), 1.0)
 
-    The optimum's swing foot reaches the ground tangentially (it lands with almost no vertical
-    speed), so a slightly late or high foot would skim past the ground on the plain linear
-    continuation; the descent lowers it. An earlier form held the posture at the extra knot
-    (every slope to zero within 0.2 in s): after a 2 mm step down the abrupt stop drove the
-    joints to their torque bound and slipped the stance foot. On the orbit (touchdown at s = 1) nothing changes.
-    """
+
+def _phase_gradient(kind, q, model):
+    """dθ/dq (nq,) of the phase variable about foot 1 at the origin (central differences)."""
+    g, h = np.zeros(len(q)), 1e-7
+    for i in range(len(q)):
+        e = np.zeros(len(q))
+        e[i] = h
+        g[i] = (phase_value(kind, q + e, np.zeros(2), model) - phase_value(kind, q - e, np.zeros(2), model)) / (2 * h)
+    return g
+
+
+TORSO_WEIGHT = 10.0
+"""Weight of the torso angle's rate against the joints' in the landing extension's least
+squares: the torso is the heaviest body, tilting it to lower the foot costs torque."""
+
+
+def _landing_velocity(model, kind, q, idx, m_lin, theta_rate, foot_rate):
+    """dq/ds (nq,) on the landing extension at ``q``: foot 1 at rest, the phase advancing at
+    ``theta_rate`` and the swing foot's height changing at ``foot_rate``, with the actuated
+    rates and the torso's (weight :data:`TORSO_WEIGHT`) closest (least squares) to ``m_lin``
+    (nu + 1: the optimum's end slopes, the torso's last) — the equality-constrained
+    least-squares problem solved by its KKT system."""
     from .. import multibody as mb
 
-    J2 = np.asarray(mb.contact_jacobian(model, q_end, ["foot2"]), float)[:, idx]
-    J1 = np.asarray(mb.contact_jacobian(model, q_end, ["foot1"]), float)[:, idx]
-    swing = np.all(np.abs(J1) < 1e-12, axis=0)  # joints that move the swing foot only
-    extra = np.zeros(len(idx))
-    extra[swing] = np.linalg.pinv(J2[:, swing]) @ np.array([0.0, -descent])
-    m_end = slopes[:, -1] + extra
-    v_end = values[:, -1] + LANDING_SPAN * (slopes[:, -1] + 0.5 * extra)
-    return np.column_stack([values, v_end]), np.column_stack([slopes, m_end]), 1.0 + LANDING_SPAN
+    n = model.nq
+    J1 = np.asarray(mb.contact_jacobian(model, q, ["foot1"]), float)
+    J2 = np.asarray(mb.contact_jacobian(model, q, ["foot2"]), float)
+    C = np.vstack([J1, _phase_gradient(kind, q, model), J2[1]])
+    r = np.r_[0.0, 0.0, theta_rate, foot_rate]
+    ia = root_indices(model)[0]
+    W = np.zeros((n, n))
+    W[idx, idx] = 1.0
+    W[ia, ia] = TORSO_WEIGHT
+    W += 1e-9 * np.eye(n)  # the hip's rates are set by the constraints; keep the system regular
+    target = np.zeros(n)
+    target[idx], target[ia] = m_lin[:-1], m_lin[-1]
+    K = np.block([[W, C.T], [C, np.zeros((4, 4))]])
+    return np.linalg.solve(K, np.r_[W @ target, r])[:n]
+
+
+def _landing_extension(model, kind, ph, idx, values, slopes, sdot_end, descent):
+    """Knots past the planned touchdown (``1 + LANDING_KNOTS``) that keep the swing foot going
+    down (HZD practice: the virtual constraints extended past the planned impact so that a
+    lower floor is still reached, Westervelt et al. 2007, ch. 6). The path is integrated in s
+    from the optimum's touchdown state (classical Runge–Kutta): foot 1 held, the phase variable
+    advancing as on the optimum, the swing foot's height falling at :func:`landing_rate`, and
+    the actuated joints moving as close as possible (least squares) to the optimum's end
+    slopes — the cheapest change of the posture that lowers the foot (at 12 m/min, where both
+    legs are almost straight, mostly a bend of the stance knee; at 50 m/min a retraction of the
+    swing leg). The plain linear continuation swung the 50 m/min foot forward and *up* (16 mm
+    by s = 1.05), so a floor a millimetre lower was never reached. On the orbit the touchdown
+    is at s = 1 and nothing changes. Returns ``(values, slopes, knots)`` past s = 1 ((nu, k),
+    (nu, k), (k,))."""
+    from .. import multibody as mb
+
+    q = np.array(ph.q[-1], float)
+    vy_end = float((np.asarray(mb.contact_jacobian(model, q, ["foot2"]), float) @ ph.v[-1])[1] / sdot_end)
+    theta_rate = phase_value(kind, q, np.zeros(2), model) - phase_value(kind, ph.q[0], np.zeros(2), model)
+    m_lin = np.r_[slopes[:, -1], ph.v[-1, root_indices(model)[0]] / sdot_end]
+
+    def rate(delta, qk):
+        return _landing_velocity(model, kind, qk, idx, m_lin, theta_rate, landing_rate(vy_end, delta, descent))
+
+    vals, slps, delta = [], [], 0.0
+    for stop in LANDING_KNOTS:
+        h = (stop - delta) / LANDING_SUBSTEPS
+        for _ in range(LANDING_SUBSTEPS):
+            k1 = rate(delta, q)
+            k2 = rate(delta + h / 2, q + h / 2 * k1)
+            k3 = rate(delta + h / 2, q + h / 2 * k2)
+            k4 = rate(delta + h, q + h * k3)
+            q, delta = q + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4), delta + h
+        vals.append(q[idx])
+        slps.append(rate(delta, q)[idx])
+    return np.array(vals).T, np.array(slps).T, 1.0 + np.array(LANDING_KNOTS)
 
 
 def _swing_lift(model, q, idx) -> np.ndarray:
@@ -405,8 +476,10 @@ def _fit_composite(ref, model, kind, landing_descent=0.1, landing_speed=0.0, lan
     )
     knots = s
     if landing_descent > 0:
-        values, slopes, s_ext = _landing_knot(model, ph.q[-1], idx, values, slopes, landing_descent)
-        knots, curv = np.append(knots, s_ext), np.column_stack([curv, curv[:, -1]])
+        ext_v, ext_m, s_ext = _landing_extension(model, kind, ph, idx, values, slopes, float(sdot[-1]), landing_descent)
+        values, slopes = np.column_stack([values, ext_v]), np.column_stack([slopes, ext_m])
+        knots = np.append(knots, s_ext)
+        curv = np.column_stack([curv, np.zeros((nu, len(s_ext)))])
     u = ph.u[:, :nu]
     du = np.gradient(u, s, axis=0)
     if quintic:

@@ -339,9 +339,28 @@ def simulate_phase(model: Model, q0, v0, contacts: Sequence[str], control: Contr
         q, v = y[:n], y[n:]
         return np.concatenate([v, fns(q, v, _torques(control, nu, t, q, v))[0]])
 
+    start = _violated_at_start(fns, contacts, control, ground, y0, n, nu, tuple(release), options.mu)
+    if start is not None:
+        return _phase_result(model, fns, contacts, control, np.zeros(1), y0[None, :], *start)
     t, y, kind, point = integrate_phase(model, fns, rhs, y0, contacts, control, ground,
                                         tuple(touchdown), tuple(release), duration, options)
     return _phase_result(model, fns, contacts, control, t, y, kind, point)
+
+
+def _violated_at_start(fns, contacts, control, ground, y0, n, nu, release, mu):
+    """``(kind, point)`` of a held contact that already pulls on the ground (negative normal
+    force) or is already outside its friction cone at the phase's first state, else None: the
+    event functions see only sign changes, so a phase that starts past one would otherwise run
+    on with a foot glued to the floor."""
+    q, v = y0[:n], y0[n:]
+    f = np.asarray(fns(q, v, _torques(control, nu, 0.0, q, v))[1], float).ravel()
+    for j, c in enumerate(contacts):
+        fn, ft = f[2 * j:2 * j + 2] @ ground.normal, f[2 * j:2 * j + 2] @ ground.tangent
+        if fn < 0.0:
+            return ("release" if c in release else "liftoff"), c
+        if mu is not None and abs(ft) > mu * fn:
+            return "slip", c
+    return None
 
 
 def integrate_phase(model, fns, rhs, y0, contacts, control, ground, touchdown, release,
