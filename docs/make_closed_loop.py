@@ -19,7 +19,12 @@ from gaitforge.control.measures import integral_u2_by_phase, measure, multiplier
 from gaitforge.control.robustness import margins
 from gaitforge.io import save_figure, write_text
 from gaitforge.models import compass_gait, five_link
-from gaitforge.plotting.execution import figure_stride_convergence, figure_tracking_errors, write_execution_gif
+from gaitforge.plotting.execution import (
+    figure_margins,
+    figure_stride_convergence,
+    figure_tracking_errors,
+    write_execution_gif,
+)
 
 ROOT = Path(__file__).resolve().parent
 DATA = ROOT.parent / "tests" / "control" / "data"
@@ -103,6 +108,7 @@ def design_facts(model) -> list[str]:
     out += push_facts(model)
     out += entry_facts(model)
     out += seven_link_fact()
+    out += landing_diagnosis(model)
     out += landing_facts(model)
     for speed in (50,):
         r = reference.load(DATA / f"gait{speed}.json")
@@ -196,14 +202,60 @@ def entry_facts(model) -> list[str]:
 
 
 def seven_link_fact() -> list[str]:
-    """What execute says of the seven-link biped's optimum (heel-toe sequence)."""
+    """What execute says of the seven-link biped's optima (heel-toe sequence)."""
     from gaitforge.errors import InputError
 
-    try:
-        reference.load(DATA / "gait_seven30.json")
-    except InputError as exc:
-        return [f"* seven-link biped with feet, 30 m/min (heel-toe sequence): not executed: {exc}"]
-    return ["* seven-link biped with feet: its gait file is read (no law for its sequence is claimed here)"]
+    out = []
+    for speed in (12, 30):
+        path = DATA / f"gait_seven{speed}.json"
+        if not path.exists():
+            continue
+        try:
+            reference.load(path)
+        except InputError as exc:
+            out.append(f"* seven-link biped with feet, {speed} m/min (heel-toe sequence): not executed: {exc}")
+            continue
+        out.append(f"* seven-link biped with feet, {speed} m/min: its gait file is read (no law is claimed here)")
+    return out
+
+
+def landing_diagnosis(model) -> list[str]:
+    """Why a step down still ends the walk: with and without the landing extension, whether the
+    step onto the lower floor lands, the heel strike's rear-foot impulse there, whether support
+    passed at once (no double support), the phase where the next single support starts and
+    how the walk ended (6 steps, the edge 0.25 step ahead of step 3's stance foot)."""
+    from gaitforge.control.design import phase_value
+    from gaitforge.hybrid.simulate import Ground
+
+    out = []
+    for key, h in ((50, 0.001), (12, 0.003)):
+        r = reference.load(DATA / f"gait{key}.json")
+        q0, v0 = reference_start(r)
+        for descent in (0.05, 0.0):
+            loop = ClosedLoop(ds.design_controller(r, model, landing_descent=descent), model)
+            d = loop.design
+            flat = execute(loop, q0, v0, steps=2, record=False)
+            edge = float(flat.final_anchor[0]) + 0.25 * d.planned["step_length"]
+            res = execute(loop, q0, v0, steps=6, ground=Ground(steps=((edge, -h),)))
+            how = "landing extension" if descent else "every joint continued linearly"
+            line = f"* {key} m/min, {1000 * h:g} mm step down, {how}: "
+            if res.steps_completed < 3:
+                out.append(line + f"the step onto the lower floor fell ({res.fall_reason})")
+                continue
+            st = res.steps[2]
+            nxt = next((g for g in res.segments if g.step == 3 and g.phase == "single"), None)
+            s0 = "-"
+            if nxt is not None:
+                anchor = np.asarray(mb.contact_points(model, nxt.q[0]), float)[0]
+                th = phase_value(d.phase_variable, nxt.q[0], anchor, model)
+                s0 = f"{(th - d.theta_plus) / (d.theta_minus - d.theta_plus):.3g}"
+            out.append(
+                line + f"lands (rear-foot heel-strike impulse {st.rear_impulse:.3g} N·s, "
+                + ("support passed at once, no double support" if st.early_liftoff else "double support walked")
+                + f"); the next single support starts at s = {s0}; "
+                + (f"{res.steps_completed} steps, fell: {res.fall_reason}" if res.fell else "6 steps walked")
+            )
+    return out
 
 
 def push_facts(model) -> list[str]:
@@ -310,7 +362,8 @@ def stability_facts(key, loop, ref):
     return out, res[0]
 
 
-def robustness_line(key, loop, ref) -> str:
+def robustness_line(key, loop, ref):
+    """The margins' line and the margins (dict) for the figure."""
     from gaitforge.control.robustness import CAPS
 
     mg = margins(loop, *reference_start(ref), recover=10, tol_push=0.25, tol_height=0.001, tol_mass=0.01)
@@ -321,7 +374,7 @@ def robustness_line(key, loop, ref) -> str:
         return ("≥ " if x >= cap else "") + f"{scale * x:.3g}{unit}"
 
     p, h, m = CAPS["push"], CAPS["height"], CAPS["mass"]
-    return (
+    return mg.as_dict(), (
         f"* {LABEL[key]} m/min robustness (bisection, recovered = 10 further steps, pushes in step 3, ground "
         f"edge 0.25 step ahead of step 3's stance foot; 0: even the smallest probe above zero fell; ≥: the "
         f"largest value probed passed): push at mid single support forward {f(mg.push_forward, p, unit=' N·s')}, "
@@ -350,7 +403,7 @@ def main(robust: bool) -> None:
         "min swing clearance (m) | max abs(λ) | wall s |",
         "|" + "---|" * 11,
     ]
-    extra, runs = [], {}
+    extra, runs, margin_sets = [], {}, {}
     for key in GAITS:
         ref, model = reference.load(DATA / f"gait{key}.json"), model_for(key)
         loop = ClosedLoop(ds.design_controller(ref, model), model)
@@ -367,10 +420,14 @@ def main(robust: bool) -> None:
             if key in (12, 50):
                 figures(key, loop, ref, res, model)
             if robust and key != "12_fine":
-                extra.append(robustness_line(key, loop, ref))
+                found, text = robustness_line(key, loop, ref)
+                margin_sets[f"{LABEL[key]} m/min"] = found
+                extra.append(text)
         else:
             extra.append(f"* {LABEL[key]} m/min: fell in step {res.steps_completed + 1}: {res.fall_reason}")
         lines.append(row(f"{LABEL[key]} m/min", m, lam, wall))
+    if margin_sets:
+        save_figure(figure_margins(margin_sets), ROOT / "img" / "closed_loop_margins.png", dpi=90)
     extra += design_facts(five_link())
     block = "\n".join(lines + [""] + extra)
     doc = ROOT / "closed_loop.md"

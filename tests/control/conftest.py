@@ -4,8 +4,10 @@ costs 1522.83 and 507.89 N² m s); ``gait12_fine.json`` by ``walk --speed 12 --n
 (mesh (45, 18), 508.95); ``gait_compass12.json`` by ``walk --model
 src/gaitforge/examples/compass_gait.toml --save`` and ``gait_seven30.json`` by ``walk --model
 src/gaitforge/examples/seven_link.toml --speed 30 --save`` (the general walking problem's
-format); ``closed_loop_snapshot.json`` by ``docs/make_closed_loop.py``. The tests read them
-instead of solving (a five-link solve takes seconds)."""
+format), ``gait_seven12.json`` by ``walk --model src/gaitforge/examples/seven_link.toml --speed
+12 --json --save`` (knots with their contacts under ``"phases"``); ``closed_loop_snapshot.json``
+by ``docs/make_closed_loop.py``. The tests read them instead of solving (a five-link solve takes
+seconds)."""
 
 from pathlib import Path
 

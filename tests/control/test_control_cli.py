@@ -109,3 +109,8 @@ def test_the_compass_gait_executes_and_the_seven_link_is_refused_in_one_line(cap
     assert main(["execute", str(DATA / "gait_seven30.json"), "--steps", "3"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "contact sequence" in err[0]
+    # the 12 m/min optimum as walk --save now writes it (knots with their contacts under
+    # "phases"): the same refusal, naming the sequence and what is missing
+    assert main(["execute", str(DATA / "gait_seven12.json"), "--steps", "3"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "heel1+toe1 -> toe1 -> toe1+heel2 -> heel2" in err[0] and "not implemented" in err[0]

@@ -82,17 +82,17 @@ def _phase(d: dict, what: str) -> ReferencePhase:
     return ReferencePhase(**arrays)
 
 
-def _general_phases(d: dict) -> list:
-    """The knot phases of a gait of the general walking problem (``"phase_data"``: each phase
-    with its held ``contacts``): single support on foot 1, then optionally double support."""
-    phases = d["phase_data"]
+def _general_phases(phases) -> list:
+    """The knot phases of a gait of the general walking problem (each phase with its held
+    ``contacts``): single support on foot 1, then optionally double support."""
     if not isinstance(phases, list) or not all(isinstance(p, dict) for p in phases):
         raise InputError("gait file: 'phase_data' must list the phases' knots")
     held = [tuple(p.get("contacts", ())) for p in phases]
     if held not in ([("foot1",)], [("foot1",), ("foot1", "foot2")]):
         raise InputError(
             f"gait file: contact sequence {' -> '.join('+'.join(h) for h in held)} is not supported by the "
-            "controller (single support on foot1, then optionally double support with foot2)"
+            "controller (it has laws for single support on foot1, then double support with foot2 or an "
+            "instantaneous transfer; a heel-toe gait needs flat-foot, toe-pivot and toe-heel laws: not implemented)"
         )
     return phases
 
@@ -100,12 +100,15 @@ def _general_phases(d: dict) -> list:
 def from_dict(d: dict) -> GaitReference:
     """A reference from the ``gaitforge walk --save`` JSON (one line :class:`InputError` if
     malformed): the five-link path's (knots under ``"phases"``) or the general walking
-    problem's (knots under ``"phase_data"``, ``"phases"`` then only summarises them)."""
+    problem's (knots under ``"phase_data"``, ``"phases"`` then only summarises them; or knots
+    with their held ``"contacts"`` under ``"phases"``)."""
     if not isinstance(d, dict) or ("phases" not in d and "phase_data" not in d):
         raise InputError("gait file: not a saved gait (no 'phases'; write one with gaitforge walk --save)")
     if d.get("success") is False:
         raise InputError("gait file: the saved gait did not solve (success is false)")
-    phases = _general_phases(d) if "phase_data" in d else d["phases"]
+    phases = d["phase_data"] if "phase_data" in d else d["phases"]
+    if "phase_data" in d or (isinstance(phases, list) and any(isinstance(p, dict) and "contacts" in p for p in phases)):
+        phases = _general_phases(phases)  # knots with their held contacts (the general problem's file)
     if not isinstance(phases, list) or not 1 <= len(phases) <= 2:
         raise InputError("gait file: 'phases' must list single support and (optionally) double support")
     single = _phase(phases[0], "single support")

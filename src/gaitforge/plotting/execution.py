@@ -95,3 +95,39 @@ def write_execution_gif(result, model, path, fps: int = 20, frames_per_step: int
         frames.append(Image.fromarray(np.asarray(canvas.buffer_rgba())[:, :, :3].copy()))
     with atomic_path(path) as tmp:
         frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0)
+
+
+_MARGIN_PANELS = (
+    ("push in single support (N·s)", (("push_forward", "forward", 1.0), ("push_backward", "backward", 1.0))),
+    (
+        "push in double support (N·s)",
+        (("push_double_forward", "forward", 1.0), ("push_double_backward", "backward", 1.0)),
+    ),
+    ("ground step (mm)", (("step_down", "down", 1000.0), ("step_up", "up", 1000.0))),
+    ("mass error (%)", (("mass_heavier", "heavier", 100.0), ("mass_lighter", "lighter", 100.0))),
+)
+
+
+def figure_margins(margins: dict) -> Figure:
+    """The robustness margins of several gaits side by side: ``margins`` maps a gait's label to
+    the dict of :meth:`gaitforge.control.robustness.Margins.as_dict`. A NaN (no double support
+    to push in) is drawn as a missing bar and a 0 (not even the smallest probe survived) as a
+    bar of zero height, labelled."""
+    fig = Figure(figsize=(10, 3.4))
+    labels = list(margins)
+    width = 0.8 / max(1, len(labels))
+    for p, (title, keys) in enumerate(_MARGIN_PANELS):
+        ax = fig.add_subplot(1, len(_MARGIN_PANELS), p + 1)
+        for g, label in enumerate(labels):
+            vals = [margins[label][k] * scale for k, _, scale in keys]
+            xs = np.arange(len(keys)) + (g - (len(labels) - 1) / 2) * width
+            bars = ax.bar(xs, np.nan_to_num(vals), width, label=label, color=f"C{g}")
+            for b, v in zip(bars, vals):
+                ax.annotate("-" if v != v else f"{v:.2g}", (b.get_x() + b.get_width() / 2, b.get_height()),
+                            ha="center", va="bottom", fontsize=6)
+        ax.set_xticks(np.arange(len(keys)), [name for _, name, _ in keys], fontsize=8)
+        ax.set_title(title, fontsize=9)
+    fig.axes[0].legend(fontsize=7)
+    fig.suptitle("largest perturbation walked over with 10 further steps (bisection)", fontsize=9)
+    fig.tight_layout()
+    return fig
