@@ -109,6 +109,7 @@ def design_facts(model) -> list[str]:
     out += entry_facts(model)
     out += seven_link_fact()
     out += landing_diagnosis(model)
+    out += compass_landing_fact()
     out += landing_facts(model)
     for speed in (50,):
         r = reference.load(DATA / f"gait{speed}.json")
@@ -219,6 +220,21 @@ def seven_link_fact() -> list[str]:
     return out
 
 
+def compass_landing_fact() -> list[str]:
+    """The compass gait's step-down margin (bisection, 10 recovery steps) with its default
+    landing extension and without one."""
+    from gaitforge.control.robustness import bisect, ground_step_survived
+
+    r, model = reference.load(DATA / "gait_compass12.json"), compass_gait()
+    q0, v0 = reference_start(r)
+    parts = []
+    for label, kw in (("default extension", {}), ("no extension", dict(landing_descent=0.0))):
+        loop = ClosedLoop(ds.design_controller(r, model, **kw), model)
+        h = bisect(lambda x, lp=loop: ground_step_survived(lp, q0, v0, -x), 0.01, 0.001)
+        parts.append(f"{label} {1000 * h:.3g} mm")
+    return ["* compass gait 12 m/min, largest step down walked (bisection to 1 mm): " + ", ".join(parts)]
+
+
 def landing_diagnosis(model) -> list[str]:
     """Why a step down still ends the walk: with and without the landing extension, whether the
     step onto the lower floor lands, the heel strike's rear-foot impulse there, whether support
@@ -282,7 +298,9 @@ def knot_torque_facts(model) -> list[str]:
         r, model = reference.load(DATA / f"gait{key}.json"), model_for(key)
         ph, parts = r.single, []
         for rep in ("composite", "quintic"):
-            loop = ClosedLoop(ds.design_controller(r, model, representation=rep), model)
+            # without the landing extension: its first segment starts at the knot s = 1, and a
+            # cubic segment's curvature there is the extension's, not the optimum's
+            loop = ClosedLoop(ds.design_controller(r, model, representation=rep, landing_descent=0.0), model)
             U = np.array([loop.single(q, v, np.zeros(2)).u for q, v in zip(ph.q, ph.v)])
             dt = np.diff(ph.t)[:, None]
             w = float(np.sum(dt * (U[:-1] ** 2 + U[:-1] * U[1:] + U[1:] ** 2) / 3))

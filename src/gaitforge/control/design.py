@@ -165,6 +165,16 @@ def _check_ankles(ref: GaitReference, nu: int):
             raise InputError("the gait uses ankle torques: the controller supports hip and knee actuators only")
 
 
+def default_landing_descent(ref: GaitReference) -> float:
+    """0.05 m per unit s on the posture path of :func:`_landing_extension` for a gait with
+    double support (the paper's sequence: a tangential landing), 0.1 on the first-order
+    extension of :func:`_landing_knot` without (the compass gait's foot lands with a vertical
+    speed of its own: on it the posture path, built for a tangential landing, walked shallower
+    steps down than this extension in this round's probes; the generated compass step-down
+    line of docs/closed_loop.md compares the default with no extension)."""
+    return 0.05 if ref.double is not None else 0.1
+
+
 def default_representation(ref: GaitReference) -> str:
     """``"composite"`` for a gait with double support (the five-link optima: the cubic curves
     recover pushes the quintic ones do not, docs/closed_loop.md), ``"quintic"`` without (the
@@ -187,7 +197,7 @@ def design_controller(
     linearisation: str = "exact",
     samples: int = 400,
     touchdown_min_phase: float = 0.85,
-    landing_descent: float = 0.05,
+    landing_descent: float | None = None,
     landing_speed: float = 0.0,
     landing_start: float = 0.8,
     blend_phase: float = DEFAULT_BLEND_PHASE,
@@ -216,7 +226,8 @@ def design_controller(
         "feedforward" (the optimum's torques plus the PD correction through the decoupling
         matrix; with zero gains it is the open-loop optimum)
     touchdown_min_phase : touchdown is detected only for s above this value
-    landing_descent : past the planned touchdown (s > 1) the swing foot's downward speed grows
+    landing_descent : None (default): :func:`default_landing_descent`. Past the planned
+        touchdown (s > 1) the swing foot's downward speed grows
         by this much (m per unit s, ramped in over :data:`LANDING_RAMP`) on the landing
         extension of :func:`_landing_extension` (composite curves; 0: the plain linear
         continuation of every joint, which at 50 m/min swings the foot forward and up). The
@@ -224,7 +235,8 @@ def design_controller(
         ramp of 0.2: at 12 m/min both legs are almost straight at the touchdown and the foot
         comes down by lowering the hip (the stance knee bends), which a faster descent would
         ask at close to the acceleration of gravity (measured: 0.1 over 0.05 slipped the stance
-        foot at s = 1.002 on a 1 mm step down).
+        foot just past s = 1 on a 1 mm step down). Without double support (the compass gait) the
+        first-order extension of :func:`_landing_knot` is used instead.
     landing_speed : extra downward swing-foot speed (m/s) at the planned touchdown (composite
         curves; 0: the optimum's own, almost tangential landing). Added by the swing-leg joints
         over ``landing_start <= s <= 1`` as the cubic bump of :func:`_landing_shaping`: the
@@ -242,6 +254,8 @@ def design_controller(
         raise InputError(f"representation must be one of auto, {', '.join(REPRESENTATIONS)}, got {representation!r}")
     nu = model.nu
     _check_ankles(ref, nu)
+    if landing_descent is None:
+        landing_descent = default_landing_descent(ref)
     if representation != "bezier":
         th0, th1, alpha, ff, alpha_d, ff_d = _fit_composite(
             ref, model, phase_variable, landing_descent, landing_speed, landing_start, representation == "quintic"
@@ -357,8 +371,8 @@ def _landing_extension(model, kind, ph, idx, values, slopes, sdot_end, descent):
     the actuated joints moving as close as possible (least squares) to the optimum's end
     slopes — the cheapest change of the posture that lowers the foot (at 12 m/min, where both
     legs are almost straight, mostly a bend of the stance knee; at 50 m/min a retraction of the
-    swing leg). The plain linear continuation swung the 50 m/min foot forward and *up* (16 mm
-    by s = 1.05), so a floor a millimetre lower was never reached. On the orbit the touchdown
+    swing leg). The plain linear continuation swings the 50 m/min foot forward and *up* (more
+    than a centimetre by s = 1.1, tested), so a floor a millimetre lower was never reached. On the orbit the touchdown
     is at s = 1 and nothing changes. Returns ``(values, slopes, knots)`` past s = 1 ((nu, k),
     (nu, k), (k,))."""
     from .. import multibody as mb
@@ -383,6 +397,35 @@ def _landing_extension(model, kind, ph, idx, values, slopes, sdot_end, descent):
         vals.append(q[idx])
         slps.append(rate(delta, q)[idx])
     return np.array(vals).T, np.array(slps).T, 1.0 + np.array(LANDING_KNOTS)
+
+
+LANDING_SPAN = 0.2
+"""Width in s of the landing extension past the planned touchdown (s = 1 ... 1.2)."""
+
+
+def _landing_knot(model, q_end, idx, values, slopes, descent):
+    """Append a knot at s = 1 + LANDING_SPAN where every joint keeps the optimum's end slope
+    and the swing leg's joints add a downward swing-foot velocity of ``descent`` (m per unit
+    s), ramped in over the span (C¹ at s = 1, the extension's value consistent with the ramp).
+
+    The optimum's swing foot reaches the ground tangentially (it lands with almost no vertical
+    speed), so a slightly late or high foot would skim past the ground on the plain linear
+    continuation; the descent lowers it. An earlier form held the posture at the extra knot
+    (every slope to zero within 0.2 in s): after a 2 mm step down the abrupt stop drove the
+    joints to their torque bound and slipped the stance foot. On the orbit (touchdown at s = 1)
+    nothing changes. Kept for gaits without double support (the compass gait, whose foot lands
+    with a vertical speed of its own; :func:`default_landing_descent`).
+    """
+    from .. import multibody as mb
+
+    J2 = np.asarray(mb.contact_jacobian(model, q_end, ["foot2"]), float)[:, idx]
+    J1 = np.asarray(mb.contact_jacobian(model, q_end, ["foot1"]), float)[:, idx]
+    swing = np.all(np.abs(J1) < 1e-12, axis=0)  # joints that move the swing foot only
+    extra = np.zeros(len(idx))
+    extra[swing] = np.linalg.pinv(J2[:, swing]) @ np.array([0.0, -descent])
+    m_end = slopes[:, -1] + extra
+    v_end = values[:, -1] + LANDING_SPAN * (slopes[:, -1] + 0.5 * extra)
+    return np.column_stack([values, v_end]), np.column_stack([slopes, m_end]), 1.0 + LANDING_SPAN
 
 
 def _swing_lift(model, q, idx) -> np.ndarray:
@@ -475,7 +518,10 @@ def _fit_composite(ref, model, kind, landing_descent=0.1, landing_speed=0.0, lan
         model, ph.q[-1], idx, s, values, slopes, curv, landing_speed, landing_start, float(sdot[-1])
     )
     knots = s
-    if landing_descent > 0:
+    if landing_descent > 0 and ref.double is None:
+        values, slopes, s_ext = _landing_knot(model, ph.q[-1], idx, values, slopes, landing_descent)
+        knots, curv = np.append(knots, s_ext), np.column_stack([curv, curv[:, -1]])
+    elif landing_descent > 0:
         ext_v, ext_m, s_ext = _landing_extension(model, kind, ph, idx, values, slopes, float(sdot[-1]), landing_descent)
         values, slopes = np.column_stack([values, ext_v]), np.column_stack([slopes, ext_m])
         knots = np.append(knots, s_ext)
