@@ -3,6 +3,7 @@
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from gaitforge.cli import main
@@ -114,3 +115,19 @@ def test_the_compass_gait_executes_and_the_seven_link_is_refused_in_one_line(cap
     assert main(["execute", str(DATA / "gait_seven12.json"), "--steps", "3"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "heel1+toe1 -> toe1 -> toe1+heel2 -> heel2" in err[0] and "not implemented" in err[0]
+
+
+def test_a_gait_the_gains_do_not_stabilise_exits_1_with_its_multipliers(monkeypatch, capsys, tmp_path):
+    # no shipped optimum is unstable under the default gains (the compass gait's largest
+    # multiplier, 0.95, is its zero dynamics' and barely moves with the gains), so the stride
+    # map is replaced by one with |λ| = 1.2: the walk completes, the command says why it
+    # failed, exit 1, and the saved result holds the multipliers
+    from gaitforge.control import trial
+
+    monkeypatch.setattr(trial, "closed_loop_multipliers", lambda *a, **k: (np.array([1.2, 0.1]), None, 0.0))
+    out = tmp_path / "r.json"
+    assert main(["execute", str(DATA / "gait50.json"), "--steps", "2", "--json", "--save", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "not stabilised by the default gains (max |lambda| = 1.200 >= 1)" in err
+    d = json.loads(out.read_text())
+    assert not d["fell"] and d["max_abs_multiplier"] == 1.2 and d["multipliers"][0] == [1.2, 0.0]
