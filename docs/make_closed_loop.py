@@ -110,6 +110,7 @@ def design_facts(model) -> list[str]:
     out += seven_link_fact()
     out += landing_diagnosis(model)
     out += compass_landing_fact()
+    out += lighter_plant_fact(model)
     out += landing_facts(model)
     for speed in (50,):
         r = reference.load(DATA / f"gait{speed}.json")
@@ -217,6 +218,26 @@ def seven_link_fact() -> list[str]:
             out.append(f"* seven-link biped with feet, {speed} m/min (heel-toe sequence): not executed: {exc}")
             continue
         out.append(f"* seven-link biped with feet, {speed} m/min: its gait file is read (no law is claimed here)")
+    return out
+
+
+def lighter_plant_fact(model) -> list[str]:
+    """A 2 % lighter plant under the nominal controller: the first step whose rear foot leaves
+    early (at the heel strike or unloaded in double support) and how the walk ends (10 steps)."""
+    from gaitforge.control.loop import scaled_masses
+
+    out = []
+    for key in (50, 12):
+        r = reference.load(DATA / f"gait{key}.json")
+        loop = ClosedLoop(ds.design_controller(r, model), model, scaled_masses(model, 0.98))
+        res = execute(loop, *reference_start(r), steps=10, record=False)
+        early = next((s for s in res.steps if s.early_liftoff), None)
+        what = "no rear foot left early" if early is None else (
+            f"step {early.index + 1}'s rear foot leaves early (its heel-strike impulse {early.rear_impulse:.3g} N·s, "
+            "a pull; the optimum's is positive)"
+        )
+        end = f"fell after {res.steps_completed} steps: {res.fall_reason}" if res.fell else "10 steps walked"
+        out.append(f"* {key} m/min, plant 2 % lighter: {what}; {end}")
     return out
 
 
