@@ -22,12 +22,11 @@ average speed (m/s) and the objective scale.
 
 from __future__ import annotations
 
-from functools import lru_cache
-
 import casadi as ca
 import numpy as np
 
 from .. import multibody as mb
+from ..memo import Memo, built
 from .collocate import Boundary, PhaseSpec
 from .events import heel_strike, liftoff_jump, relabel
 
@@ -62,13 +61,20 @@ def _contact_terms(model, contacts, n_ankle, q, v, u, with_inertia=True):
     return M, h, tau, J, Jdv, c
 
 
-@lru_cache(maxsize=16)
-def contact_dynamics(model, contacts: tuple[str, ...], n_ankle: int, alpha: float = BAUMGARTE):
+def contact_dynamics(model, contacts: tuple[str, ...], n_ankle: int, alpha: float = BAUMGARTE,
+                     memo: Memo | None = None):
     """``casadi.Function (q, v, u, cref) -> (qdd, f_c)``: eq. (1) + (9) with Baumgarte terms.
 
     ``u`` = 4 hip/knee torques then ``n_ankle`` ankle moments on shank 1 (and 2); ``cref`` the
-    nominal contact positions (2 per contact).
+    nominal contact positions (2 per contact). With ``memo`` (owned by the caller, e.g. a
+    :class:`~.gait.SolverCache`) a Function already built for the same arguments is re-used.
     """
+    contacts = tuple(contacts)
+    return built(memo, ("contact_dynamics", model, contacts, n_ankle, alpha),
+                 lambda: _contact_dynamics(model, contacts, n_ankle, alpha))
+
+
+def _contact_dynamics(model, contacts, n_ankle, alpha):
     q = ca.SX.sym("q", NQ)
     v = ca.SX.sym("v", NQ)
     u = ca.SX.sym("u", 4 + n_ankle)
@@ -87,9 +93,9 @@ def _cref(p, double: bool):
     return ca.vertcat(0, 0, p[0], 0) if double else ca.vertcat(0, 0)
 
 
-def _dyn(model, ankle: bool, double: bool):
+def _dyn(model, ankle: bool, double: bool, memo: Memo | None = None):
     contacts = ("foot1", "foot2") if double else ("foot1",)
-    F = contact_dynamics(model, contacts, n_controls(ankle, double) - 4)
+    F = contact_dynamics(model, contacts, n_controls(ankle, double) - 4, memo=memo)
 
     def f(x, u, p, s):
         qdd, _ = F(x[:NQ], x[NQ:], u, _cref(p, double))
@@ -101,13 +107,20 @@ def _dyn(model, ankle: bool, double: bool):
     return f, forces
 
 
-@lru_cache(maxsize=16)
-def contact_residual(model, contacts: tuple[str, ...], n_ankle: int, alpha: float = BAUMGARTE):
+def contact_residual(model, contacts: tuple[str, ...], n_ankle: int, alpha: float = BAUMGARTE,
+                     memo: Memo | None = None):
     """``casadi.Function (q, v, u, qdd, f, cref) -> r``: eq. (1) and the stabilised eq. (8) as
     residuals, for implicit collocation (accelerations and forces are decision variables).
 
     Rows: ``(M qdd + h - S u - J^T f) / 100`` and ``(J qdd + J'v + 2 a J v + a^2 (c - cref)) / 10``.
+    ``memo`` as in :func:`contact_dynamics`.
     """
+    contacts = tuple(contacts)
+    return built(memo, ("contact_residual", model, contacts, n_ankle, alpha),
+                 lambda: _contact_residual(model, contacts, n_ankle, alpha))
+
+
+def _contact_residual(model, contacts, n_ankle, alpha):
     q, v = ca.SX.sym("q", NQ), ca.SX.sym("v", NQ)
     u = ca.SX.sym("u", 4 + n_ankle)
     qdd = ca.SX.sym("qdd", NQ)
@@ -121,9 +134,9 @@ def contact_residual(model, contacts: tuple[str, ...], n_ankle: int, alpha: floa
     return ca.Function("contact_residual", [q, v, u, qdd, f, cref], [ca.vertcat(r1, r2)])
 
 
-def _implicit(model, ankle: bool, double: bool):
+def _implicit(model, ankle: bool, double: bool, memo: Memo | None = None):
     contacts = ("foot1", "foot2") if double else ("foot1",)
-    R = contact_residual(model, contacts, n_controls(ankle, double) - 4)
+    R = contact_residual(model, contacts, n_controls(ankle, double) - 4, memo=memo)
 
     def f(x, u, p, s, z):
         return ca.vertcat(x[NQ:], z[:NQ])
@@ -163,19 +176,25 @@ class FullFormulation:
     problem : GaitProblem
     nodes : (int, int)
         Intervals in single and double support.
+    implicit : bool
+        Accelerations and contact forces as decision variables (residual dynamics).
+    memo : gaitforge.memo.Memo, optional
+        Where the contact-dynamics Functions built for this formulation are kept for the next
+        one (a search's :class:`~.gait.SolverCache` passes its own).
     """
 
     name = "full"
 
-    def __init__(self, model, problem, nodes, implicit=True):
+    def __init__(self, model, problem, nodes, implicit=True, memo: Memo | None = None):
         self.implicit = implicit
+        self.memo = memo
         self.model = model
         self.problem = problem
         self.nodes = tuple(nodes)
         self.nx = (2 * NQ, 2 * NQ)
         self.nu = (n_controls(problem.ankle, False), n_controls(problem.ankle, True))
-        self._f1, self._forces1 = _dyn(model, problem.ankle, False)
-        self._f2, self._forces2 = _dyn(model, problem.ankle, True)
+        self._f1, self._forces1 = _dyn(model, problem.ankle, False, memo)
+        self._f2, self._forces2 = _dyn(model, problem.ankle, True, memo)
 
     # ------------------------------------------------------------------ phases
     def _state_bounds(self, double: bool):
@@ -207,7 +226,7 @@ class FullFormulation:
             share = (1 - frac) if double else frac
             extra = {}
             if self.implicit:
-                fi, res = _implicit(self.model, self.problem.ankle, double)
+                fi, res = _implicit(self.model, self.problem.ankle, double, self.memo)
                 nzc = 2 * nc
                 # loose boxes on accelerations and forces, for numerical safety only: a bound of
                 # 200 rad/s^2 was active at 40 m/min (swing knee right after liftoff) and cost 13 %
@@ -300,7 +319,8 @@ class FullFormulation:
             xs.append(x)
             us.append(u)
             if self.implicit:
-                F = contact_dynamics(self.model, ("foot1", "foot2") if i else ("foot1",), self.nu[i] - 4)
+                F = contact_dynamics(self.model, ("foot1", "foot2") if i else ("foot1",), self.nu[i] - 4,
+                                     memo=self.memo)
                 cref = [0, 0, p[0], 0] if i else [0, 0]
                 z = []
                 for xk, uk in zip(x, u):
@@ -308,6 +328,16 @@ class FullFormulation:
                     z.append(np.concatenate([np.asarray(qdd).ravel(), np.asarray(f).ravel()]))
                 zs.append(np.clip(np.array(z), -40000, 40000))
         return xs, us, (zs if self.implicit else None)
+
+    def rhs_functions(self):
+        """CasADi Functions ``(x (14,), u (nu,), theta = [p; s] (4,)) -> x'`` of both phases'
+        explicit contact dynamics (eq. (1) + (9)), for re-integration: built once per
+        formulation, they serve every solution of its transcription."""
+        out = []
+        for i, f in enumerate((self._f1, self._f2)):
+            x, u, th = ca.SX.sym("x", 2 * NQ), ca.SX.sym("u", self.nu[i]), ca.SX.sym("theta", 4)
+            out.append(ca.Function("f", [x, u, th], [f(x, u, th[:2], th[2:])]))
+        return out
 
     def numeric_rhs(self, p, s):
         """NumPy right-hand sides ``f(x, u)`` of both phases (for re-integration)."""
@@ -317,7 +347,7 @@ class FullFormulation:
             us_ = ca.SX.sym("u", self.nu[i])
             F = ca.Function("f", [xs_, us_], [f(xs_, us_, ca.DM(p), ca.DM(s))])
             fn = lambda x, u, F=F: np.asarray(F(x, u)).reshape(-1)  # noqa: E731
-            fn.casadi = F  # lets verify.reintegrate_intervals integrate all intervals at once
+            fn.casadi = F  # lets verify.reintegrate_intervals use a CasADi integrator
             out.append(fn)
         return out
 

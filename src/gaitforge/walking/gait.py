@@ -13,17 +13,17 @@ violation including contact drift, interval-by-interval re-integration).
 
 from __future__ import annotations
 
-from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .. import multibody as mb
 from ..errors import InputError
+from ..memo import Memo, built
 from .collocate import Transcription
 from .formulation_full import FullFormulation
 from .problem import GaitProblem
-from .verify import resimulate
+from .verify import ResimReport, integrate_intervals, interval_integrator, report, resimulate
 
 COST_SCALE_FLOOR = 10.0
 
@@ -94,14 +94,15 @@ def _model():
     return five_link()
 
 
-def formulation_class(name: str):
-    """The formulation class for a :data:`~.problem.FORMULATIONS` name."""
+def formulation_class(name: str, memo: Memo | None = None):
+    """The formulation class for a :data:`~.problem.FORMULATIONS` name (the full-coordinate
+    ones given ``memo`` for their dynamics Functions)."""
     import functools
 
     if name == "full":
-        return FullFormulation
+        return functools.partial(FullFormulation, memo=memo)
     if name == "full-explicit":
-        return functools.partial(FullFormulation, implicit=False)
+        return functools.partial(FullFormulation, implicit=False, memo=memo)
     from .formulation_reduced import ReducedFormulation
 
     if name == "reduced-cartesian":
@@ -119,7 +120,9 @@ class WalkingNLP:
         self._memo_tag = memo[1] if memo is not None else None
         self.nodes = tuple(nodes or problem.nodes)
         self.model = problem.model if problem.model is not None else _model()
-        self.form = formulation_class(problem.formulation)(self.model, problem, self.nodes)
+        functions = self._memo.functions if self._memo is not None else None
+        self.form = formulation_class(problem.formulation, functions)(self.model, problem, self.nodes)
+        self._integrators: tuple | None = None
         b = problem.bounds
         self.tr = Transcription(
             self.form.phase_specs(), 2, [b.step_length_min, 0.0], [b.step_length_max, b.impulse_max],
@@ -202,10 +205,23 @@ class WalkingNLP:
         if not sol.success or np.isfinite(sol.resim_error):
             return sol
         p, xs, us = self.tr.unpack(sol.w)
-        fns = self.form.numeric_rhs(p, sol.static)
         times = [ph.t - sol.phases[0].t[0] for ph in sol.phases]
         times[1] = times[1] - times[1][0]
-        return dataclasses.replace(sol, resim_error=resimulate(fns, times, xs, us).max_error)
+        return dataclasses.replace(sol, resim_error=self.resimulate(p, sol.static, times, xs, us).max_error)
+
+    def resimulate(self, p, s, times, xs, us) -> ResimReport:
+        """:func:`~.verify.resimulate` of a solution of this transcription (parameters ``p``,
+        statics ``s``; per phase ``times (N+1,)``, ``xs (N+1, 14)``, ``us (N+1, nu)``). For a
+        formulation with :meth:`rhs_functions` the interval integrators are built once, with
+        ``p`` and ``s`` as their parameters, and kept by this NLP for its next solutions."""
+        if not hasattr(self.form, "rhs_functions"):
+            return resimulate(self.form.numeric_rhs(p, s), times, xs, us)
+        if self._integrators is None:
+            self._integrators = tuple(interval_integrator(F, 4) for F in self.form.rhs_functions())
+        theta = np.concatenate([np.asarray(p, float).ravel(), np.asarray(s, float).ravel()])
+        return report([integrate_intervals(integ, np.asarray(t, float), np.asarray(x, float),
+                                           np.asarray(u, float), theta)
+                       for integ, t, x, u in zip(self._integrators, times, xs, us)])
 
     def _finish(self, problem, res, s, verify):
         p = res.p
@@ -219,8 +235,7 @@ class WalkingNLP:
         drift = contact_drift(self.model, phases, p[0]) if res.success else float("inf")
         resim = float("inf")
         if verify and res.success:
-            fns = self.form.numeric_rhs(p, s)
-            resim = resimulate(fns, res.times, xs, us).max_error
+            resim = self.resimulate(p, s, res.times, xs, us).max_error
         return GaitSolution(
             problem=problem, formulation=problem.formulation, nodes=self.nodes, success=res.success,
             status=res.status, iterations=res.iterations, solve_time_s=res.solve_time_s,
@@ -247,8 +262,9 @@ class SolverCache:
 
     Building a :class:`WalkingNLP` costs seconds while a warm solve costs a tenth of one, so a
     search (a sweep, :func:`~.continuation.solve_gait`, a sensitivity study) creates one cache
-    and passes it to everything it calls. Both stores are bounded (least recently used entries
-    go first) and live as long as their owner: nothing is kept between searches.
+    and passes it to everything it calls. Its stores are :class:`gaitforge.memo.Memo` objects
+    (bounded, least recently used entries go first) that live as long as their owner: nothing
+    is kept between searches.
 
     Parameters
     ----------
@@ -259,40 +275,41 @@ class SolverCache:
         same start (a sweep's cross-seeding often repeats one) returns the stored result.
     max_memo : int
         Solve results kept when ``memo``.
+
+    Attributes
+    ----------
+    nlps, functions, memo : Memo, Memo, Memo or None
+        The transcriptions; the dynamics Functions their formulations share
+        (:func:`~.formulation_full.contact_dynamics`); the solve results (None without ``memo``).
     """
 
     def __init__(self, max_nlps: int = 16, memo: bool = False, max_memo: int = 2048):
         self.max_nlps, self.max_memo = int(max_nlps), int(max_memo)
-        self._nlps: OrderedDict = OrderedDict()
-        self.memo: OrderedDict | None = OrderedDict() if memo else None
-        self.memo_hits = 0
+        self.nlps = Memo(self.max_nlps)
+        self.functions = Memo(64)
+        self.memo: Memo | None = Memo(self.max_memo) if memo else None
+
+    @property
+    def memo_hits(self) -> int:
+        """Solves returned from :attr:`memo`."""
+        return self.memo.hits if self.memo is not None else 0
 
     def nlp(self, problem: GaitProblem, nodes=None, solver="ipopt") -> "WalkingNLP":
         """The transcription for the problem's structure (speed, liftoff, step are per solve)."""
         nodes = tuple(nodes or problem.nodes)
         key = (problem.formulation, problem.ankle, nodes, problem.bounds, problem.impulse_weight,
                problem.model, solver)
-        if key in self._nlps:
-            self._nlps.move_to_end(key)
-        else:
-            self._nlps[key] = WalkingNLP(problem, nodes, solver, memo=(self, key))
-            while len(self._nlps) > self.max_nlps:
-                self._nlps.popitem(last=False)
-        return self._nlps[key]
+        return built(self.nlps, key, lambda: WalkingNLP(problem, nodes, solver, memo=(self, key)))
 
     def recall(self, key):
         """A stored solve (or None)."""
         if self.memo is None or key not in self.memo:
             return None
-        self.memo.move_to_end(key)
-        self.memo_hits += 1
-        return self.memo[key]
+        return self.memo.get(key, lambda: None)
 
     def store(self, key, sol):
         if self.memo is not None:
-            self.memo[key] = sol
-            while len(self.memo) > self.max_memo:
-                self.memo.popitem(last=False)
+            self.memo.get(key, lambda: sol)
 
 
 def nlp_for(problem: GaitProblem, nodes=None, solver="ipopt", cache: SolverCache | None = None) -> WalkingNLP:
