@@ -111,7 +111,8 @@ def cmd_walk(args) -> int:
     _single_threaded_blas()
     # remembered results and stored starts (gaitforge.walking.library) in the user's cache
     library = GaitLibrary(cache_from_args(args))
-    sol = solve_gait(problem, mesh_tol=None if args.no_mesh_refine else args.mesh_tol, library=library)
+    sol = solve_gait(problem, mesh_tol=None if args.no_mesh_refine else args.mesh_tol, library=library,
+                     concurrent=True)
     code = report_gait(args, sol, _render_walk, "phases")
     if code:
         return code

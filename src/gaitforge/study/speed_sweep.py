@@ -100,8 +100,10 @@ def run_speed_study(base, speeds: Sequence[float], cases: Sequence[tuple[bool, b
     ``cases``, into the result folder ``out`` (``None``: in memory only, any speeds).
 
     ``meta`` (JSON-able: bounds, mesh, formulation, model) is part of the manifest with the
-    cases, the search strategy, ``mesh_tol`` and ``backward``, so a folder of another sweep is
-    refused with one line (:class:`InputError`). ``progress(done, total, key, state)`` after each
+    cases, the search strategy, ``mesh_tol``, ``backward`` and the fingerprint of gaitforge's
+    source (:func:`~gaitforge.walking.library.code_fingerprint`), so a folder of another sweep,
+    or of this sweep computed by another version of the code (whose stored steps could be
+    stale), is refused with one line (:class:`InputError`). ``progress(done, total, key, state)`` after each
     step; the steps an earlier run stored count as done and are not reported.
     """
     from ..walking.sweep import DEFAULT_STRATEGY, step_count
@@ -114,15 +116,40 @@ def run_speed_study(base, speeds: Sequence[float], cases: Sequence[tuple[bool, b
     if out is None:
         speeds = tuple(float(v) for v in speeds)
         return run(speeds, None, {}, Path())
+    from ..walking.library import code_fingerprint
+
     grid = speed_grid(speeds, len(cases))
     meta = {**meta, "cases": [list(c) for c in cases], "strategy": dataclasses.asdict(strategy),
-            "mesh_tol": mesh_tol, "backward": backward}
+            "mesh_tol": mesh_tol, "backward": backward, "code": code_fingerprint()}
     with lock_folder(out):
+        refuse_other_code(Path(out), meta["code"])
         store = SweepStore.open(out, grid, FUNCTION, canonical_json(meta))
         if (Path(out) / STEPS).is_dir():
             clean_partial(Path(out) / STEPS)
         speeds = grid.axes[0].values
         return run(speeds, store, _load_steps(Path(out), speeds, cases, base), Path(out))
+
+
+def refuse_other_code(root: Path, code: str) -> None:
+    """:class:`InputError` if ``root`` holds a speed sweep whose steps another version of the
+    code computed (its manifest's ``code`` is missing or differs from ``code``): the search is
+    deterministic only for one version, so its stored steps cannot be resumed by this one."""
+    from .store import MANIFEST, read_manifest
+
+    if not (root / MANIFEST).exists():
+        return
+    manifest = read_manifest(root)
+    if manifest.get("function") != FUNCTION:
+        return  # another kind of sweep: SweepStore.open names the difference
+    meta = manifest.get("meta")
+    try:
+        old = (json.loads(meta) if isinstance(meta, str) else meta).get("code")
+    except (TypeError, ValueError, AttributeError):
+        return
+    if old != code:
+        was = f"code {old[:12]}" if isinstance(old, str) else "a version that did not record its code"
+        raise InputError(f"{root}: its steps were computed by another version of gaitforge ({was}, this one is "
+                         f"{code[:12]}); resuming could reuse stale steps: use a new --out folder")
 
 
 def _run(base, cases, speeds, store, stored, out, *, workers, mesh_tol, backward, strategy, progress, total):

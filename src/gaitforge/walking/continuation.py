@@ -10,11 +10,13 @@ since the impulse branch is only found from a nonzero impulse, docs/walking.md) 
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 from typing import overload
 
 import numpy as np
 
+from . import mesh_worker
 from .gait import GaitSolution, SolverCache, nlp_for
 from .guess import interpolate_gait, walking_guess
 from .mesh import finer
@@ -215,7 +217,8 @@ def impulse_branch_start(problem: GaitProblem, nodes, cache: SolverCache | None 
 
 
 def solve_gait(problem: GaitProblem, mesh_tol: float | None = 0.01, max_levels: int = 3,
-               solver="ipopt", cache: SolverCache | None = None, library=None) -> GaitSolution:
+               solver="ipopt", cache: SolverCache | None = None, library=None,
+               concurrent: bool = False) -> GaitSolution:
     """A gait for ``problem`` from the default guesses (falling back on continuation in speed).
 
     With ``mesh_tol`` the mesh is refined (x1.5 intervals) until the cost changes by less than
@@ -223,19 +226,28 @@ def solve_gait(problem: GaitProblem, mesh_tol: float | None = 0.01, max_levels: 
     :class:`~.library.GaitLibrary`, a remembered result of this very solve is returned as is,
     and a stored start within the library's radius replaces the search on the coarse mesh
     (:func:`search_gait`) when it converges; the result is then remembered and its coarse
-    gait stored as a start.
+    gait stored as a start. With ``concurrent`` (where :func:`.mesh_worker.available` and a
+    core is idle, :func:`.mesh_worker.idle_core`) the first mesh check's NLP is built and
+    solved in a forked process while this one solves the coarse mesh
+    (:class:`~.mesh_worker.MeshCheckWorker`): the same result, sooner on two cores.
     """
     if library is not None:
         hit = library.recall(problem, mesh_tol, max_levels, solver)
         if hit is not None:
             return hit
     cache = cache or SolverCache()
-    sol = library_start(problem, library, solver, cache) if library is not None else None
-    if sol is None:
-        sol = search_gait(problem, solver, cache)
-    if library is not None:
-        library.add_start(sol)
-    result = refine_mesh(problem, sol, mesh_tol, max_levels, solver, cache)
+    fine = finer(problem.nodes, 1.5)
+    with contextlib.ExitStack() as stack:
+        worker = None
+        if concurrent and mesh_tol is not None and max_levels > 1 and mesh_worker.available() \
+                and mesh_worker.idle_core():
+            worker = stack.enter_context(mesh_worker.MeshCheckWorker(problem, fine, solver))
+        sol = library_start(problem, library, solver, cache) if library is not None else None
+        if sol is None:
+            sol = search_gait(problem, solver, cache)
+        if library is not None:
+            library.add_start(sol)
+        result = refine_mesh(problem, sol, mesh_tol, max_levels, solver, cache, worker=worker)
     if library is not None:
         library.remember(result, mesh_tol, max_levels, solver)
     return result
@@ -286,8 +298,11 @@ def search_gait(problem: GaitProblem, solver="ipopt", cache: SolverCache | None 
 
 
 def refine_mesh(problem: GaitProblem, sol: GaitSolution, mesh_tol: float | None = 0.01, max_levels: int = 3,
-                solver="ipopt", cache: SolverCache | None = None) -> GaitSolution:
-    """Re-solve on 1.5x finer meshes until the cost per metre moves by less than ``mesh_tol``."""
+                solver="ipopt", cache: SolverCache | None = None, worker=None) -> GaitSolution:
+    """Re-solve on 1.5x finer meshes until the cost per metre moves by less than ``mesh_tol``.
+
+    ``worker`` (a :class:`~.mesh_worker.MeshCheckWorker` of the first finer mesh) solves that
+    level instead of this process when it can; every other level is solved here."""
     if not sol.success or mesh_tol is None:
         return sol
     history = [(sol.nodes[0], sol.nodes[1], sol.cost_per_m)]
@@ -297,7 +312,11 @@ def refine_mesh(problem: GaitProblem, sol: GaitSolution, mesh_tol: float | None 
     for _ in range(max_levels - 1):
         nodes = finer(current.nodes, 1.5)
         g, p = as_guess(current, nodes)
-        nxt = nlp_for(problem, nodes, solver, cache).solve(problem, g, p, verify=True)
+        nxt = None
+        if worker is not None and tuple(nodes) == worker.nodes:
+            nxt = worker.solve(g, p)
+        if nxt is None:
+            nxt = nlp_for(problem, nodes, solver, cache).solve(problem, g, p, verify=True)
         total_t += nxt.solve_time_s
         total_it += nxt.iterations
         if not nxt.success:
