@@ -143,9 +143,10 @@ def refuse_other_code(root: Path, code: str) -> None:
         return  # another kind of sweep: SweepStore.open names the difference
     meta = manifest.get("meta")
     try:
-        old = (json.loads(meta) if isinstance(meta, str) else meta).get("code")
-    except (TypeError, ValueError, AttributeError):
+        meta = json.loads(meta) if isinstance(meta, str) else meta
+    except ValueError:
         return
+    old = meta.get("code") if isinstance(meta, dict) else None
     if old != code:
         was = f"code {old[:12]}" if isinstance(old, str) else "a version that did not record its code"
         raise InputError(f"{root}: its steps were computed by another version of gaitforge ({was}, this one is "
