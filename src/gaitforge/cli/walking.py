@@ -205,9 +205,10 @@ def _speed_sweep(args) -> int:
     speeds = _axis_speeds(args.speeds) if args.out else _parse_speeds(args.speeds)
     meta = {"bounds": dataclasses.asdict(base.bounds), "nodes": list(base.nodes), "formulation": base.formulation,
             "model": args.model}
+    starts = None if args.search else _stored_starts(base, cases)
     _single_threaded_blas()
-    summary = run_speed_study(base, speeds, cases, args.out, meta, workers=workers,
-                              progress=None if args.quiet else print_progress)
+    summary = run_speed_study(base, speeds, cases, args.out, meta, workers=workers, backward=starts is None,
+                              starts=starts, progress=None if args.quiet else print_progress)
     res = summary.result
     rows = [dict(r.result or {}) if r.status == "ok" else
             {"case": _case_label(cases[int(r.point["case"])]), "speed_m_per_min": r.point["speed"],
@@ -226,6 +227,15 @@ def _speed_sweep(args) -> int:
         save_figure(figure_step_length(res), f"{args.figures}/fig4_step_length.png")
     emit(payload, args.json, _render_sweep)
     return _sweep_exit(rows)
+
+
+def _stored_starts(base, cases):
+    """The shipped stored starts of the sweep's problem (None for another model, bounds or mesh)."""
+    from ..walking.library import sweep_starts
+    from ..walking.mesh import finer
+    from ..walking.sweep import DEFAULT_STRATEGY
+
+    return sweep_starts(base, cases, base.nodes, finer(base.nodes, DEFAULT_STRATEGY.mesh_factor))
 
 
 def _case_label(case) -> str:
@@ -317,6 +327,12 @@ def register(subparsers) -> None:
     s.add_argument("--ankle", action=argparse.BooleanOptionalAction, default=False,
                    help="with --vary on a walking model: allow ankle torques (default off)")
     s.add_argument("--quiet", action="store_true", help="no per-point progress on stderr")
+    s.add_argument("--search", action="store_true",
+                   help="search every point from the default guesses (continuations, kicks, downward pass), "
+                        "ignoring the stored starts. By default a point of the built-in biped starts from the "
+                        "optimum shipped for it (gaitforge/walking/data/five_link_starts.npz, made by this search "
+                        "and `make starts`) or its neighbours', primal-dual, and is searched only if none "
+                        "converges; the verification and mesh check run either way")
     _common(s)
     add_vary_flags(s)
     s.set_defaults(func=cmd_sweep)

@@ -95,7 +95,8 @@ def _point(speeds: Sequence[float], n_cases: int, index: int, case_index: int) -
 
 def run_speed_study(base, speeds: Sequence[float], cases: Sequence[tuple[bool, bool]],
                     out: str | os.PathLike | None, meta: dict, *, workers: int = 1, mesh_tol: float | None = 0.01,
-                    backward: bool = True, strategy=None, progress: StepProgress | None = None) -> SpeedStudySummary:
+                    backward: bool = True, strategy=None, progress: StepProgress | None = None,
+                    starts=None) -> SpeedStudySummary:
     """Run (or resume) :func:`~gaitforge.walking.sweep.sweep` of ``base`` over ``speeds`` and
     ``cases``, into the result folder ``out`` (``None``: in memory only, any speeds).
 
@@ -104,7 +105,9 @@ def run_speed_study(base, speeds: Sequence[float], cases: Sequence[tuple[bool, b
     source (:func:`~gaitforge.walking.library.code_fingerprint`), so a folder of another sweep,
     or of this sweep computed by another version of the code (whose stored steps could be
     stale), is refused with one line (:class:`InputError`). ``progress(done, total, key, state)`` after each
-    step; the steps an earlier run stored count as done and are not reported.
+    step; the steps an earlier run stored count as done and are not reported. ``starts``
+    (:class:`~gaitforge.walking.sweep.StoredStarts`) are passed to the sweep; the manifest
+    records their digest.
     """
     from ..walking.sweep import DEFAULT_STRATEGY, step_count
 
@@ -112,7 +115,7 @@ def run_speed_study(base, speeds: Sequence[float], cases: Sequence[tuple[bool, b
     cases = tuple((bool(c[0]), bool(c[1])) for c in cases)
     total = step_count(len(speeds), len(cases), backward)
     run = functools.partial(_run, base, cases, workers=workers, mesh_tol=mesh_tol, backward=backward,
-                            strategy=strategy, progress=progress, total=total)
+                            strategy=strategy, progress=progress, total=total, starts=starts)
     if out is None:
         speeds = tuple(float(v) for v in speeds)
         return run(speeds, None, {}, Path())
@@ -120,7 +123,8 @@ def run_speed_study(base, speeds: Sequence[float], cases: Sequence[tuple[bool, b
 
     grid = speed_grid(speeds, len(cases))
     meta = {**meta, "cases": [list(c) for c in cases], "strategy": dataclasses.asdict(strategy),
-            "mesh_tol": mesh_tol, "backward": backward, "code": code_fingerprint()}
+            "mesh_tol": mesh_tol, "backward": backward, "code": code_fingerprint(),
+            "starts": None if starts is None else starts.digest()}
     with lock_folder(out):
         refuse_other_code(Path(out), meta["code"])
         store = SweepStore.open(out, grid, FUNCTION, canonical_json(meta))
@@ -153,12 +157,13 @@ def refuse_other_code(root: Path, code: str) -> None:
                          f"{code[:12]}); resuming could reuse stale steps: use a new --out folder")
 
 
-def _run(base, cases, speeds, store, stored, out, *, workers, mesh_tol, backward, strategy, progress, total):
+def _run(base, cases, speeds, store, stored, out, *, workers, mesh_tol, backward, strategy, progress, total,
+         starts=None):
     from ..walking.sweep import SearchLog, sweep
 
     writer = _StepWriter(store, speeds, cases, len(stored), total, progress)
     res = sweep(base, speeds, cases, nodes=base.nodes, mesh_tol=mesh_tol, backward=backward, workers=workers,
-                strategy=strategy, log=SearchLog(stored, writer))
+                strategy=strategy, log=SearchLog(stored, writer), starts=starts)
     records = tuple(point_record(_point(speeds, len(cases), i, j), c, res.gaits[c][i])
                     for i in range(len(speeds)) for j, c in enumerate(cases))
     if store is not None:

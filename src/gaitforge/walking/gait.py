@@ -152,13 +152,16 @@ class WalkingNLP:
                 and pr.bounds == self.problem.bounds and pr.impulse_weight == self.problem.impulse_weight)
 
     def solve(self, problem: GaitProblem, guess_phases=None, p_guess=None, verify=True, w0=None,
-              warm: GaitSolution | None = None) -> GaitSolution:
+              warm: GaitSolution | None = None, duals=None) -> GaitSolution:
         """Solve from a full-coordinate guess ``[(q, v, u6), (q, v, u6)]`` and ``(p1, p2)``, or
         from a scaled decision vector ``w0`` of this transcription (a primal warm start), or
         from a solution ``warm`` of this transcription, primal and dual: its multipliers (and,
         unless a guess or ``w0`` is given, its decision vector) start IPOPT in warm-start mode
-        (the continuation step of a sweep)."""
-        duals = None
+        (the continuation step of a sweep). ``duals`` = ``(lam_g (n_g,), lam_x (n_w,), scale)``
+        are such multipliers given directly, with the objective scale they belong to (a stored
+        start's, :class:`~.library.StartTable`)."""
+        if duals is not None and (len(duals[0]) != self.tr.n_g or len(duals[1]) != self.tr.n_w):
+            raise InputError("a primal-dual start needs multipliers of the same transcription")
         if warm is not None:
             if not self.same_structure(warm) or warm.lam_g is None or warm.lam_x is None or warm.static is None:
                 raise InputError("a primal-dual warm start needs a solution of the same transcription")

@@ -121,30 +121,63 @@ def load_solution(data: bytes, problem: GaitProblem) -> GaitSolution:
 # ---------------------------------------------------------------------------- stored starts
 @dataclasses.dataclass(frozen=True)
 class StartTable:
-    """Solved coarse-mesh gaits of one structure: ``speeds (k,)`` m/min, ``costs (k,)`` and the
-    scaled decision vectors ``w (k, n_w)``."""
+    """Solved gaits of one structure: ``speeds (k,)`` m/min, ``costs (k,)``, the scaled decision
+    vectors ``w (k, n_w)`` and, when known, IPOPT's multipliers ``lam_g (k, n_g)``, ``lam_x
+    (k, n_w)`` and the objective scale ``scale (k,)`` they belong to (``static[1]`` of the solve),
+    which make a primal-dual start possible (a row of NaN: not known for that gait)."""
 
     speeds: np.ndarray
     costs: np.ndarray
     w: np.ndarray
+    lam_g: np.ndarray | None = None
+    lam_x: np.ndarray | None = None
+    scale: np.ndarray | None = None
 
     @staticmethod
     def empty(n_w: int) -> StartTable:
         return StartTable(np.zeros(0), np.zeros(0), np.zeros((0, n_w)))
 
-    def with_gait(self, speed: float, cost: float, w: np.ndarray) -> StartTable:
-        """This table with ``(speed, cost, w)`` added (replacing an entry at the same speed)."""
+    def with_gait(self, speed: float, cost: float, w: np.ndarray, duals=None) -> StartTable:
+        """This table with ``(speed, cost, w)`` added (replacing an entry at the same speed);
+        ``duals`` = ``(lam_g, lam_x, scale)`` of that gait, or None."""
         keep = ~np.isclose(self.speeds, speed, rtol=0.0, atol=1e-9)
-        order = np.argsort(np.append(self.speeds[keep], speed), kind="stable")
-        return StartTable(np.append(self.speeds[keep], speed)[order], np.append(self.costs[keep], cost)[order],
-                          np.vstack([self.w[keep], np.asarray(w, float)[None, :]])[order])
+        speeds = np.append(self.speeds[keep], speed)
+        order = np.argsort(speeds, kind="stable")
+        table = StartTable(speeds[order], np.append(self.costs[keep], cost)[order],
+                           np.vstack([self.w[keep], np.asarray(w, float)[None, :]])[order])
+        n_g = self.lam_g.shape[1] if self.lam_g is not None else (len(duals[0]) if duals is not None else None)
+        if n_g is None or (duals is not None and len(duals[0]) != n_g):
+            return table  # no multipliers anywhere, or of another layout: none kept
+        lam_g, lam_x, scale = self._duals_or_nan(n_g)
+        new = duals if duals is not None else (np.full(n_g, np.nan), np.full(len(w), np.nan), np.nan)
+        return dataclasses.replace(
+            table, lam_g=np.vstack([lam_g[keep], np.asarray(new[0], float)[None, :]])[order],
+            lam_x=np.vstack([lam_x[keep], np.asarray(new[1], float)[None, :]])[order],
+            scale=np.append(scale[keep], float(new[2]))[order])
+
+    def _duals_or_nan(self, n_g: int):
+        if self.lam_g is not None and self.lam_x is not None and self.scale is not None:
+            return self.lam_g, self.lam_x, self.scale
+        k, n_w = self.w.shape
+        return np.full((k, n_g), np.nan), np.full((k, n_w), np.nan), np.full(k, np.nan)
 
     def merged(self, other: StartTable) -> StartTable:
         table = self
-        for v, c, w in zip(other.speeds, other.costs, other.w):
+        for j, (v, c, w) in enumerate(zip(other.speeds, other.costs, other.w)):
             if not np.any(np.isclose(table.speeds, v, rtol=0.0, atol=1e-9)):
-                table = table.with_gait(float(v), float(c), w)
+                table = table.with_gait(float(v), float(c), w, other.duals(j))
         return table
+
+    def index(self, speed: float) -> int | None:
+        """The row stored at exactly ``speed`` (to 1e-9 m/min), or None."""
+        hit = np.flatnonzero(np.isclose(self.speeds, speed, rtol=0.0, atol=1e-9))
+        return int(hit[0]) if hit.size else None
+
+    def duals(self, i: int):
+        """``(lam_g, lam_x, scale)`` of row ``i``, or None when not stored."""
+        if self.lam_g is None or self.lam_x is None or self.scale is None or not np.isfinite(self.scale[i]):
+            return None
+        return self.lam_g[i], self.lam_x[i], float(self.scale[i])
 
     def nearest(self, speed: float, radius: float) -> list[tuple[float, np.ndarray]]:
         """``(speed, w)`` of the nearest stored gait below (or at) ``speed`` and of the nearest
@@ -157,18 +190,40 @@ class StartTable:
                 out.append((float(self.speeds[i]), self.w[i]))
         return sorted(out, key=lambda sw: abs(sw[0] - speed))
 
+    def arrays(self) -> dict[str, Any]:
+        """The table's arrays by name (those it has)."""
+        return {name: getattr(self, name) for name in _TABLE_ARRAYS if getattr(self, name) is not None}
+
     def dump(self) -> bytes:
         buf = io.BytesIO()
-        np.savez(buf, speeds=self.speeds, costs=self.costs, w=self.w)
+        np.savez(buf, **self.arrays())
         return buf.getvalue()
+
+    @staticmethod
+    def from_arrays(get) -> StartTable:
+        """The table of ``get(name)`` (None for an absent array); ``ValueError`` if they disagree."""
+        def arr(name):
+            value = get(name)
+            return None if value is None else np.array(value, float)
+
+        speeds, costs, w = (np.array(get(name), float) for name in _TABLE_ARRAYS[:3])
+        lam_g, lam_x, scale = (arr(name) for name in _TABLE_ARRAYS[3:])
+        k = len(speeds)
+        if w.ndim != 2 or not (k == len(costs) == w.shape[0]):
+            raise ValueError("a start table's arrays disagree in length")
+        if lam_g is None or lam_x is None or scale is None:
+            return StartTable(speeds, costs, w)
+        if not (len(lam_g) == len(scale) == k and lam_x.shape == w.shape):
+            raise ValueError("a start table's multipliers disagree with its gaits")
+        return StartTable(speeds, costs, w, lam_g, lam_x, scale)
 
     @staticmethod
     def load(data: bytes) -> StartTable:
         with np.load(io.BytesIO(data), allow_pickle=False) as z:
-            table = StartTable(np.array(z["speeds"], float), np.array(z["costs"], float), np.array(z["w"], float))
-        if table.w.ndim != 2 or not (len(table.speeds) == len(table.costs) == table.w.shape[0]):
-            raise ValueError("a start table's arrays disagree in length")
-        return table
+            return StartTable.from_arrays(lambda name: z[name] if name in z.files else None)
+
+
+_TABLE_ARRAYS = ("speeds", "costs", "w", "lam_g", "lam_x", "scale")
 
 
 def structure_digest(problem: GaitProblem, nodes) -> str:
@@ -188,7 +243,7 @@ def shipped_starts(digest: str) -> StartTable | None:
     with np.load(io.BytesIO(data), allow_pickle=False) as z:
         if f"{digest}_speeds" not in z.files:
             return None
-        return StartTable(*(np.array(z[f"{digest}_{name}"], float) for name in ("speeds", "costs", "w")))
+        return StartTable.from_arrays(lambda name: z[f"{digest}_{name}"] if f"{digest}_{name}" in z.files else None)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -265,21 +320,29 @@ class GaitLibrary:
             table = StartTable.empty(len(sol.w))
         if table.w.shape[1] != len(sol.w):
             table = StartTable.empty(len(sol.w))
-        table = table.with_gait(sol.problem.speed, sol.cost_per_m, sol.w)
+        table = table.with_gait(sol.problem.speed, sol.cost_per_m, sol.w, solution_duals(sol))
         self.store.put(START_KIND, key, table.dump())
 
 
+def solution_duals(sol: GaitSolution):
+    """``(lam_g, lam_x, scale)`` of a solution, or None without multipliers."""
+    if sol.lam_g is None or sol.lam_x is None or sol.static is None:
+        return None
+    return np.asarray(sol.lam_g, float), np.asarray(sol.lam_x, float), float(sol.static[1])
+
+
 def write_shipped_starts(solutions, path) -> int:
-    """Write the shipped table from coarse-mesh solutions (the speed sweep's); returns the
-    number of gaits written. One table per structure, keyed by :func:`structure_digest`."""
+    """Write the shipped table from solutions (the speed sweep's coarse-mesh gaits and their
+    mesh checks' fine-mesh ones), with their multipliers; returns the number of gaits written.
+    One table per structure and mesh, keyed by :func:`structure_digest`."""
     tables: dict[str, StartTable] = {}
     for sol in solutions:
         if not sol.success or sol.w is None:
             continue
         digest = structure_digest(sol.problem, sol.nodes)
         table = tables.get(digest, StartTable.empty(len(sol.w)))
-        tables[digest] = table.with_gait(sol.problem.speed, sol.cost_per_m, sol.w)
-    arrays = {f"{d}_{name}": getattr(t, name) for d, t in tables.items() for name in ("speeds", "costs", "w")}
+        tables[digest] = table.with_gait(sol.problem.speed, sol.cost_per_m, sol.w, solution_duals(sol))
+    arrays: dict[str, Any] = {f"{d}_{name}": a for d, t in tables.items() for name, a in t.arrays().items()}
     buf = io.BytesIO()
     np.savez_compressed(buf, **arrays)
     from ..io import write_bytes
@@ -288,23 +351,101 @@ def write_shipped_starts(solutions, path) -> int:
     return sum(len(t.speeds) for t in tables.values())
 
 
+def sweep_starts(base: GaitProblem, cases, nodes, fine_nodes):
+    """The shipped tables of ``cases`` (``(liftoff, ankle)`` pairs) of ``base`` on ``nodes`` and
+    on the mesh check's ``fine_nodes``, as :class:`~.sweep.StoredStarts`; None when the shipped
+    table holds none of these structures (another model, bounds or mesh)."""
+    from .sweep import StoredStarts
+
+    coarse: dict[tuple[bool, bool], StartTable] = {}
+    fine: dict[tuple[bool, bool], StartTable] = {}
+    for liftoff, ankle in cases:
+        pr = base.with_(liftoff=liftoff, ankle=ankle, step_length=None)
+        for tables, mesh in ((coarse, nodes), (fine, fine_nodes)):
+            table = shipped_starts(structure_digest(pr, tuple(mesh)))
+            if table is not None:
+                tables[(liftoff, ankle)] = table
+    return StoredStarts(coarse, fine) if coarse else None
+
+
+def improve_by_neighbours(gaits: list, nodes, fine_nodes, cache, mesh_tol: float = 0.01,
+                          rounds: int = 4) -> list[tuple[float, float, float]]:
+    """Restart every point of one case's sweep (``gaits`` by speed, replaced in place) from the
+    optima of the neighbouring speeds (primal starts, free to change branch), keeping a cheaper
+    one if it passes the mesh check (:func:`mesh_check`: a primal restart can land on a gait of
+    the coarse mesh only), until no point changes (at most ``rounds`` times). Returns
+    ``(speed, old, new cost)`` of each improvement."""
+    from .continuation import better
+    from .gait import nlp_for
+
+    changes = []
+    for _ in range(rounds):
+        changed = False
+        for i, g in enumerate(gaits):
+            if g is None:
+                continue
+            nlp = nlp_for(g.problem, nodes, cache=cache)
+            for j in (i - 1, i + 1):
+                src = gaits[j] if 0 <= j < len(gaits) else None
+                if src is None or not src.success or not nlp.same_structure(src):
+                    continue
+                sol = nlp.solve(g.problem, w0=src.w, verify=False)
+                if better(gaits[i], sol) is not sol or sol is gaits[i] or not mesh_check(sol, fine_nodes, cache,
+                                                                                        mesh_tol)[1]:
+                    continue
+                changes.append((g.problem.speed, gaits[i].cost_per_m, sol.cost_per_m))
+                gaits[i], changed = nlp.verify(sol), True
+        if not changed:
+            break
+    return changes
+
+
+def mesh_check(g: GaitSolution, fine_nodes, cache, mesh_tol: float = 0.01):
+    """The fine-mesh solve of coarse gait ``g`` (from its interpolation, as
+    :func:`~.continuation.refine_mesh`) and whether the cost moved by less than ``mesh_tol``."""
+    from .continuation import as_guess
+    from .gait import nlp_for
+
+    guess, p = as_guess(g, fine_nodes)
+    h = nlp_for(g.problem, fine_nodes, cache=cache).solve(g.problem, guess, p, verify=True)
+    return h, bool(h.success and abs(h.cost_per_m - g.cost_per_m) < mesh_tol * abs(h.cost_per_m))
+
+
 def main(argv=None) -> int:
-    """``python -m gaitforge.walking.library [PATH]``: rewrite the shipped table from the
-    four-case speed sweep of the built-in five-link biped (the ``make starts`` target)."""
+    """``python -m gaitforge.walking.library [PATH]``: rewrite the shipped table (the ``make
+    starts`` target) from the four-case speed sweep of the built-in five-link biped, searched
+    from the default guesses (no stored starts), each point then restarted from its neighbours'
+    optima until none improves (:func:`improve_by_neighbours`), and the mesh check's fine-mesh
+    solve of every gait, all with their multipliers."""
     import sys
 
     from .collocate import single_threaded_blas
-    from .sweep import sweep
+    from .gait import SolverCache
+    from .mesh import finer
+    from .sweep import DEFAULT_STRATEGY, case_label, sweep
 
     args = sys.argv[1:] if argv is None else list(argv)
     target = Path(args[0]) if args else Path(__file__).with_name("data") / SHIPPED_STARTS
     single_threaded_blas()
-    result = sweep(GaitProblem(), workers=2)
-    gaits = [g for c in result.cases for g in result.gaits[c] if g is not None]
-    n = write_shipped_starts(gaits, target)
-    print(f"{n} stored starts of {len(result.cases)} cases written to {target}")
+    base = GaitProblem()
+    result = sweep(base, workers=2)
+    cache, fine_nodes = SolverCache(), finer(base.nodes, DEFAULT_STRATEGY.mesh_factor)
+    out = []
+    for case in result.cases:
+        gaits = list(result.gaits[case])
+        for speed, old, new in improve_by_neighbours(gaits, base.nodes, fine_nodes, cache):
+            print(f"{case_label(*case)} at {speed:g} m/min: {old:.2f} -> {new:.2f} from a neighbour's optimum")
+        for g in gaits:
+            if g is None or not g.success:
+                continue
+            h, converged = mesh_check(g, fine_nodes, cache)
+            if not converged:
+                print(f"{case_label(*case)} at {g.problem.speed:g} m/min: NOT mesh-converged, not stored")
+                continue
+            out += [g, h]
+    n = write_shipped_starts(out, target)
+    print(f"{n} stored gaits (coarse and fine mesh) of {len(result.cases)} cases written to {target}")
     return 0
-
 
 
 # ---------------------------------------------------------------------------- remembered reports

@@ -212,6 +212,37 @@ def _point_message(what: str, liftoff: bool, ankle: bool, speed: float, sol: Gai
 
 
 @dataclass(frozen=True)
+class StoredStarts:
+    """Solved gaits a sweep starts its points from instead of searching (the table shipped for
+    the built-in five-link biped, :func:`.library.sweep_starts`).
+
+    ``coarse[case]`` holds the sweep mesh's gaits, ``fine[case]`` the mesh check's, both
+    :class:`~.library.StartTable` s with multipliers where known. A point whose speed is stored
+    starts primal-dual from its stored gait; another starts (primal) from the stored gaits at
+    the nearest speeds below and above within ``radius`` m/min; a point with no start that
+    converges is searched as without stored starts. A stored fine-mesh gait starts the mesh
+    check only of the gait it belongs to (same cost to 1e-6).
+    """
+
+    coarse: Mapping[Case, Any]
+    fine: Mapping[Case, Any]
+    radius: float = 4.0
+
+    def digest(self) -> str:
+        """SHA-256 of every stored array (a result folder records which starts it used)."""
+        import hashlib
+
+        h = hashlib.sha256()
+        for tables in (self.coarse, self.fine):
+            for case in sorted(tables):
+                h.update(repr(case).encode())
+                for name, a in sorted(tables[case].arrays().items()):
+                    h.update(name.encode())
+                    h.update(np.ascontiguousarray(a).tobytes())
+        return h.hexdigest()
+
+
+@dataclass(frozen=True)
 class _Search:
     """Everything the passes share: the sweep's settings, the solver cache, the log, the ticks."""
 
@@ -224,6 +255,7 @@ class _Search:
     cache: SolverCache
     log: SearchLog
     tick: Callable[[str], None]
+    starts: StoredStarts | None = None
 
     def problem(self, case: Case, i: int) -> GaitProblem:
         return self.base.with_(speed=self.speeds[i], liftoff=case[0], ankle=case[1], step_length=None)
@@ -287,8 +319,13 @@ def _first_pass(s: _Search, case: Case, same_speed: list) -> tuple[list, int]:
 
 def _search_point(s: _Search, case: Case, i: int, prev, chain, same_speed: list) -> StepState:
     """The first pass at one point: neighbour starts, cold starts if none succeeded, and at the
-    top speed of a liftoff case the starts that reach the impulse branch."""
+    top speed of a liftoff case the starts that reach the impulse branch; with stored starts,
+    those first (:class:`StoredStarts`), the search only where none converges."""
     pr = s.problem(case, i)
+    if s.starts is not None:
+        stored, n = _stored_start(s, case, pr)
+        if _ok(stored):
+            return StepState((stored, None), n)
     neigh = [n for n in [prev] + same_speed if _ok(n)]
     sol, chain, solves = _neighbour_starts(pr, neigh, chain, s.nodes, s.strategy, s.cache)
     if not _ok(sol):
@@ -299,6 +336,43 @@ def _search_point(s: _Search, case: Case, i: int, prev, chain, same_speed: list)
         sol, n = _top_speed_starts(pr, sol, s.nodes, s.strategy, s.cache)
         solves += n
     return StepState((sol, chain), solves)
+
+
+def _stored_start(s: _Search, case: Case, pr: GaitProblem):
+    """The better solve from the stored starts of ``case`` at ``pr.speed`` (primal-dual) or
+    the nearest speeds below and above (primal): ``(gait or None, solves)``."""
+    assert s.starts is not None
+    table = s.starts.coarse.get(case)
+    nlp = nlp_for(pr, s.nodes, cache=s.cache)
+    if table is None or table.w.shape[1] != nlp.tr.n_w:
+        return None, 0
+    j = table.index(pr.speed)
+    if j is not None:
+        duals = table.duals(j)
+        if duals is not None and len(duals[0]) == nlp.tr.n_g:
+            return nlp.solve(pr, w0=table.w[j], duals=duals, verify=False), 1
+    best, n = None, 0
+    for _, w in table.nearest(pr.speed, s.starts.radius):
+        best = better(best, nlp.solve(pr, w0=w, verify=False))
+        n += 1
+    return best, n
+
+
+def _stored_fine_start(s: _Search, case: Case, pr: GaitProblem, g: GaitSolution, nlp):
+    """``(w, duals)`` of the stored fine-mesh gait that belongs to ``g`` (same speed, and the
+    coarse cost stored there equal to ``g``'s to 1e-6), or None."""
+    if s.starts is None or case not in s.starts.fine or case not in s.starts.coarse:
+        return None
+    coarse, fine = s.starts.coarse[case], s.starts.fine[case]
+    i, j = coarse.index(pr.speed), fine.index(pr.speed)
+    if i is None or j is None or fine.w.shape[1] != nlp.tr.n_w:
+        return None
+    if abs(coarse.costs[i] - g.cost_per_m) > 1e-6 * abs(g.cost_per_m):
+        return None
+    duals = fine.duals(j)
+    if duals is None or len(duals[0]) != nlp.tr.n_g:
+        return None
+    return fine.w[j], duals
 
 
 def _neighbour_starts(pr, neigh, chain, nodes, strategy, cache):
@@ -402,11 +476,16 @@ def _verified(s: _Search, case: Case, i: int, g: GaitSolution, last):
     if s.mesh_tol is None or not g.success:
         return g, None, 0
     fine = finer(s.nodes, s.strategy.mesh_factor)
-    guess, p = as_guess(g, fine)
-    # the interpolated gait is a good primal start; the previous speed's fine-mesh
-    # multipliers, when on the same branch, a good dual one (11 instead of 17 iterations)
-    duals = last if last is not None and abs(last.impulse - g.impulse) < s.strategy.same_branch_impulse else None
-    h = nlp_for(pr, fine, cache=s.cache).solve(pr, guess, p, verify=False, warm=duals)
+    nlp = nlp_for(pr, fine, cache=s.cache)
+    stored = _stored_fine_start(s, case, pr, g, nlp)
+    if stored is not None:
+        h = nlp.solve(pr, w0=stored[0], duals=stored[1], verify=False)
+    else:
+        guess, p = as_guess(g, fine)
+        # the interpolated gait is a good primal start; the previous speed's fine-mesh
+        # multipliers, when on the same branch, a good dual one (11 instead of 17 iterations)
+        duals = last if last is not None and abs(last.impulse - g.impulse) < s.strategy.same_branch_impulse else None
+        h = nlp.solve(pr, guess, p, verify=False, warm=duals)
     conv = bool(h.success and abs(h.cost_per_m - g.cost_per_m) < s.mesh_tol * abs(h.cost_per_m))
     hist = ((*s.nodes, g.cost_per_m),) + (((*fine, h.cost_per_m),) if h.success else ())
     return dataclasses.replace(g, mesh_converged=conv, mesh_history=hist), h, 1
@@ -489,10 +568,11 @@ class _Job:
     mesh_tol: float | None
     strategy: SearchStrategy
     stored: dict
+    starts: StoredStarts | None = None
 
     def search(self, cache: SolverCache, log: SearchLog, tick: Callable[[str], None]) -> _Search:
         return _Search(self.base, self.speeds, self.nodes, self.mesh_tol, self.backward, self.strategy, cache, log,
-                       tick)
+                       tick, self.starts)
 
 
 def _group_worker(job: _Job, up, down) -> None:
@@ -663,7 +743,8 @@ def _locked(log: SearchLog) -> SearchLog:
 def sweep(base: GaitProblem, speeds: Sequence[float] = DEFAULT_SPEEDS, cases: Sequence[Case] = CASES,
           nodes: Sequence[int] | None = None, mesh_tol: float | None = 0.01,
           progress: Callable[[int, int, str], None] | None = None, backward: bool = True, workers: int = 1,
-          strategy: SearchStrategy = DEFAULT_STRATEGY, log: SearchLog | None = None) -> SweepResult:
+          strategy: SearchStrategy = DEFAULT_STRATEGY, log: SearchLog | None = None,
+          starts: StoredStarts | None = None) -> SweepResult:
     """Sweep ``speeds`` (m/min) for ``cases`` = (liftoff, ankle) pairs with free step length.
 
     ``backward=False`` skips the downward pass (quicker, may keep a worse local optimum);
@@ -674,6 +755,9 @@ def sweep(base: GaitProblem, speeds: Sequence[float] = DEFAULT_SPEEDS, cases: Se
     ``log`` (:class:`SearchLog`) receives every step's outcome and supplies stored ones, which
     are used instead of recomputed: the result is the same as without them.
     ``progress(done, total, message)`` is called once per point and pass (:func:`progress_units`).
+    ``starts`` (:class:`StoredStarts`) start each point from stored gaits instead of the search
+    (which then runs only where none converges); a caller using them normally passes
+    ``backward=False``, the stored gaits being the optima of a sweep that ran the downward pass.
     """
     t0 = time.perf_counter()
     nodes_ = tuple(nodes or base.nodes)
@@ -681,7 +765,7 @@ def sweep(base: GaitProblem, speeds: Sequence[float] = DEFAULT_SPEEDS, cases: Se
     log = _locked(log or SearchLog())
     groups = [g for g in (tuple(c for c in cases if c[1] == ankle) for ankle in (False, True)) if g]
     jobs = [_Job(base, speeds_, g, (int(nodes_[0]), int(nodes_[1])), backward, mesh_tol, strategy,
-                 log.restricted(g)) for g in groups]
+                 log.restricted(g), starts) for g in groups]
     units = progress_units(len(speeds_), len(cases), backward)
     tick = _counter(progress, units) if progress else (lambda message: None)
     cache = SolverCache(memo=True)     # this sweep's transcriptions and solves, dropped with it
