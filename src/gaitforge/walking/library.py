@@ -168,10 +168,12 @@ class StartTable:
                 table = table.with_gait(float(v), float(c), w, other.duals(j))
         return table
 
-    def index(self, speed: float) -> int | None:
-        """The row stored at exactly ``speed`` (to 1e-9 m/min), or None."""
-        hit = np.flatnonzero(np.isclose(self.speeds, speed, rtol=0.0, atol=1e-9))
-        return int(hit[0]) if hit.size else None
+    def index(self, speed: float, tol: float = 1e-9) -> int | None:
+        """The row stored nearest ``speed`` if within ``tol`` m/min, or None."""
+        if not len(self.speeds):
+            return None
+        i = int(np.argmin(np.abs(self.speeds - speed)))
+        return i if abs(self.speeds[i] - speed) <= tol else None
 
     def duals(self, i: int):
         """``(lam_g, lam_x, scale)`` of row ``i``, or None when not stored."""

@@ -218,15 +218,19 @@ class StoredStarts:
 
     ``coarse[case]`` holds the sweep mesh's gaits, ``fine[case]`` the mesh check's, both
     :class:`~.library.StartTable` s with multipliers where known. A point whose speed is stored
-    starts primal-dual from its stored gait; another starts (primal) from the stored gaits at
-    the nearest speeds below and above within ``radius`` m/min; a point with no start that
-    converges is searched as without stored starts. A stored fine-mesh gait starts the mesh
-    check only of the gait it belongs to (same cost to 1e-6).
+    (within ``same_speed`` m/min: the command line rounds its speeds to 1e-3, the table to
+    1e-2) starts primal-dual from its stored gait; another starts (primal) from the stored
+    gaits at the nearest speeds below and above within ``radius`` m/min; a point with no start
+    that converges is searched as without stored starts. A stored fine-mesh gait starts the
+    mesh check only of a gait on its branch (the stored coarse cost within ``same_branch``,
+    relative, of the gait's).
     """
 
     coarse: Mapping[Case, Any]
     fine: Mapping[Case, Any]
     radius: float = 4.0
+    same_speed: float = 0.01
+    same_branch: float = 1e-3
 
     def digest(self) -> str:
         """SHA-256 of every stored array (a result folder records which starts it used)."""
@@ -346,7 +350,7 @@ def _stored_start(s: _Search, case: Case, pr: GaitProblem):
     nlp = nlp_for(pr, s.nodes, cache=s.cache)
     if table is None or table.w.shape[1] != nlp.tr.n_w:
         return None, 0
-    j = table.index(pr.speed)
+    j = table.index(pr.speed, s.starts.same_speed)
     if j is not None:
         duals = table.duals(j)
         if duals is not None and len(duals[0]) == nlp.tr.n_g:
@@ -360,14 +364,14 @@ def _stored_start(s: _Search, case: Case, pr: GaitProblem):
 
 def _stored_fine_start(s: _Search, case: Case, pr: GaitProblem, g: GaitSolution, nlp):
     """``(w, duals)`` of the stored fine-mesh gait that belongs to ``g`` (same speed, and the
-    coarse cost stored there equal to ``g``'s to 1e-6), or None."""
+    coarse cost stored there within ``same_branch`` of ``g``'s), or None."""
     if s.starts is None or case not in s.starts.fine or case not in s.starts.coarse:
         return None
     coarse, fine = s.starts.coarse[case], s.starts.fine[case]
-    i, j = coarse.index(pr.speed), fine.index(pr.speed)
+    i, j = coarse.index(pr.speed, s.starts.same_speed), fine.index(pr.speed, s.starts.same_speed)
     if i is None or j is None or fine.w.shape[1] != nlp.tr.n_w:
         return None
-    if abs(coarse.costs[i] - g.cost_per_m) > 1e-6 * abs(g.cost_per_m):
+    if abs(coarse.costs[i] - g.cost_per_m) > s.starts.same_branch * abs(g.cost_per_m):
         return None
     duals = fine.duals(j)
     if duals is None or len(duals[0]) != nlp.tr.n_g:
