@@ -29,9 +29,18 @@ import time
 
 from _harness import print_table
 
+SRC = os.path.join(os.path.dirname(os.path.abspath(__file__)), os.pardir, "src")
 
-def _walk(cache_dir: str, speed: float, *extra: str) -> tuple[float, dict]:
-    env = dict(os.environ, GAITFORGE_CACHE_DIR=cache_dir)
+RUNS = (("first (empty cache), 12 m/min", 12, ()), ("remembered, 12 m/min", 12, ()),
+        ("new speed 30 m/min", 30, ()), ("new speed 50 m/min", 50, ()),
+        ("new speed 40 m/min, no-liftoff+ankle", 40, ("--no-liftoff", "--ankle")),
+        ("new speed 20 m/min, liftoff+ankle", 20, ("--ankle",)),
+        ("--no-cache, 12 m/min", 12, ("--no-cache",)))
+"""(label, speed, extra flags) of the whole-process runs, in the order one cache folder sees them."""
+
+
+def _walk(src: str, cache_dir: str, speed: float, *extra: str) -> tuple[float, dict]:
+    env = dict(os.environ, GAITFORGE_CACHE_DIR=cache_dir, PYTHONPATH=src)
     t0 = time.perf_counter()
     out = subprocess.run([sys.executable, "-m", "gaitforge", "walk", "--speed", str(speed), "--json", *extra],
                          env=env, capture_output=True, text=True, check=True)
@@ -39,20 +48,35 @@ def _walk(cache_dir: str, speed: float, *extra: str) -> tuple[float, dict]:
 
 
 def _whole_processes(repeats: int = 3) -> list[dict]:
-    rows = {"first (empty cache), 12 m/min": [], "remembered, 12 m/min": [], "new speed 30 m/min": [],
-            "new speed 50 m/min": [], "--no-cache, 12 m/min": []}
-    last = {}
+    """Medians of ``repeats`` runs of each :data:`RUNS` entry, this tree and (with
+    ``GAITFORGE_BENCH_BASELINE=/path/to/other/src``) the baseline interleaved, with the load
+    average after each run and the ratio to the baseline."""
+    trees = {"this tree": SRC}
+    if os.environ.get("GAITFORGE_BENCH_BASELINE"):
+        trees["baseline"] = os.environ["GAITFORGE_BENCH_BASELINE"]
+    times: dict = {}
+    loads: dict = {}
+    last: dict = {}
     for _ in range(repeats):
-        with tempfile.TemporaryDirectory() as d:
-            for label, speed, extra in (("first (empty cache), 12 m/min", 12, ()), ("remembered, 12 m/min", 12, ()),
-                                        ("new speed 30 m/min", 30, ()), ("new speed 50 m/min", 50, ()),
-                                        ("--no-cache, 12 m/min", 12, ("--no-cache",))):
-                t, doc = _walk(d, speed, *extra)
-                rows[label].append(t)
-                last[label] = doc
-    return [{"run": label, "median_s": f"{statistics.median(ts):.2f}", "runs": ", ".join(f"{t:.2f}" for t in ts),
-             "cost_per_m": f"{last[label]['cost_per_m']:.3f}", "start": last[label].get("start", "")}
-            for label, ts in rows.items()]
+        for tree, src in trees.items():
+            with tempfile.TemporaryDirectory() as d:
+                for label, speed, extra in RUNS:
+                    t, doc = _walk(src, d, speed, *extra)
+                    times.setdefault((tree, label), []).append(t)
+                    loads.setdefault((tree, label), []).append(os.getloadavg()[0])
+                    last[(tree, label)] = doc
+    rows = []
+    for (tree, label), ts in times.items():
+        doc = last[(tree, label)]
+        row = {"tree": tree, "run": label, "median_s": f"{statistics.median(ts):.2f}",
+               "runs": ", ".join(f"{t:.2f}" for t in ts), "load": ", ".join(f"{x:.1f}" for x in loads[(tree, label)]),
+               "cost_per_m": f"{doc['cost_per_m']:.3f}", "start": doc.get("start", "")}
+        if tree != "baseline" and ("baseline", label) in times:
+            row["ratio"] = f"{statistics.median(ts) / statistics.median(times[('baseline', label)]):.2f}"
+            base = last[("baseline", label)]["cost_per_m"]
+            row["cost_vs_baseline"] = f"{(doc['cost_per_m'] - base) / base:+.1e}"
+        rows.append(row)
+    return rows
 
 
 def _levers() -> list[dict]:
@@ -103,15 +127,17 @@ def _warm_started_gait() -> dict:
     sol = nlp.solve(GaitProblem(speed=12.2), warm=base)
     t = median_seconds(lambda: nlp.solve(GaitProblem(speed=12.2), warm=base), repeat=7)
     return {"case": "warm-started gait (12 -> 12.2 m/min, verified)", "median_s": f"{t:.3f}",
-            "iterations": sol.iterations, "ratio to 30 ms target": f"{t / 0.030:.2f}"}
+            "iterations": sol.iterations, "ratio to 30 ms target": f"{t / 0.030:.2f}",
+            "load": f"{os.getloadavg()[0]:.1f}"}
 
 
 def main() -> None:
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     print("-- whole `gaitforge walk --json` processes, medians of 3 (targets 1.0 s remembered, 3 s first) --")
-    print_table(_whole_processes(), ["run", "median_s", "runs", "cost_per_m", "start"])
+    print_table(_whole_processes(), ["tree", "run", "median_s", "runs", "load", "ratio", "cost_per_m",
+                                     "cost_vs_baseline", "start"])
     print("\n-- in the library --")
-    print_table([_warm_started_gait()], ["case", "median_s", "iterations", "ratio to 30 ms target"])
+    print_table([_warm_started_gait()], ["case", "median_s", "iterations", "ratio to 30 ms target", "load"])
     print("\n-- levers, one process --")
     print_table(_levers(), ["transcription (15, 6)", "build_s", "hessian_instructions", "n_w", "serialised"])
 

@@ -6,6 +6,9 @@ serial and ``--workers 2`` interleaved so that a burst of load elsewhere hits bo
 the cost of the result folder: a fresh ``--out`` run, and the rerun of a complete folder
 (nothing computed: the stored steps are read back).
 
+The sweep of this tree starts from the shipped stored starts (its default; ``--search`` is the
+full search). Each run's one-minute load average is printed beside its time.
+
 With ``GAITFORGE_BENCH_BASELINE=/path/to/other/src`` the same runs of another source tree are
 interleaved with this one's, and the ratios and the largest relative difference of the 60
 costs are printed (a before/after comparison; results must not get dearer).
@@ -55,12 +58,18 @@ def _largest_difference(new: dict, old: dict) -> tuple[float, int]:
 def _timed_trees(trees: dict[str, str]) -> tuple[dict, dict]:
     times: dict = {(t, w): [] for t in trees for w in (1, 2)}
     payloads: dict = {}
+    loads.clear()
     for _ in range(REPEAT):
         for workers in (1, 2):
             for tree, src in trees.items():
                 seconds, payloads[(tree, workers)] = _sweep(src, workers)
                 times[(tree, workers)].append(seconds)
+                loads.setdefault((tree, workers), []).append(os.getloadavg()[0])
     return times, payloads
+
+
+loads: dict = {}
+"""One-minute load average at the end of each timed run, by (tree, workers), in run order."""
 
 
 def _folder_costs() -> list[dict]:
@@ -91,8 +100,9 @@ def main() -> None:
         conv = sum(1 for r in rows_ if r.get("mesh_converged"))
         rows.append({"tree": tree, "workers": workers, "median_s": f"{med[(tree, workers)]:.1f}",
                      "target_s": f"{TARGETS[workers]:.0f}", "runs_s": " ".join(f"{x:.1f}" for x in t),
+                     "load": " ".join(f"{x:.1f}" for x in loads.get((tree, workers), [])),
                      "solved": sum(1 for r in rows_ if r.get("cost_per_m") is not None), "mesh_converged": conv})
-    print_table(rows, ["tree", "workers", "median_s", "target_s", "runs_s", "solved", "mesh_converged"])
+    print_table(rows, ["tree", "workers", "median_s", "target_s", "runs_s", "load", "solved", "mesh_converged"])
     for tree in trees:
         same = _costs(payloads[(tree, 1)]) == _costs(payloads[(tree, 2)])
         print(f"{tree}: serial / 2 workers = {med[(tree, 1)] / med[(tree, 2)]:.2f}; "
