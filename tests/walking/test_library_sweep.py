@@ -1,4 +1,10 @@
-"""Stored starts against the full search on the speed sweep's 60 points (slow)."""
+"""Stored starts against the full search on the speed sweep's 60 points (slow).
+
+Each point is started from its neighbours' stored optima only, as
+:func:`~gaitforge.walking.continuation.library_start` does for a walk. (Primal-dual starts from
+the stored multipliers failed this test: no-liftoff at 52.29 m/min stayed on a branch 4.8 %
+dearer, so the walk's starts are primal.)
+"""
 
 import numpy as np
 import pytest
@@ -17,7 +23,8 @@ class _LeaveOneOut(GaitLibrary):
     def table(self, problem, nodes):
         t = shipped_starts(structure_digest(problem, nodes))
         keep = ~np.isclose(t.speeds, problem.speed)
-        return StartTable(t.speeds[keep], t.costs[keep], t.w[keep])
+        duals = [None if a is None else a[keep] for a in (t.lam_g, t.lam_x, t.scale)]
+        return StartTable(t.speeds[keep], t.costs[keep], t.w[keep], *duals)
 
 
 def leave_one_out(tmp_path):

@@ -255,7 +255,10 @@ def solve_gait(problem: GaitProblem, mesh_tol: float | None = 0.01, max_levels: 
 
 def library_start(problem: GaitProblem, library, solver="ipopt", cache: SolverCache | None = None):
     """The better verified solve from the library's nearest stored starts below and above the
-    speed, or None (no start within its radius, or every such solve failed)."""
+    speed, or None (no start within its radius, or every such solve failed). The starts are
+    primal, free to change branch: primal-dual ones (the table's multipliers) took half the
+    iterations but stayed on a dearer branch at one of the sweep's points (docs/walking.md,
+    "Performance")."""
     nlp = nlp_for(problem, problem.nodes, solver, cache)
     best, t, it = None, 0.0, 0
     for _, w in library.starts_for(problem, problem.nodes, nlp.tr.n_w):
