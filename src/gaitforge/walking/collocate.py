@@ -178,6 +178,11 @@ WARM_START_OPTIONS = {
     "ipopt.warm_start_slack_bound_push": 1e-6,
     "ipopt.warm_start_slack_bound_frac": 1e-6,
     "ipopt.warm_start_mult_bound_push": 1e-6,
+    # no MC64 permutation and scaling of the KKT matrix by MUMPS: near a neighbour's optimum
+    # the matrix is well conditioned and the analysis is a seventh of a warm solve's time
+    # (docs/walking.md, "Performance", has the measurement)
+    "ipopt.mumps_permuting_scaling": 0,
+    "ipopt.mumps_scaling": 0,
 }
 """IPOPT options of :meth:`Transcription.warm_solver`."""
 
