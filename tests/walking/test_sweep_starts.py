@@ -64,3 +64,19 @@ def test_the_sweep_from_stored_starts_is_no_dearer_than_the_search():
                 dearer.append((c, v, a.cost_per_m, b.cost_per_m))
     assert not dearer, dearer
     assert fast.solves < full.solves / 2
+
+
+def test_the_command_line_sweep_uses_the_stored_starts_unless_told_to_search(capsys):
+    import json
+
+    from gaitforge.cli import main
+
+    argv = ["sweep", "--speeds", "13.71", "--cases", "no-liftoff", "--workers", "1", "--quiet", "--json"]
+    assert main(argv) == 0
+    stored = json.loads(capsys.readouterr().out)
+    assert main(argv + ["--search"]) == 0
+    searched = json.loads(capsys.readouterr().out)
+    a, b = stored["rows"][0], searched["rows"][0]
+    assert a["mesh_converged"] and b["mesh_converged"]
+    assert a["cost_per_m"] == pytest.approx(b["cost_per_m"], rel=1e-3)   # the same optimum
+    assert a["iterations"] <= 5   # primal-dual from the stored optimum: a confirmation
