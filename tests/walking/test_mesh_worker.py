@@ -44,3 +44,16 @@ def test_a_worker_not_needed_is_stopped_and_a_failed_one_is_replaced(monkeypatch
     monkeypatch.setattr(mesh_worker.MeshCheckWorker, "solve", lambda self, guess, p: None)
     sol = continuation.solve_gait(pr, concurrent=True)   # the in-process solve takes over
     assert sol.success and len(sol.mesh_history) >= 2
+
+
+def test_text_buffered_before_the_fork_is_printed_once(tmp_path):
+    import subprocess
+    import sys
+
+    code = ("import sys; from gaitforge.walking import mesh_worker; from gaitforge.walking.problem import "
+            "GaitProblem; sys.stdout.write('before'); "
+            "w = mesh_worker.MeshCheckWorker(GaitProblem(nodes=(4, 2)), (6, 3)); import time; time.sleep(3); "
+            "w.close(); print()")  # built by then: the worker ends normally, flushing what it inherited (multiprocessing
+    # flushes the streams before it forks, so nothing is inherited)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.count("before") == 1
