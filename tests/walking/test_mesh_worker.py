@@ -53,7 +53,8 @@ def test_text_buffered_before_the_fork_is_printed_once(tmp_path):
     code = ("import sys; from gaitforge.walking import mesh_worker; from gaitforge.walking.problem import "
             "GaitProblem; sys.stdout.write('before'); "
             "w = mesh_worker.MeshCheckWorker(GaitProblem(nodes=(4, 2)), (6, 3)); import time; time.sleep(3); "
-            "w.close(); print()")  # built by then: the worker ends normally, flushing what it inherited (multiprocessing
-    # flushes the streams before it forks, so nothing is inherited)
+            "w.close(); print()")
+    # built by then, the worker ends normally and flushes what it inherited (multiprocessing
+    # flushes the streams before it forks, so nothing is)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.count("before") == 1
