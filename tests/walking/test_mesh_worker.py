@@ -21,9 +21,9 @@ def test_the_forked_mesh_check_equals_the_in_process_one(monkeypatch):
     used = []
     solve = mesh_worker.MeshCheckWorker.solve
 
-    def counted(self, guess, p):
+    def counted(self, guess, p, duals=None):
         used.append(self.nodes)
-        return solve(self, guess, p)
+        return solve(self, guess, p, duals)
 
     monkeypatch.setattr(mesh_worker, "idle_core", lambda: True)
     monkeypatch.setattr(mesh_worker.MeshCheckWorker, "solve", counted)
@@ -41,7 +41,7 @@ def test_a_worker_not_needed_is_stopped_and_a_failed_one_is_replaced(monkeypatch
         pass  # closed while still building: terminated, no result
     assert not w._proc.is_alive()
     monkeypatch.setattr(mesh_worker, "idle_core", lambda: True)
-    monkeypatch.setattr(mesh_worker.MeshCheckWorker, "solve", lambda self, guess, p: None)
+    monkeypatch.setattr(mesh_worker.MeshCheckWorker, "solve", lambda self, guess, p, duals=None: None)
     sol = continuation.solve_gait(pr, concurrent=True)   # the in-process solve takes over
     assert sol.success and len(sol.mesh_history) >= 2
 

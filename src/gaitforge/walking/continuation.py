@@ -17,7 +17,7 @@ from typing import overload
 import numpy as np
 
 from . import mesh_worker
-from .gait import GaitSolution, SolverCache, nlp_for
+from .gait import P_SCALE, GaitSolution, SolverCache, nlp_for
 from .guess import interpolate_gait, walking_guess
 from .mesh import finer
 from .problem import GaitProblem
@@ -247,7 +247,7 @@ def solve_gait(problem: GaitProblem, mesh_tol: float | None = 0.01, max_levels: 
             sol = search_gait(problem, solver, cache)
         if library is not None:
             library.add_start(sol)
-        result = refine_mesh(problem, sol, mesh_tol, max_levels, solver, cache, worker=worker)
+        result = refine_mesh(problem, sol, mesh_tol, max_levels, solver, cache, worker=worker, library=library)
     if library is not None:
         library.remember(result, mesh_tol, max_levels, solver)
     return result
@@ -301,11 +301,15 @@ def search_gait(problem: GaitProblem, solver="ipopt", cache: SolverCache | None 
 
 
 def refine_mesh(problem: GaitProblem, sol: GaitSolution, mesh_tol: float | None = 0.01, max_levels: int = 3,
-                solver="ipopt", cache: SolverCache | None = None, worker=None) -> GaitSolution:
+                solver="ipopt", cache: SolverCache | None = None, worker=None, library=None) -> GaitSolution:
     """Re-solve on 1.5x finer meshes until the cost per metre moves by less than ``mesh_tol``.
 
-    ``worker`` (a :class:`~.mesh_worker.MeshCheckWorker` of the first finer mesh) solves that
-    level instead of this process when it can; every other level is solved here."""
+    Each level starts from the previous one's gait interpolated; with a library, the first
+    level also starts dual from the multipliers stored for the nearest speed on that mesh on
+    the same branch (:meth:`~.library.GaitLibrary.mesh_check_duals`; at 30 m/min 14 instead
+    of 67 iterations, the same fine optima, docs/walking.md "Performance"). ``worker`` (a
+    :class:`~.mesh_worker.MeshCheckWorker` of the first finer mesh) solves that level instead
+    of this process when it can; every other level is solved here."""
     if not sol.success or mesh_tol is None:
         return sol
     history = [(sol.nodes[0], sol.nodes[1], sol.cost_per_m)]
@@ -315,11 +319,17 @@ def refine_mesh(problem: GaitProblem, sol: GaitSolution, mesh_tol: float | None 
     for _ in range(max_levels - 1):
         nodes = finer(current.nodes, 1.5)
         g, p = as_guess(current, nodes)
+        duals = None
+        if library is not None and current is sol:
+            duals = library.mesh_check_duals(problem, nodes, current.impulse, P_SCALE[1])
         nxt = None
         if worker is not None and tuple(nodes) == worker.nodes:
-            nxt = worker.solve(g, p)
+            nxt = worker.solve(g, p, duals)
         if nxt is None:
-            nxt = nlp_for(problem, nodes, solver, cache).solve(problem, g, p, verify=True)
+            nlp = nlp_for(problem, nodes, solver, cache)
+            if duals is not None and (len(duals[0]) != nlp.tr.n_g or len(duals[1]) != nlp.tr.n_w):
+                duals = None
+            nxt = nlp.solve(problem, g, p, verify=True, duals=duals)
         total_t += nxt.solve_time_s
         total_it += nxt.iterations
         if not nxt.success:

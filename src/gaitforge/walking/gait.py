@@ -27,6 +27,9 @@ from .verify import ResimReport, integrate_intervals, interval_integrator, repor
 
 COST_SCALE_FLOOR = 10.0
 
+P_SCALE = (0.2, 5.0)
+"""Scales of the parameter variables ``w[0]`` (step length, m) and ``w[1]`` (liftoff impulse, N·s)."""
+
 
 @dataclass(frozen=True)
 class PhaseData:
@@ -126,7 +129,7 @@ class WalkingNLP:
         b = problem.bounds
         self.tr = Transcription(
             self.form.phase_specs(), 2, [b.step_length_min, 0.0], [b.step_length_max, b.impulse_max],
-            [0.2, 5.0], 2, self.form.boundary,
+            list(P_SCALE), 2, self.form.boundary,
             terminal_cost=lambda p, s: problem.impulse_weight * p[1] ** 2,
             cost_transform=lambda J, p, s: J / p[0],
             objective_scale=lambda p, s: s[1], solver=solver, options=options)
@@ -140,8 +143,8 @@ class WalkingNLP:
         hi = min(b.step_length_max, v * b.step_time_max)
         if problem.step_length is not None:
             lo = hi = problem.step_length
-        lbw[0], ubw[0] = lo / 0.2, hi / 0.2
-        ubw[1] = (b.impulse_max if problem.liftoff else 0.0) / 5.0
+        lbw[0], ubw[0] = lo / P_SCALE[0], hi / P_SCALE[0]
+        ubw[1] = (b.impulse_max if problem.liftoff else 0.0) / P_SCALE[1]
         return lbw, ubw
 
     def same_structure(self, sol: GaitSolution) -> bool:

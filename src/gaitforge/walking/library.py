@@ -309,6 +309,23 @@ class GaitLibrary:
             return []
         return table.nearest(problem.speed, self.radius)
 
+    def mesh_check_duals(self, problem: GaitProblem, nodes, impulse: float, p_scale: float,
+                         same_branch: float = 1.0):
+        """Multipliers ``(lam_g, lam_x, scale)`` of the stored gait on the finer mesh ``nodes``
+        nearest the problem's speed (within :attr:`radius`) whose liftoff impulse is within
+        ``same_branch`` N·s of ``impulse`` (its branch), or None. ``p_scale`` is the impulse's
+        variable scale (``w[1] * p_scale`` N·s). They dual-start the mesh check, whose primal
+        start stays the coarse gait interpolated (:func:`~.continuation.refine_mesh`)."""
+        table = self.table(problem, nodes)
+        if table is None:
+            return None
+        for speed, w in table.nearest(problem.speed, self.radius):
+            j = table.index(speed)
+            duals = table.duals(j) if j is not None else None
+            if duals is not None and abs(w[1] * p_scale - impulse) < same_branch:
+                return duals
+        return None
+
     def add_start(self, sol: GaitSolution) -> None:
         """Add a successful solution's decision vector to its structure's table (read, add,
         replace atomically: two runs adding at once may keep only one of the two)."""

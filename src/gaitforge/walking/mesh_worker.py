@@ -51,8 +51,10 @@ def _serve(problem: GaitProblem, nodes: tuple[int, ...], solver: str, conn) -> N
         message = conn.recv()
         if message is None:
             return
-        guess, p = message
-        conn.send(("ok", nlp.solve(problem, guess, p, verify=True)))
+        guess, p, duals = message
+        if duals is not None and (len(duals[0]) != nlp.tr.n_g or len(duals[1]) != nlp.tr.n_w):
+            duals = None
+        conn.send(("ok", nlp.solve(problem, guess, p, verify=True, duals=duals)))
     except KeyboardInterrupt:   # Ctrl-C reaches the whole process group: the parent reports it
         pass
     except Exception as exc:    # the parent then solves in-process (and meets the error itself)
@@ -79,11 +81,12 @@ class MeshCheckWorker:
         self._proc.start()
         child.close()
 
-    def solve(self, guess, p) -> GaitSolution | None:
-        """The verified solve from ``(guess, p)`` on the worker's mesh, or None if the worker
-        failed (the caller then solves in-process)."""
+    def solve(self, guess, p, duals=None) -> GaitSolution | None:
+        """The verified solve from ``(guess, p)`` (and multipliers ``duals``, dropped if they do
+        not fit) on the worker's mesh, or None if the worker failed (the caller then solves
+        in-process)."""
         try:
-            self._conn.send((guess, p))
+            self._conn.send((guess, p, duals))
             tag, payload = self._conn.recv()
         except (EOFError, OSError):
             return None
