@@ -39,40 +39,58 @@ RUNS = (("first (empty cache), 12 m/min", 12, ()), ("remembered, 12 m/min", 12, 
 """(label, speed, extra flags) of the whole-process runs, in the order one cache folder sees them."""
 
 
-def _walk(src: str, cache_dir: str, speed: float, *extra: str) -> tuple[float, dict]:
+def _walk(src: str, cache_dir: str, speed: float, *extra: str) -> tuple[float, float, dict]:
+    """Wall seconds, CPU seconds (user + system, with the process's children) and the JSON."""
+    import resource
+
     env = dict(os.environ, GAITFORGE_CACHE_DIR=cache_dir, PYTHONPATH=src)
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     out = subprocess.run([sys.executable, "-m", "gaitforge", "walk", "--speed", str(speed), "--json", *extra],
                          env=env, capture_output=True, text=True, check=True)
-    return time.perf_counter() - t0, json.loads(out.stdout)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu, json.loads(out.stdout)
 
 
 def _whole_processes(repeats: int = 3) -> list[dict]:
     """Medians of ``repeats`` runs of each :data:`RUNS` entry, this tree and (with
-    ``GAITFORGE_BENCH_BASELINE=/path/to/other/src``) the baseline interleaved, with the load
-    average after each run and the ratio to the baseline."""
+    ``GAITFORGE_BENCH_BASELINE=/path/to/other/src``) the baseline interleaved run by run (each
+    tree in its own cache folder, seeing the runs in the same order), with the load average and
+    the CPU seconds of each run (less sensitive to the load than the wall time) and the ratio of
+    the medians to the baseline's."""
     trees = {"this tree": SRC}
     if os.environ.get("GAITFORGE_BENCH_BASELINE"):
         trees["baseline"] = os.environ["GAITFORGE_BENCH_BASELINE"]
     times: dict = {}
+    cpus: dict = {}
     loads: dict = {}
     last: dict = {}
     for _ in range(repeats):
-        for tree, src in trees.items():
-            with tempfile.TemporaryDirectory() as d:
-                for label, speed, extra in RUNS:
-                    t, doc = _walk(src, d, speed, *extra)
+        folders = {tree: tempfile.TemporaryDirectory() for tree in trees}
+        try:
+            for label, speed, extra in RUNS:
+                for tree, src in trees.items():
+                    t, cpu, doc = _walk(src, folders[tree].name, speed, *extra)
                     times.setdefault((tree, label), []).append(t)
+                    cpus.setdefault((tree, label), []).append(cpu)
                     loads.setdefault((tree, label), []).append(os.getloadavg()[0])
                     last[(tree, label)] = doc
+        finally:
+            for folder in folders.values():
+                folder.cleanup()
     rows = []
     for (tree, label), ts in times.items():
         doc = last[(tree, label)]
         row = {"tree": tree, "run": label, "median_s": f"{statistics.median(ts):.2f}",
                "runs": ", ".join(f"{t:.2f}" for t in ts), "load": ", ".join(f"{x:.1f}" for x in loads[(tree, label)]),
+               "cpu_s": f"{statistics.median(cpus[(tree, label)]):.2f}",
                "cost_per_m": f"{doc['cost_per_m']:.3f}", "start": doc.get("start", "")}
         if tree != "baseline" and ("baseline", label) in times:
             row["ratio"] = f"{statistics.median(ts) / statistics.median(times[('baseline', label)]):.2f}"
+            cpu_base = statistics.median(cpus[("baseline", label)])
+            row["cpu_ratio"] = f"{statistics.median(cpus[(tree, label)]) / cpu_base:.2f}"
             base = last[("baseline", label)]["cost_per_m"]
             row["cost_vs_baseline"] = f"{(doc['cost_per_m'] - base) / base:+.1e}"
         rows.append(row)
@@ -134,8 +152,8 @@ def _warm_started_gait() -> dict:
 def main() -> None:
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     print("-- whole `gaitforge walk --json` processes, medians of 3 (targets 1.0 s remembered, 3 s first) --")
-    print_table(_whole_processes(), ["tree", "run", "median_s", "runs", "load", "ratio", "cost_per_m",
-                                     "cost_vs_baseline", "start"])
+    print_table(_whole_processes(), ["tree", "run", "median_s", "runs", "load", "ratio", "cpu_s", "cpu_ratio",
+                                     "cost_per_m", "cost_vs_baseline", "start"])
     print("\n-- in the library --")
     print_table([_warm_started_gait()], ["case", "median_s", "iterations", "ratio to 30 ms target", "load"])
     print("\n-- levers, one process --")
