@@ -95,14 +95,19 @@ def _point(speeds: Sequence[float], n_cases: int, index: int, case_index: int) -
 
 def run_speed_study(base, speeds: Sequence[float], cases: Sequence[tuple[bool, bool]],
                     out: str | os.PathLike | None, meta: dict, *, workers: int = 1, mesh_tol: float | None = 0.01,
-                    backward: bool = True, strategy=None, progress: StepProgress | None = None) -> SpeedStudySummary:
+                    backward: bool = True, strategy=None, progress: StepProgress | None = None,
+                    starts=None) -> SpeedStudySummary:
     """Run (or resume) :func:`~gaitforge.walking.sweep.sweep` of ``base`` over ``speeds`` and
     ``cases``, into the result folder ``out`` (``None``: in memory only, any speeds).
 
     ``meta`` (JSON-able: bounds, mesh, formulation, model) is part of the manifest with the
-    cases, the search strategy, ``mesh_tol`` and ``backward``, so a folder of another sweep is
-    refused with one line (:class:`InputError`). ``progress(done, total, key, state)`` after each
-    step; the steps an earlier run stored count as done and are not reported.
+    cases, the search strategy, ``mesh_tol``, ``backward`` and the fingerprint of gaitforge's
+    source (:func:`~gaitforge.walking.library.code_fingerprint`), so a folder of another sweep,
+    or of this sweep computed by another version of the code (whose stored steps could be
+    stale), is refused with one line (:class:`InputError`). ``progress(done, total, key, state)`` after each
+    step; the steps an earlier run stored count as done and are not reported. ``starts``
+    (:class:`~gaitforge.walking.sweep.StoredStarts`) are passed to the sweep; the manifest
+    records their digest.
     """
     from ..walking.sweep import DEFAULT_STRATEGY, step_count
 
@@ -110,14 +115,18 @@ def run_speed_study(base, speeds: Sequence[float], cases: Sequence[tuple[bool, b
     cases = tuple((bool(c[0]), bool(c[1])) for c in cases)
     total = step_count(len(speeds), len(cases), backward)
     run = functools.partial(_run, base, cases, workers=workers, mesh_tol=mesh_tol, backward=backward,
-                            strategy=strategy, progress=progress, total=total)
+                            strategy=strategy, progress=progress, total=total, starts=starts)
     if out is None:
         speeds = tuple(float(v) for v in speeds)
         return run(speeds, None, {}, Path())
+    from ..walking.library import code_fingerprint
+
     grid = speed_grid(speeds, len(cases))
     meta = {**meta, "cases": [list(c) for c in cases], "strategy": dataclasses.asdict(strategy),
-            "mesh_tol": mesh_tol, "backward": backward}
+            "mesh_tol": mesh_tol, "backward": backward, "code": code_fingerprint(),
+            "starts": None if starts is None else starts.digest()}
     with lock_folder(out):
+        refuse_other_code(Path(out), meta["code"])
         store = SweepStore.open(out, grid, FUNCTION, canonical_json(meta))
         if (Path(out) / STEPS).is_dir():
             clean_partial(Path(out) / STEPS)
@@ -125,12 +134,36 @@ def run_speed_study(base, speeds: Sequence[float], cases: Sequence[tuple[bool, b
         return run(speeds, store, _load_steps(Path(out), speeds, cases, base), Path(out))
 
 
-def _run(base, cases, speeds, store, stored, out, *, workers, mesh_tol, backward, strategy, progress, total):
+def refuse_other_code(root: Path, code: str) -> None:
+    """:class:`InputError` if ``root`` holds a speed sweep whose steps another version of the
+    code computed (its manifest's ``code`` is missing or differs from ``code``): the search is
+    deterministic only for one version, so its stored steps cannot be resumed by this one."""
+    from .store import MANIFEST, read_manifest
+
+    if not (root / MANIFEST).exists():
+        return
+    manifest = read_manifest(root)
+    if manifest.get("function") != FUNCTION:
+        return  # another kind of sweep: SweepStore.open names the difference
+    meta = manifest.get("meta")
+    try:
+        meta = json.loads(meta) if isinstance(meta, str) else meta
+    except ValueError:
+        return
+    old = meta.get("code") if isinstance(meta, dict) else None
+    if old != code:
+        was = f"code {old[:12]}" if isinstance(old, str) else "a version that did not record its code"
+        raise InputError(f"{root}: its steps were computed by another version of gaitforge ({was}, this one is "
+                         f"{code[:12]}); resuming could reuse stale steps: use a new --out folder")
+
+
+def _run(base, cases, speeds, store, stored, out, *, workers, mesh_tol, backward, strategy, progress, total,
+         starts=None):
     from ..walking.sweep import SearchLog, sweep
 
     writer = _StepWriter(store, speeds, cases, len(stored), total, progress)
     res = sweep(base, speeds, cases, nodes=base.nodes, mesh_tol=mesh_tol, backward=backward, workers=workers,
-                strategy=strategy, log=SearchLog(stored, writer))
+                strategy=strategy, log=SearchLog(stored, writer), starts=starts)
     records = tuple(point_record(_point(speeds, len(cases), i, j), c, res.gaits[c][i])
                     for i in range(len(speeds)) for j, c in enumerate(cases))
     if store is not None:
