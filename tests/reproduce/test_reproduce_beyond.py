@@ -76,14 +76,17 @@ def _walk(speed, fell=False, lam=None):
 
 
 def test_closed_loop_prose_is_computed_and_its_claims_checked():
-    text = beyond._closed_loop_text([_walk(12.0, lam=np.array([0.12, 0.05]))], [], quick=False)
+    text = beyond._closed_loop_text([_walk(12.0, lam=np.array([0.12, 0.05]))], {}, quick=False)
     assert "+10.0 %" in text and "|λ| = 0.12" in text and "locally exponentially stable" in text
-    margins = beyond._closed_loop_text([_walk(50.0)], [[50.0, 0.9375, 6.5625]], quick=False)
+    m = {"50 m/min": dict(push_forward=0.9375, push_backward=6.5625, push_double_forward=5.625,
+                          push_double_backward=2.8125, step_down=0.0, step_up=0.0, mass_heavier=0.1125,
+                          mass_lighter=0.0)}
+    margins = beyond._closed_loop_text([_walk(50.0)], m, quick=False)
     assert "up to 0.938 N·s forward and 6.56 N·s backward" in margins
     with pytest.raises(AssertionError):  # a multiplier outside the unit circle may not be called stable
-        beyond._closed_loop_text([_walk(12.0, lam=np.array([1.3]))], [], quick=False)
+        beyond._closed_loop_text([_walk(12.0, lam=np.array([1.3]))], {}, quick=False)
     with pytest.raises(AssertionError):  # nor a gait that fell be called walked
-        beyond._closed_loop_text([_walk(12.0, fell=True)], [], quick=True)
+        beyond._closed_loop_text([_walk(12.0, fell=True)], {}, quick=True)
 
 
 @pytest.fixture(scope="module")
@@ -121,3 +124,15 @@ def test_passive_stage_outputs_and_prose(passive_quick):
     lam = [complex(*z) for z in data["compass_3deg"]["multipliers"]]
     assert max(abs(z) for z in lam) < 1.0  # the 3° compass gait is stable
     assert math.radians(4.0) < data["compass_flip"] < math.radians(4.8)
+
+
+def test_margin_text_states_the_computed_margins_and_every_zero():
+    m = {"50 m/min": {"push_forward": 0.9375, "push_backward": 6.5625, "push_double_forward": 5.625,
+                      "push_double_backward": 2.8125, "step_down": 0.004, "step_up": 0.0, "mass_heavier": 0.1125,
+                      "mass_lighter": 0.0}}
+    text = beyond._margin_text(m)
+    assert "0.938 N·s forward" in text and "a step down of 4 mm" in text and "11.2 % heavier" in text
+    assert "(a lighter biped, step up)" in text  # the zeros, and only those
+    assert beyond._margin_rows(m) == [["50 m/min", 0.9375, 6.5625, 5.625, 2.8125, 4.0, 0.0, 11.25, 0.0]]
+    m["50 m/min"].update(step_up=0.001, mass_lighter=0.02)
+    assert "smallest probe" not in beyond._margin_text(m)

@@ -14,12 +14,12 @@ where published numbers exist:
   steps by the virtual-constraint controller of Westervelt et al., *Feedback Control of Dynamic
   Bipedal Robot Locomotion* (2007) (:mod:`gaitforge.control`): measured against planned cost,
   speed and step length, tracking errors, closed-loop multipliers, the stride map after a push,
-  an animation, and (full runs) push margins;
+  an animation, and (full runs) the robustness margins: pushes, ground steps, mass errors;
 * ``beyond_stability``: the open-loop Floquet multipliers of the 12 m/min optimum (replayed
   torques, :mod:`gaitforge.hybrid.replay`) beside the closed-loop ones.
 
 ``ctx.quick`` solves the 12 m/min optimum only, walks it a few steps with a push, and skips the
-closed-loop multipliers and push margins.
+closed-loop multipliers and robustness margins.
 """
 
 from __future__ import annotations
@@ -242,11 +242,9 @@ def _steps(quick: bool) -> tuple[int, int]:
     return (3, 5) if quick else (20, 10)
 
 
-MARGIN_RECOVER = 3
-"""Steps after a disturbance the biped must walk without falling for the margin's bisection to
-count it as survived (gaitforge.control.robustness allows more; 3 keeps the full run short)."""
-MARGIN_TOL = 0.5
-"""Bisection tolerance of the push margins (N·s)."""
+MARGIN_RECOVER = 10
+"""Steps after a disturbance the biped must walk without falling for a margin's bisection to
+count it as survived (the default of :func:`gaitforge.control.robustness.margins`)."""
 
 PUSH = (-1.0, 1)
 """The push of the stride-map figure: N·s (backward), in single support of step 2 (0-based 1)."""
@@ -261,8 +259,12 @@ class SharedOptima:
     """
 
     def __init__(self) -> None:
+        from ..memo import Memo
+
         self._optima: dict[float, Any] = {}
         self._multipliers: dict[float, Any] = {}
+        self.memo = Memo()
+        """The controllers' built CasADi functions, shared by every execution of the run."""
 
     def optimum(self, speed: float):
         """The five-link minimum-energy gait of Hardt et al. at ``speed`` (m/min), liftoff
@@ -283,7 +285,7 @@ class SharedOptima:
             from ..control.execution import ExecutionOptions
             from ..control.measures import multipliers
 
-            loop, (q0, v0), _ = _loop(self.optimum(speed))
+            loop, (q0, v0), _ = _loop(self.optimum(speed), self.memo)
             out = multipliers(loop, q0, v0, settle=3, options=ExecutionOptions(rtol=1e-8, atol=1e-9))
             if out is None:
                 raise RuntimeError(f"the {speed:g} m/min closed loop fell while its multipliers were computed")
@@ -302,7 +304,7 @@ class _WithOptima:
         return self.fn(ctx, self.shared)
 
 
-def _loop(sol):
+def _loop(sol, memo=None):
     from ..control import reference
     from ..control.design import design_controller
     from ..control.execution import reference_start
@@ -311,7 +313,7 @@ def _loop(sol):
 
     model = five_link()
     ref = reference.from_solution(sol)
-    return ClosedLoop(design_controller(ref, model), model), reference_start(ref), model
+    return ClosedLoop(design_controller(ref, model), model, memo=memo), reference_start(ref), model
 
 
 def _walk(speed: float, quick: bool, ctx: Context, done: int, total: int, shared: SharedOptima) -> dict:
@@ -321,7 +323,7 @@ def _walk(speed: float, quick: bool, ctx: Context, done: int, total: int, shared
 
     sol = shared.optimum(speed)
     ctx.progress(done + 1, total, f"{speed:g} m/min: walking")
-    loop, start, model = _loop(sol)
+    loop, start, model = _loop(sol, shared.memo)
     plain, pushed_steps = _steps(quick)
     q0, v0 = start
     res = execute(loop, q0, v0, steps=plain)
@@ -357,28 +359,48 @@ def _measure_rows(walks) -> list[list]:
     return rows
 
 
-def _margin_rows(walks, quick: bool) -> tuple[list[list], dict]:
-    """Push margins by bisection (full runs only) of the fastest optimum: the largest forward and
-    backward impulse at mid single support of step 3 after which the biped walks
-    :data:`MARGIN_RECOVER` more steps. The ground-step and mass margins (``gaitforge execute
-    --robustness``) take minutes of falling probes and are left to that command."""
+def _margins(walks, quick: bool) -> dict:
+    """Every robustness margin of each walked optimum (full runs only), by the bisections of
+    :func:`gaitforge.control.robustness.margins` (pushes in single and double support of step 3,
+    a ground step a quarter step ahead of step 3's stance foot, all link masses scaled), each
+    counted as survived when :data:`MARGIN_RECOVER` more steps are walked. Label -> as_dict()."""
     if quick:
-        return [], {}
-    from ..control.robustness import bisect, push_survived
+        return {}
+    from ..control.robustness import margins
 
-    fast = walks[-1]  # the fastest optimum: the cheapest to walk, and the one the push figure uses
-    loop, (q0, v0) = fast["loop"], fast["start"]
-
-    def survives(sign):
-        return lambda x: push_survived(loop, q0, v0, sign * x, step=2, phase=0.5, recover=MARGIN_RECOVER)
-
-    forward, backward = (bisect(survives(s), 5.0, MARGIN_TOL) for s in (1.0, -1.0))
-    raw = {str(fast["speed"]): {"push_forward": forward, "push_backward": backward, "recover": MARGIN_RECOVER,
-                                "tolerance": MARGIN_TOL, "step": 3, "phase": 0.5}}
-    return [[fast["speed"], forward, backward]], raw
+    out = {}
+    for w in walks:
+        q0, v0 = w["start"]
+        out[f"{w['speed']:g} m/min"] = margins(w["loop"], q0, v0, recover=MARGIN_RECOVER).as_dict()
+    return out
 
 
-def _closed_loop_text(walks, margin_rows, quick: bool) -> str:
+def _margin_rows(margins: dict) -> list[list]:
+    return [[label, m["push_forward"], m["push_backward"], m["push_double_forward"], m["push_double_backward"],
+             1000 * m["step_down"], 1000 * m["step_up"], 100 * m["mass_heavier"], 100 * m["mass_lighter"]]
+            for label, m in margins.items()]
+
+
+def _margin_text(margins: dict) -> str:
+    """The margins as computed, and what a zero means (the smallest probe fell)."""
+    parts = []
+    for label, m in margins.items():
+        parts.append(f"at {label} pushes of up to {m['push_forward']:.3g} N·s forward and {m['push_backward']:.3g} "
+                     f"N·s backward in single support, {m['push_double_forward']:.3g} and "
+                     f"{m['push_double_backward']:.3g} N·s in double support; a step down of "
+                     f"{1000 * m['step_down']:.3g} mm and up of {1000 * m['step_up']:.3g} mm; all masses "
+                     f"{100 * m['mass_heavier']:.3g} % heavier and {100 * m['mass_lighter']:.3g} % lighter")
+    zeros = sorted({name for m in margins.values() for name, key in
+                    (("step down", "step_down"), ("step up", "step_up"), ("a lighter biped", "mass_lighter"),
+                     ("a forward push in double support", "push_double_forward")) if m[key] == 0.0})
+    text = (f"Robustness (bisection; survived = {MARGIN_RECOVER} more steps walked): " + "; ".join(parts) + ".")
+    if zeros:
+        text += (f" A margin of 0 means the smallest probe already fell ({', '.join(zeros)}): "
+                 "docs/closed_loop.md, \"What does not work yet\", says why.")
+    return text
+
+
+def _closed_loop_text(walks, margins: dict, quick: bool) -> str:
     """Prose for the closed-loop stage: computed numbers, claims asserted first."""
     parts = []
     for w in walks:
@@ -402,15 +424,11 @@ def _closed_loop_text(walks, margin_rows, quick: bool) -> str:
             + f"the figure shows each step's start state against the unpushed run's step "
             f"{walks[-1]['result'].steps_completed} (the settled orbit).")
     parts.append(push)
-    if margin_rows:
-        r = margin_rows[0]
-        parts.append(f"Push margins at {r[0]:g} m/min (bisection to {MARGIN_TOL:g} N·s, a push at mid single "
-                     f"support of step 3, recovered when {MARGIN_RECOVER} more steps are walked): up to "
-                     f"{r[1]:.3g} N·s forward and {r[2]:.3g} N·s backward. The ground-step and mass margins are "
-                     "left to `gaitforge execute --robustness` (minutes of probes).")
+    if margins:
+        parts.append(_margin_text(margins))
     if quick:
         parts.append("Quick run: the 12 m/min optimum only, a few steps, no closed-loop multipliers and no "
-                     "push margins (full runs compute them).")
+                     "robustness margins (full runs compute them).")
     head = ("The Hardt et al. optima (liftoff allowed, no ankle torque, mesh refined to a 1 % cost change) are "
             "executed on the hybrid simulation kernel by virtual constraints (Westervelt et al. 2007): the "
             "actuated joints follow the optimum as functions of the hip's distance to the stance foot, by "
@@ -419,7 +437,12 @@ def _closed_loop_text(walks, margin_rows, quick: bool) -> str:
 
 
 def _run_closed_loop(ctx: Context, shared: SharedOptima) -> StageOutput:
-    from ..plotting.execution import figure_stride_convergence, figure_tracking_errors, write_execution_gif
+    from ..plotting.execution import (
+        figure_margins,
+        figure_stride_convergence,
+        figure_tracking_errors,
+        write_execution_gif,
+    )
 
     speeds = _speeds(ctx.quick)
     total = 3 * len(speeds)
@@ -427,33 +450,38 @@ def _run_closed_loop(ctx: Context, shared: SharedOptima) -> StageOutput:
     for k, speed in enumerate(speeds):
         ctx.progress(3 * k, total, f"{speed:g} m/min: solving the optimum")
         walks.append(_walk(speed, ctx.quick, ctx, 3 * k, total, shared))
-    ctx.progress(total, total, "margins" if not ctx.quick else "done")
-    margin_rows, margin_raw = _margin_rows(walks, ctx.quick)
+    ctx.progress(total, total, "robustness margins" if not ctx.quick else "done")
+    margins = _margins(walks, ctx.quick)
     cols = ["speed (m/min)", "steps", "cost/m planned", "cost/m measured", "relative", "speed planned",
             "speed measured", "step planned (m)", "step measured (m)", "max tracking error (rad)",
             "saturated fraction", "min swing clearance (m)", "max |λ| closed loop"]
     tables = [Table("beyond_closed_loop", "Optimal gaits walked in closed loop: measured versus planned", cols,
                     _measure_rows(walks),
                     note="cost/m = (∫uᵀu dt + impulse²)/step length in N² m s, over the second half of the steps.")]
-    if margin_rows:
-        tables.append(Table("beyond_margins", "Push margins (bisection)",
-                            ["speed (m/min)", "push forward (N s)", "push backward (N s)"], margin_rows,
-                            note=f"Largest impulse at mid single support of step 3 survived for {MARGIN_RECOVER} "
-                                 f"more steps, to {MARGIN_TOL:g} N s."))
+    if margins:
+        tables.append(Table("beyond_margins", "Robustness margins (bisection)",
+                            ["optimum", "push single fwd (N s)", "push single back (N s)", "push double fwd (N s)",
+                             "push double back (N s)", "step down (mm)", "step up (mm)", "heavier (%)",
+                             "lighter (%)"], _margin_rows(margins),
+                            note=f"Largest perturbation after which {MARGIN_RECOVER} more steps are walked; pushes "
+                                 "at mid single / double support of step 3, the ground step a quarter step ahead "
+                                 "of step 3's stance foot, all link masses scaled (0: the smallest probe fell)."))
     figures, anims = {}, {}
     for w in walks:
         v = int(w["speed"])
         figures[f"beyond_tracking_{v}"] = figure_tracking_errors(w["result"])
         anims[f"beyond_walk_{v}"] = (lambda path, w=w: write_execution_gif(w["result"], w["model"], path))
+    if margins:
+        figures["beyond_margins"] = figure_margins(margins)
     figures["beyond_push"] = figure_stride_convergence(walks[-1]["pushed"], _settled_state(walks[-1]["result"]),
                                                        push_step=PUSH[1] + 1)
     raw = {"measures": {str(w["speed"]): w["measures"].as_dict() for w in walks},
            "multipliers": {str(w["speed"]): _complex_to_pairs(w["multipliers"]) for w in walks
                            if w["multipliers"] is not None},
            "pushed_steps": {str(walks[-1]["speed"]): walks[-1]["pushed"].steps_completed},
-           "margins": margin_raw, "steps": _steps(ctx.quick)}
+           "margins": margins, "steps": _steps(ctx.quick)}
     return StageOutput(figures=figures, animations=anims, tables=tables, raw=raw,
-                       text=_closed_loop_text(walks, margin_rows, ctx.quick))
+                       text=_closed_loop_text(walks, margins, ctx.quick))
 
 
 # --------------------------------------------------------------------------- open-loop stability
