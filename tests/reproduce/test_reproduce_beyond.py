@@ -41,7 +41,7 @@ def test_beyond_is_registered_after_the_papers():
     assert list(PAPER_INFO)[-1] == "beyond" and PAPER_INFO["beyond"][0] == TITLE
     found = load_pipelines(("beyond",))
     assert found.errors == ()
-    assert [s.key for s in found.stages] == ["beyond_passive", "beyond_closed_loop", "beyond_stability"]
+    assert [s.key for s in found.stages] == ["beyond_passive", "beyond_closed_loop", "beyond_stability", "beyond_feet"]
     assert {s.paper for s in found.stages} == {"beyond"}
 
 
@@ -136,3 +136,16 @@ def test_margin_text_states_the_computed_margins_and_every_zero():
     assert beyond._margin_rows(m) == [["50 m/min", 0.9375, 6.5625, 5.625, 2.8125, 4.0, 0.0, 11.25, 0.0]]
     m["50 m/min"].update(step_up=0.001, mass_lighter=0.02)
     assert "smallest probe" not in beyond._margin_text(m)
+
+
+def test_feet_answer_is_computed_and_an_end_of_grid_minimum_is_said():
+    from gaitforge.reproduce import feet
+    from gaitforge.walking.optimum_speed import LeastCostSpeed
+
+    seven = LeastCostSpeed(46.7, 0.52, 50.0, 574.4, True)
+    five = LeastCostSpeed(10.8, 0.11, 10.0, 505.1, True)
+    text = feet._text(seven, five, ((30.0, 40.0, 50.0, 60.0), (8.0, 10.0, 12.0)))
+    assert "moves up from the point-footed five-link's 10.8 m/min" in text and "to 46.7 m/min" in text
+    assert "4.3 times it" in text and "may lie beyond" not in text
+    edge = feet._text(LeastCostSpeed(60.0, 0.5, 60.0, 600.0, False), five, ((40.0, 60.0), (8.0, 10.0, 12.0)))
+    assert "the seven-link's cheapest point is the end of its grid (60 m/min)" in edge

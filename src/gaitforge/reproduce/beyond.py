@@ -16,7 +16,9 @@ where published numbers exist:
   speed and step length, tracking errors, closed-loop multipliers, the stride map after a push,
   an animation, and (full runs) the robustness margins: pushes, ground steps, mass errors;
 * ``beyond_stability``: the open-loop Floquet multipliers of the 12 m/min optimum (replayed
-  torques, :mod:`gaitforge.hybrid.replay`) beside the closed-loop ones.
+  torques, :mod:`gaitforge.hybrid.replay`) beside the closed-loop ones;
+* ``beyond_feet`` (:mod:`.feet`): Hardt et al.'s open question, where the speed of least energy
+  per metre lies for a biped with feet (the seven-link with heel-toe feet against the five-link).
 
 ``ctx.quick`` solves the 12 m/min optimum only, walks it a few steps with a push, and skips the
 closed-loop multipliers and robustness margins.
@@ -568,6 +570,8 @@ def _run_stability(ctx: Context, shared: SharedOptima) -> StageOutput:
 
 def stages() -> list[Stage]:
     """The section's stages; the closed-loop and stability stages share one :class:`SharedOptima`."""
+    from .feet import stages as feet_stages
+
     shared = SharedOptima()
     return [
         Stage("beyond_passive", "Passive walking: the simplest walker and the compass gait", PAPER, _run_passive),
@@ -575,4 +579,5 @@ def stages() -> list[Stage]:
               _WithOptima(_run_closed_loop, shared)),
         Stage("beyond_stability", "Open-loop versus closed-loop stability of the 12 m/min optimum", PAPER,
               _WithOptima(_run_stability, shared)),
+        *feet_stages(),
     ]

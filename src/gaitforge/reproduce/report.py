@@ -43,7 +43,8 @@ PAPER_INFO = {
         "Passive dynamic walking (the simplest walker of Garcia et al. 1998, the compass gait of "
         "Goswami et al. 1998): limit cycles, Floquet multipliers, period doubling; and the "
         "five-link optima walked over many steps under feedback (virtual constraints, "
-        "Westervelt et al. 2007), with their open- and closed-loop stability.",
+        "Westervelt et al. 2007), with their open- and closed-loop stability and robustness margins; "
+        "and a biped with feet (seven links, heel-toe): where its speed of least energy per metre lies.",
     ),
 }
 
