@@ -119,12 +119,12 @@ def cmd_walk_general(args) -> int:
 
 def _solve_timed(problem, mesh_tol):
     """The general path's solve and the seconds it spent building transcriptions."""
-    from ..walking.general_gait import built_nlps, solve_general_gait
+    from ..memo import Memo
+    from ..walking.general_gait import MEMO_SIZE, build_seconds, solve_general_gait
 
-    before = built_nlps()
-    sol = solve_general_gait(problem, mesh_tol=mesh_tol)
-    built = [nlp.tr.build_time_s for key, nlp in built_nlps().items() if key not in before]
-    return sol, float(sum(built))
+    memo = Memo(MEMO_SIZE)
+    sol = solve_general_gait(problem, mesh_tol=mesh_tol, memo=memo)
+    return sol, build_seconds(memo)
 
 
 def _report_remembered(args, doc: dict) -> int:

@@ -31,7 +31,6 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from functools import lru_cache
 
 import casadi as ca
 import numpy as np
@@ -39,6 +38,7 @@ import numpy as np
 from .. import multibody as mb
 from ..contact_sequence import ContactSequence
 from ..errors import InputError
+from ..memo import Memo, built
 from ..multibody.model import Model
 from .biped import JointLimits, check_swap, require_walkable, swap_map
 from .collocate import Boundary, PhaseSpec
@@ -165,15 +165,29 @@ class GeneralProblem:
 
 
 # ---------------------------------------------------------------------------------- dynamics
+def _tilted(model, slope):
+    """The model with gravity ``g cos(a)`` along -y: the normal part of gravity on the slope."""
+    return dataclasses.replace(model, gravity=model.gravity * math.cos(slope))
+
+
+def _slope_force(model, q, slope):
+    """Generalised force of gravity's component along the slope, ``m g sin(a) d(com_x)/dq``."""
+    com_x = mb.centre_of_mass(model, q)[0]
+    return model.total_mass * model.gravity * math.sin(slope) * ca.jacobian(com_x, q).T
+
+
 def _slope_bias(model, q, v, slope):
     """Bias forces in the slope frame: gravity g cos(a) along -y plus m g sin(a) along -x."""
-    g = model.gravity
-    tilted = dataclasses.replace(model, gravity=g * math.cos(slope))
-    h = mb.bias_forces(tilted, q, v)
-    if slope:
-        com_x = mb.centre_of_mass(model, q)[0]
-        h = h + model.total_mass * g * math.sin(slope) * ca.jacobian(com_x, q).T
-    return h
+    h = mb.bias_forces(_tilted(model, slope), q, v)
+    return h + _slope_force(model, q, slope) if slope else h
+
+
+def _inverse_dynamics(model, q, v, qdd, slope):
+    """``M(q) qdd + h(q, v)`` in the slope frame by the recursive Newton-Euler algorithm
+    (Featherstone (2008), ch. 5): the same value as the mass matrix times ``qdd`` plus
+    :func:`_slope_bias`, with fewer operations and so smaller derivatives."""
+    tau = mb.rnea(_tilted(model, slope), q, v, qdd)
+    return tau + _slope_force(model, q, slope) if slope else tau
 
 
 def _generalised_torque(model, contacts, foot_torque, q, u):
@@ -184,29 +198,40 @@ def _generalised_torque(model, contacts, foot_torque, q, u):
     return tau
 
 
-@lru_cache(maxsize=64)
-def contact_residual(model, contacts: tuple[str, ...], foot_torque: bool, slope: float, alpha: float = BAUMGARTE):
-    """``casadi.Function (q, v, u, qdd, f, cref) -> r``: eq. (1) and the Baumgarte-stabilised
-    contact constraint as residuals (rows scaled by 1/100 and 1/10)."""
+def contact_residual(model, contacts: tuple[str, ...], foot_torque: bool, slope: float, alpha: float = BAUMGARTE,
+                     memo: Memo | None = None):
+    """``casadi.Function (q, v, u, qdd, f, cref) -> r``: eq. (1) of Hardt et al. and the
+    Baumgarte-stabilised contact constraint as residuals (rows scaled by 1/100 and 1/10).
+
+    ``M qdd + h`` is the recursive Newton-Euler algorithm's (:func:`_inverse_dynamics`), as in
+    the five-link formulation. Built once per ``memo`` (or afresh without one)."""
+    key = ("contact_residual", model, tuple(contacts), bool(foot_torque), float(slope), float(alpha))
+    return built(memo, key, lambda: _contact_residual(model, tuple(contacts), foot_torque, slope, alpha))
+
+
+def _contact_residual(model, contacts, foot_torque, slope, alpha):
     n = model.nq
     nu = model.nu + (len(contacts) if foot_torque else 0)
     rows = list(held_rows(model, contacts))
     q, v, u, qdd = ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("u", nu), ca.SX.sym("qdd", n)
     f, cref_all = ca.SX.sym("f", len(rows)), ca.SX.sym("cref", 2 * len(contacts))
-    M = mb.mass_matrix(model, q)
-    h = _slope_bias(model, q, v, slope)
     tau = _generalised_torque(model, contacts, foot_torque, q, u)
     J, Jdv, c = _held_terms(model, contacts, rows, q, v)
     cref = cref_all[rows]
-    r1 = (ca.mtimes(M, qdd) + h - tau - ca.mtimes(J.T, f)) / 100.0
+    r1 = (_inverse_dynamics(model, q, v, qdd, slope) - tau - ca.mtimes(J.T, f)) / 100.0
     r2 = (ca.mtimes(J, qdd) + Jdv + 2 * alpha * ca.mtimes(J, v) + alpha**2 * (c - cref)) / 10.0
     return ca.Function("contact_residual", [q, v, u, qdd, f, cref_all], [ca.vertcat(r1, r2)])
 
 
-@lru_cache(maxsize=64)
-def contact_dynamics(model, contacts: tuple[str, ...], foot_torque: bool, slope: float, alpha: float = BAUMGARTE):
-    """``casadi.Function (q, v, u, cref) -> (qdd, f)``: the residual solved explicitly (for
-    guesses and re-simulation)."""
+def contact_dynamics(model, contacts: tuple[str, ...], foot_torque: bool, slope: float, alpha: float = BAUMGARTE,
+                     memo: Memo | None = None):
+    """``casadi.Function (q, v, u, cref) -> (qdd, f)``: the residual of :func:`contact_residual`
+    solved explicitly (for guesses and re-simulation). Built once per ``memo``."""
+    key = ("contact_dynamics", model, tuple(contacts), bool(foot_torque), float(slope), float(alpha))
+    return built(memo, key, lambda: _contact_dynamics(model, tuple(contacts), foot_torque, slope, alpha))
+
+
+def _contact_dynamics(model, contacts, foot_torque, slope, alpha):
     n = model.nq
     nu = model.nu + (len(contacts) if foot_torque else 0)
     rows = list(held_rows(model, contacts))
@@ -310,8 +335,9 @@ class GeneralFormulation:
 
     name = "general"
 
-    def __init__(self, problem: GeneralProblem):
+    def __init__(self, problem: GeneralProblem, memo: Memo | None = None):
         self.problem = problem
+        self.memo = memo
         self.model = m = problem.model
         self.seq = problem.sequence
         self.layout = ParameterLayout.of(self.seq)
@@ -429,7 +455,7 @@ class GeneralFormulation:
         specs = []
         for i, ph in enumerate(self.seq.phases):
             contacts = tuple(ph.contacts)
-            R = contact_residual(self.model, contacts, pr.foot_torque, pr.slope)
+            R = contact_residual(self.model, contacts, pr.foot_torque, pr.slope, memo=self.memo)
             nzc = len(held_rows(self.model, contacts))
             ul, uu = self._control_bounds(i)
             path, plo, phi = self._path(i)

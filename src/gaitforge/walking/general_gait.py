@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -21,6 +20,7 @@ import numpy as np
 
 from .. import multibody as mb
 from ..errors import SolverError
+from ..memo import Memo, built
 from .collocate import Transcription
 from .formulation_general import (
     GeneralFormulation,
@@ -135,13 +135,32 @@ class GeneralGait:
 
 
 class GeneralNLP:
-    """The transcription of one structure of :class:`GeneralProblem` (re-usable per speed)."""
+    """The transcription of one structure of :class:`GeneralProblem` (re-usable per speed).
 
-    def __init__(self, problem: GeneralProblem, nodes=None, options=None):
+    Parameters
+    ----------
+    problem : GeneralProblem
+    nodes : tuple of int, optional
+        Intervals per phase (default the problem's).
+    options : dict, optional
+        IPOPT options merged over the transcription's.
+    memo : Memo, optional
+        Where the per-phase contact functions are built once (a search passes its own).
+    separated : bool
+        Hermite-Simpson in separated form (the midpoint states are variables, as on the
+        five-link path) or compressed (:class:`~.collocate.Transcription`).
+    """
+
+    def __init__(self, problem: GeneralProblem, nodes=None, options=None, memo: Memo | None = None,
+                 separated: bool = True):
         problem = problem.with_(nodes=tuple(nodes)) if nodes else problem
         self.problem = problem
-        self.form = GeneralFormulation(problem)
+        self.form = GeneralFormulation(problem, memo)
         self.nodes = self.form.nodes
+        self.dynamics = tuple(
+            contact_dynamics(problem.model, tuple(ph.contacts), problem.foot_torque, problem.slope, memo=memo)
+            for ph in self.form.seq.phases
+        )
         lo, hi, sc = self.form.param_bounds()
         w2 = problem.impulse_weight if problem.objective == "energy" else 0.0
         weight = problem.model.total_mass * problem.model.gravity
@@ -173,9 +192,7 @@ class GeneralNLP:
             cost_transform=scale,
             objective_scale=lambda p, s: s[1],
             options=options,
-            # the separated form reaches a dearer local optimum from the inverse-kinematics
-            # guess on some of these problems (docs/walking.md, "Performance"): kept compressed
-            separated=False,
+            separated=separated,
         )
         self._report = _report_functions(self.form)
 
@@ -214,15 +231,26 @@ class GeneralNLP:
         return self._finish(problem, res, s)
 
     def guess(self, problem: GeneralProblem, step_length: float, clearance=None, impulse=0.0) -> np.ndarray:
-        p, xs, us = ik_guess(self.form, step_length, clearance)
+        """The scaled inverse-kinematics guess (:func:`.guess_ik.ik_guess`) at the problem's speed."""
+        p, xs, us = ik_guess(self.form, step_length, clearance, speed_si=problem.speed_si)
         p[1] = impulse if impulse_free(problem) else 0.0
-        zs = _algebraic_guess(self.form, p, xs, us)
-        return self.tr.pack(p, xs, us, zs)
+        return self._packed(p, xs, us, problem.speed_si)
 
     def remesh(self, sol: GeneralGait) -> np.ndarray:
         """A guess on this mesh from a solution on another (knots resampled per phase)."""
         p = sol.w[: self.tr.n_params] * self.tr.p_scale
         return self._resampled([(ph.t, ph.q, ph.v, ph.u) for ph in sol.phases], p)
+
+    def _packed(self, p, xs, us, speed_si: float) -> np.ndarray:
+        """Scaled ``w`` from physical knots: forces and accelerations from the explicit contact
+        dynamics at every knot and, in the separated form, the midpoint states of the cubics
+        through the knots with their own accelerations and forces (a guess that satisfies the
+        midpoint rows of the transcription, as the five-link path's)."""
+        zs = _algebraic_guess(self.form, self.dynamics, p, xs, us)
+        if not self.tr.separated:
+            return self.tr.pack(p, xs, us, zs)
+        xms, zms = _midpoint_guess(self.form, self.dynamics, p, xs, us, zs, speed_si)
+        return self.tr.pack(p, xs, us, zs, zms=zms, xms=xms)
 
     def from_knots(self, phases, step_length: float, impulse: float = 0.0) -> np.ndarray:
         """A guess on this mesh from any gait's knots ``[(t, q, v, u), ...]`` (one per phase of
@@ -249,8 +277,9 @@ class GeneralNLP:
             interp = lambda a: np.column_stack([np.interp(s_new, s_old, a[:, j]) for j in range(a.shape[1])])  # noqa: E731, B023
             xs.append(interp(np.hstack([q, v])))
             us.append(interp(u))
-        zs = _algebraic_guess(self.form, p, xs, us)
-        return self.tr.pack(p, xs, us, zs)
+        # the speed of the knots' own timing: the step length over the step time
+        speed_si = p[0] / max(sum(float(t[-1] - t[0]) for t, *_ in phases), 1e-12)
+        return self._packed(p, xs, us, speed_si)
 
     def _finish(self, problem, res, s) -> GeneralGait:
         form = self.form
@@ -267,7 +296,8 @@ class GeneralNLP:
         status = _clear_status(res.status)
         u2, cot = self._report(res, p, s) if finite else (np.nan, np.nan)
         drift = contact_drift(form, phases, p) if finite else np.inf
-        resim = resimulate(numeric_rhs(form, p), res.times, res.x, res.u).max_error if res.success else np.inf
+        resim = (resimulate(numeric_rhs(form, p, self.dynamics), res.times, res.x, res.u).max_error
+                 if res.success else np.inf)
         return GeneralGait(
             problem,
             self.nodes,
@@ -329,24 +359,46 @@ def failed_gait(problem: GeneralProblem, nodes, status: str) -> GeneralGait:
                        math.inf, math.inf, math.inf, ())
 
 
-def _algebraic_guess(form, p, xs, us):
-    zs = []
-    for i, ph in enumerate(form.seq.phases):
-        F = contact_dynamics(form.model, tuple(ph.contacts), form.problem.foot_torque, form.problem.slope)
-        cref = np.asarray(ca.evalf(form.cref(i, ca.DM(p)))).ravel()
-        z = [
-            np.concatenate([np.asarray(a).ravel() for a in F(x[: form.nq], x[form.nq :], u, cref)])
-            for x, u in zip(xs[i], us[i])
-        ]
-        zs.append(np.clip(np.nan_to_num(np.array(z)), -40000, 40000))
-    return zs
+def _explicit_algebraic(form, F, i, p, x, u) -> np.ndarray:
+    """``(M, nq + forces)`` accelerations and forces of phase ``i`` at ``M`` states ``x`` and
+    controls ``u`` from its explicit contact dynamics ``F`` (clipped like the bounds)."""
+    cref = np.asarray(ca.evalf(form.cref(i, ca.DM(p)))).ravel()
+    if len(x) == 0:
+        return np.zeros((0, form.nq + F.size1_out(1)))
+    mapped = F.map(len(x))
+    qdd, f = mapped(x[:, : form.nq].T, x[:, form.nq :].T, np.asarray(u, float).T, np.tile(cref[:, None], len(x)))
+    z = np.vstack([np.asarray(qdd), np.asarray(f)]).T
+    return np.clip(np.nan_to_num(z), -40000, 40000)
 
 
-def numeric_rhs(form, p):
-    """Per phase ``f(x, u)`` of the explicit contact dynamics (for re-integration)."""
+def _algebraic_guess(form, dynamics, p, xs, us):
+    """Per phase ``(N + 1, nz)`` knot accelerations and forces of a guess."""
+    return [_explicit_algebraic(form, dynamics[i], i, p, np.asarray(xs[i]), us[i]) for i in range(len(dynamics))]
+
+
+def _midpoint_guess(form, dynamics, p, xs, us, zs, speed_si: float):
+    """Per phase the ``(N, nx)`` Hermite-Simpson midpoint states of the cubics through the knots
+    (``x_c = (x_k + x_k+1) / 2 + h (f_k - f_k+1) / 8``, ``f = (v, qdd)``, ``h`` the interval at
+    the average speed ``speed_si``; see :func:`.collocate.hermite_simpson_defect`) and the
+    ``(N, nz)`` accelerations and forces there."""
+    xms, zms = [], []
+    for i, (x, u, z) in enumerate(zip(xs, us, zs)):
+        x, u = np.asarray(x, float), np.asarray(u, float)
+        h = float(form.layout.share(i, p)) * p[0] / speed_si / (len(x) - 1)
+        f = np.hstack([x[:, form.nq :], z[:, : form.nq]])
+        xm = 0.5 * (x[:-1] + x[1:]) + h / 8.0 * (f[:-1] - f[1:])
+        xms.append(xm)
+        zms.append(_explicit_algebraic(form, dynamics[i], i, p, xm, 0.5 * (u[:-1] + u[1:])))
+    return xms, zms
+
+
+def numeric_rhs(form, p, dynamics=None):
+    """Per phase ``f(x, u)`` of the explicit contact dynamics (for re-integration); ``dynamics``
+    the phases' :func:`.formulation_general.contact_dynamics` (built here when not given)."""
     out = []
     for i, ph in enumerate(form.seq.phases):
-        F = contact_dynamics(form.model, tuple(ph.contacts), form.problem.foot_torque, form.problem.slope)
+        F = (dynamics[i] if dynamics is not None else
+             contact_dynamics(form.model, tuple(ph.contacts), form.problem.foot_torque, form.problem.slope))
         x, u = ca.SX.sym("x", 2 * form.nq), ca.SX.sym("u", form.nu[i])
         cref = ca.DM(np.asarray(ca.evalf(form.cref(i, ca.DM(p)))).ravel())
         G = ca.Function("f", [x, u], [ca.vertcat(x[form.nq :], F(x[: form.nq], x[form.nq :], u, cref)[0])])
@@ -407,30 +459,30 @@ def contact_drift(form, phases, p) -> float:
     return worst
 
 
-_NLP_CACHE: OrderedDict = OrderedDict()
-MAX_NLPS = 32
-"""Transcriptions the general path keeps per process (least recently used go first)."""
+MEMO_SIZE = 64
+"""Objects (transcriptions and their contact functions) a search's own :class:`~gaitforge.memo.Memo`
+keeps (least recently used go first)."""
 
 
-def nlp_for(problem: GeneralProblem, nodes=None) -> GeneralNLP:
-    """A cached :class:`GeneralNLP` for the problem's structure (speed and step are per solve)."""
+def search_memo(memo: Memo | None) -> Memo:
+    """``memo``, or a new one for a search that was given none (it builds each structure once)."""
+    return Memo(MEMO_SIZE) if memo is None else memo
+
+
+def nlp_for(problem: GeneralProblem, nodes=None, memo: Memo | None = None) -> GeneralNLP:
+    """The :class:`GeneralNLP` for the problem's structure (speed and step are per solve):
+    built once per ``memo``, or afresh without one."""
     key = (
+        "general_nlp",
         problem.with_(speed=12.0 if problem.step_length is None else problem.speed, step_length=None, liftoff=True),
         tuple(nodes or problem.phase_nodes),
     )
-    if key in _NLP_CACHE:
-        _NLP_CACHE.move_to_end(key)
-    else:
-        _NLP_CACHE[key] = GeneralNLP(problem, nodes)
-        while len(_NLP_CACHE) > MAX_NLPS:
-            _NLP_CACHE.popitem(last=False)
-    return _NLP_CACHE[key]
+    return built(memo, key, lambda: GeneralNLP(problem, nodes, memo=memo))
 
 
-def built_nlps() -> dict:
-    """A snapshot of the transcriptions built so far in this process (key -> :class:`GeneralNLP`):
-    a command compares two snapshots to report what its solve spent on building them."""
-    return dict(_NLP_CACHE)
+def build_seconds(memo: Memo) -> float:
+    """Seconds spent building the transcriptions ``memo`` holds (what a command reports)."""
+    return float(sum(v.tr.build_time_s for v in memo.values() if isinstance(v, GeneralNLP)))
 
 
 EASY_SPEED = 12.0
@@ -475,7 +527,8 @@ def starts_for(problem: GeneralProblem) -> list[tuple[float, float]]:
     return out
 
 
-def impulse_branch(problem: GeneralProblem, step_length: float, impulse: float) -> GeneralGait:
+def impulse_branch(problem: GeneralProblem, step_length: float, impulse: float,
+                   memo: Memo | None = None) -> GeneralGait:
     """The long-step, strong-impulse branch: a solve with the release impulse held at
     ``impulse`` (step length free), then the impulse freed from there.
 
@@ -485,7 +538,7 @@ def impulse_branch(problem: GeneralProblem, step_length: float, impulse: float) 
     at 50 m/min reaches there the optimum the five-link code finds by its overshoot
     continuation (``test_five_link_impulse_branch_at_50``).
     """
-    nlp = nlp_for(problem)
+    nlp = nlp_for(problem, memo=search_memo(memo))
     held = nlp.solve(problem, nlp.guess(problem, step_length, impulse=impulse), impulse=impulse)
     if not held.success:
         return held
@@ -504,9 +557,9 @@ def _better(a: GeneralGait | None, b: GeneralGait) -> GeneralGait:
     return a if a is not None else b
 
 
-def multistart_general(problem: GeneralProblem, nodes=None, starts=None) -> GeneralGait:
+def multistart_general(problem: GeneralProblem, nodes=None, starts=None, memo: Memo | None = None) -> GeneralGait:
     """Best gait over the IK guesses of :func:`starts_for` (or the given ``(p1, p2)`` list)."""
-    nlp = nlp_for(problem, nodes)
+    nlp = nlp_for(problem, nodes, search_memo(memo))
     best: GeneralGait | None = None
     for D, imp in starts or starts_for(problem):
         best = _better(best, nlp.solve(problem, nlp.guess(problem, D, impulse=imp)))
@@ -516,14 +569,16 @@ def multistart_general(problem: GeneralProblem, nodes=None, starts=None) -> Gene
 
 
 def speed_continuation(
-    problem: GeneralProblem, start: GeneralGait | None = None, step: float = 4.0, dual: bool = False
+    problem: GeneralProblem, start: GeneralGait | None = None, step: float = 4.0, dual: bool = False,
+    memo: Memo | None = None,
 ):
     """Follow the optimum in speed from :data:`EASY_SPEED` (or ``start``) to the problem's
     speed, each solve warm-started from the previous one on the same transcription (primal, or
     with ``dual`` primal-dual, which keeps to the branch)."""
-    nlp = nlp_for(problem)
+    memo = search_memo(memo)
+    nlp = nlp_for(problem, memo=memo)
     sol = start or multistart_general(
-        problem.with_(speed=EASY_SPEED), starts=starts_for(problem.with_(speed=EASY_SPEED))[:2]
+        problem.with_(speed=EASY_SPEED), starts=starts_for(problem.with_(speed=EASY_SPEED))[:2], memo=memo
     )
     if not sol.success:
         return sol
@@ -536,23 +591,25 @@ def speed_continuation(
     return sol
 
 
-def overshoot_continuation(problem: GeneralProblem, overshoot: float = 0.2, step: float = 4.0):
+def overshoot_continuation(problem: GeneralProblem, overshoot: float = 0.2, step: float = 4.0,
+                           memo: Memo | None = None):
     """Continue past the speed to ``(1 + overshoot)`` times it, then back on that branch
     (primal-dual): the five-link's impulse branch at high speed is reached only from above."""
-    up = speed_continuation(problem.with_(speed=problem.speed * (1 + overshoot)), step=step)
+    memo = search_memo(memo)
+    up = speed_continuation(problem.with_(speed=problem.speed * (1 + overshoot)), step=step, memo=memo)
     if not up.success:
         return up
-    return speed_continuation(problem, start=up, step=step, dual=True)
+    return speed_continuation(problem, start=up, step=step, dual=True, memo=memo)
 
 
 COT_START_EPSILON = 0.1
 """W: the smoothing of max(0, x) that a cost-of-transport solve starts from."""
 
 
-def _solve_on(problem, w0, restarts: int = 2):
+def _solve_on(problem, w0, restarts: int = 2, memo: Memo | None = None):
     """Solve from ``w0``; an iteration-limited solve continues from where it stopped (the
     positive-power objective is slow near zero power, not wrong)."""
-    nlp = nlp_for(problem)
+    nlp = nlp_for(problem, memo=memo)
     sol = nlp.solve(problem, w0)
     for _ in range(restarts):
         if sol.success or "Maximum_Iterations" not in sol.status or not np.all(np.isfinite(sol.w)):
@@ -561,22 +618,24 @@ def _solve_on(problem, w0, restarts: int = 2):
     return sol
 
 
-def cot_from_energy(problem: GeneralProblem, energy: GeneralGait, max_solves: int = 8) -> GeneralGait:
+def cot_from_energy(problem: GeneralProblem, energy: GeneralGait, max_solves: int = 8,
+                    memo: Memo | None = None) -> GeneralGait:
     """The cost-of-transport optimum from the energy optimum: first at the smoothing
     :data:`COT_START_EPSILON`, then straight to ``problem.cot_epsilon``, halving the step in
     ``log eps`` after a failure (a cold start at small ``eps`` fails: the objective's
     curvature at zero power grows like 1/eps)."""
     if not energy.success:
         return energy
+    memo = search_memo(memo)
     pr = problem.with_(cot_epsilon=max(COT_START_EPSILON, problem.cot_epsilon))
-    sol = _solve_on(pr, energy.w)
+    sol = _solve_on(pr, energy.w, memo=memo)
     eps, target = pr.cot_epsilon, problem.cot_epsilon
     for _ in range(max_solves):
         if not sol.success or eps <= target * 1.0001:
             break
         trial = target
         while True:
-            nxt = _solve_on(problem.with_(cot_epsilon=trial), sol.w)
+            nxt = _solve_on(problem.with_(cot_epsilon=trial), sol.w, memo=memo)
             if nxt.success or trial / eps > 0.9:
                 break
             trial = math.sqrt(trial * eps)
@@ -587,43 +646,47 @@ def cot_from_energy(problem: GeneralProblem, energy: GeneralGait, max_solves: in
 
 
 def solve_general_gait(
-    problem: GeneralProblem, mesh_tol: float | None = 0.01, max_levels: int = 3, starts=None
+    problem: GeneralProblem, mesh_tol: float | None = 0.01, max_levels: int = 3, starts=None,
+    memo: Memo | None = None,
 ) -> GeneralGait:
     """A verified gait: multistart on the problem's mesh, then x1.5 refinement until the
     objective changes by less than ``mesh_tol`` (relative). Step bounds that no step length
-    meets at the speed give a failed gait at once, its status saying which bounds."""
+    meets at the speed give a failed gait at once, its status saying which bounds. ``memo``
+    holds the transcriptions the search builds (a new one when not given)."""
+    memo = search_memo(memo)
     empty = empty_step_bounds(problem)
     if empty:
         return failed_gait(problem, problem.phase_nodes, f"infeasible step bounds (no solve): {empty}")
     if problem.objective == "cot":
-        sol = cot_from_energy(problem, solve_general_gait(problem.with_(objective="energy"), None, starts=starts))
+        energy = solve_general_gait(problem.with_(objective="energy"), None, starts=starts, memo=memo)
+        sol = cot_from_energy(problem, energy, memo=memo)
     elif problem.objective == "torque-rate":
-        energy = solve_general_gait(problem.with_(objective="energy"), None, starts=starts)
-        sol = _solve_on(problem, energy.w) if energy.success else energy
+        energy = solve_general_gait(problem.with_(objective="energy"), None, starts=starts, memo=memo)
+        sol = _solve_on(problem, energy.w, memo=memo) if energy.success else energy
     else:
         if starts is None:
             # as the five-link's solve_gait: two default starts and the impulse branch's (the
             # other starts of starts_for serve the sweep's fallbacks)
             all_starts = starts_for(problem)
             starts = all_starts[:2] + (all_starts[-1:] if len(all_starts) > 2 else [])
-        sol = multistart_general(problem, None, starts)
+        sol = multistart_general(problem, None, starts, memo=memo)
         if impulse_free(problem) and problem.step_length is None:
-            sol = _better(sol, impulse_branch(problem, *impulse_start(problem)))
+            sol = _better(sol, impulse_branch(problem, *impulse_start(problem), memo=memo))
     if problem.objective == "energy" and problem.step_length is None and abs(problem.speed - EASY_SPEED) > 5.0:
-        sol = _better(sol, speed_continuation(problem))
+        sol = _better(sol, speed_continuation(problem, memo=memo))
         if impulse_free(problem) and problem.speed > EASY_SPEED:
-            sol = _better(sol, overshoot_continuation(problem))
+            sol = _better(sol, overshoot_continuation(problem, memo=memo))
     if not sol.success or mesh_tol is None:
         return sol
-    return _refine(problem, sol, mesh_tol, max_levels)
+    return _refine(problem, sol, mesh_tol, max_levels, memo)
 
 
-def _refine(problem, sol, mesh_tol, max_levels):
+def _refine(problem, sol, mesh_tol, max_levels, memo: Memo | None = None):
     """x1.5 mesh refinement until the objective changes by less than ``mesh_tol``."""
     history = [(*sol.nodes, sol.objective)]
     converged = False
     for _ in range(max_levels - 1):
-        nlp = nlp_for(problem, finer(sol.nodes, 1.5))
+        nlp = nlp_for(problem, finer(sol.nodes, 1.5), memo)
         nxt = nlp.solve(problem, nlp.remesh(sol))
         if not nxt.success:
             break
@@ -656,25 +719,90 @@ def sweep_starts(problem: GeneralProblem) -> list[tuple[float, float]]:
     return [s for s in starts[:4] if s[1] == 0.0] + [starts[1]]
 
 
-def speed_sweep(problem: GeneralProblem, speeds, mesh_tol: float | None = None, progress=None) -> list:
-    """Gaits at ``speeds`` (m/min, in order): each from the previous one (primal warm start on
-    the same transcription), from the first two multistart guesses and, with a free impulse,
-    from the impulse branch's start (:func:`impulse_branch`); the cheapest kept."""
-    out, prev = [], None
-    for k, sp in enumerate(speeds):
-        pr = problem.with_(speed=float(sp))
-        best = multistart_general(pr, starts=sweep_starts(pr))
-        if impulse_free(pr) and pr.step_length is None:
-            # the long-step, strong-impulse branch is a separate local optimum that neither the
-            # default starts nor the previous speed's gait reach (as in solve_general_gait)
-            best = _better(best, impulse_branch(pr, *impulse_start(pr)))
-        if prev is not None and prev.success:
-            nlp = nlp_for(pr)
-            best = _better(best, nlp.solve(pr, nlp.remesh(prev)))
-        if mesh_tol is not None and best.success:
-            best = _refine(pr, best, mesh_tol, 3)
-        out.append(best)
-        prev = best if best.success else prev
-        if progress is not None:
-            progress(k + 1, len(speeds), best)
+def speed_sweep(problem: GeneralProblem, speeds, mesh_tol: float | None = None, progress=None,
+                memo: Memo | None = None) -> list:
+    """Gaits at ``speeds`` (m/min), returned in the given order, by continuation in speed on
+    the base mesh (the search of the five-link path's sweep, :mod:`gaitforge.walking.sweep`):
+
+    1. *outward*: the speed nearest :data:`EASY_SPEED` from the fresh starts of
+       :func:`sweep_starts`; from there up, then down, each point primal-dual from its
+       neighbour's gait (it follows the branch; a failed neighbour start falls back on the
+       fresh starts);
+    2. with a free impulse, the top speed also from the impulse branch's start
+       (:func:`impulse_branch`: the long-step, strong-push optimum that no neighbour start
+       reaches there);
+    3. *downward*: from the top, every point also from its upper neighbour's kept gait
+       (primal-dual), the cheaper gait kept;
+
+    then, with ``mesh_tol``, every point refined (x1.5) until its cost changes by less.
+    ``progress(k, n, gait)`` is told each point's outward gait as it is known (outward order).
+    """
+    memo = search_memo(memo)
+    order = sorted(range(len(speeds)), key=lambda k: float(speeds[k]))
+    prs = [problem.with_(speed=float(speeds[k])) for k in order]
+    best = _continued(prs, memo, progress)
+    if prs and impulse_free(prs[-1]) and prs[-1].step_length is None:
+        best[-1] = _better(best[-1], impulse_branch(prs[-1], *impulse_start(prs[-1]), memo=memo))
+    _downward(prs, best, memo)
+    if mesh_tol is not None:
+        best = [_refine(pr, g, mesh_tol, 3, memo) if g.success else g for pr, g in zip(prs, best)]
+    out: list = [None] * len(prs)
+    for k, g in zip(order, best):
+        out[k] = g
     return out
+
+
+def _continued(prs, memo: Memo, progress) -> list:
+    """The outward pass of :func:`speed_sweep` over speed-sorted problems ``prs``."""
+    n = len(prs)
+    if not n:
+        return []
+    a = min(range(n), key=lambda k: abs(prs[k].speed - EASY_SPEED))
+    best: list = [None] * n
+    chain = None
+    for done, k in enumerate(list(range(a, n)) + list(range(a - 1, -1, -1))):
+        if k == a - 1:
+            chain = None
+        nb = best[k - 1] if k > a else best[k + 1] if k < a else None
+        sol = _from_neighbour(prs[k], nb, memo) if nb is not None and nb.success else None
+        if sol is None or not sol.success:
+            sol = _better(sol, multistart_general(prs[k], starts=sweep_starts(prs[k]), memo=memo))
+        elif nb is not None and impulse_free(prs[k]) and prs[k].step_length is None:
+            kicked = _kick(prs[k], chain if chain is not None else nb, memo)
+            on_branch = kicked.success and kicked.impulse > IMPULSE_BRANCH * prs[k].model.total_mass / 42.0
+            chain = kicked if on_branch else None
+            sol = _better(sol, kicked)
+        best[k] = sol
+        if progress is not None:
+            progress(done + 1, n, sol)
+    return best
+
+
+KICK_IMPULSE = 3.0
+"""N s per 42 kg: a sweep point of a free-impulse problem is also started from its neighbour's
+gait with the release impulse raised to at least this (scaled by the model's mass), a primal
+start that can leave the neighbour's branch (the five-link path's sweep kicks by 3 N s)."""
+IMPULSE_BRANCH = 0.5
+"""N s per 42 kg: a gait with a larger release impulse is on the impulse branch, which the
+kicks of :func:`speed_sweep` follow from point to point."""
+
+
+def _kick(pr: GeneralProblem, src: GeneralGait, memo: Memo) -> GeneralGait:
+    """A primal solve at ``pr`` from ``src`` with its release impulse raised to :data:`KICK_IMPULSE`."""
+    nlp = nlp_for(pr, memo=memo)
+    w0 = np.array(src.w, float)
+    w0[1] = max(w0[1], KICK_IMPULSE * pr.model.total_mass / 42.0 / nlp.tr.p_scale[1])
+    return nlp.solve(pr, w0)
+
+
+def _from_neighbour(pr: GeneralProblem, nb: GeneralGait, memo: Memo) -> GeneralGait:
+    """A solve at ``pr`` primal-dual from the gait ``nb`` of the same transcription."""
+    return nlp_for(pr, memo=memo).solve(pr, nb.w, warm=nb)
+
+
+def _downward(prs, best: list, memo: Memo) -> None:
+    """The downward pass of :func:`speed_sweep`: each point from its upper neighbour's kept gait
+    (primal-dual), the cheaper kept."""
+    for k in range(len(prs) - 2, -1, -1):
+        if best[k + 1].success:
+            best[k] = _better(best[k], _from_neighbour(prs[k], best[k + 1], memo))

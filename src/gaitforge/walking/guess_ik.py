@@ -123,10 +123,11 @@ def solve_pose(model, P, Jf, targets, root, q_start, q_nom, lo, hi):
     return least_squares(res, x0, jac=jac, bounds=(lo, hi), xtol=1e-12, ftol=1e-12, gtol=1e-12).x
 
 
-def ik_guess(form, step_length: float, clearance: float | None = None):
-    """Knot guesses ``(p, xs, us)`` for :class:`~.formulation_general.GeneralFormulation`."""
+def ik_guess(form, step_length: float, clearance: float | None = None, speed_si: float | None = None):
+    """Knot guesses ``(p, xs, us)`` for :class:`~.formulation_general.GeneralFormulation`,
+    timed for the average speed ``speed_si`` (m/s; default the formulation's problem's)."""
     pr, model, seq = form.problem, form.model, form.seq
-    v = pr.speed_si
+    v = pr.speed_si if speed_si is None else float(speed_si)
     D = float(step_length)
     T = D / v
     shares = share_guesses(seq)
