@@ -152,14 +152,16 @@ def test_a_foot_that_cannot_reach_the_ground_is_refused():
 
 def test_five_link_ankle_case_matches_the_five_link_formulation():
     """The liftoff+ankle case at 20 m/min: point-foot moments on the held shanks (Hardt et al.,
-    section 3.1) give the hand-written formulation's optimum on the (10, 4) mesh."""
+    section 3.1) give the hand-written formulation's optimum on the (10, 4) mesh. Both
+    multistarts start with and without an impulse: the default step without one reaches, on
+    both paths, a second optimum 0.05 % dearer (507.77 against 507.51)."""
     from gaitforge.walking.continuation import multistart
+    from gaitforge.walking.general_gait import multistart_general, starts_for
     from gaitforge.walking.problem import GaitProblem
 
     ref = multistart(GaitProblem(speed=20.0, ankle=True), (10, 4))
     pr = five_link_problem(20.0, foot_torque=True, ankle_torque=100.0)
-    nlp = nlp_for(pr)
-    sol = nlp.solve(pr, nlp.guess(pr, 0.16))
+    sol = multistart_general(pr, starts=starts_for(pr)[:2])
     assert sol.success and ref.success
     assert sol.objective == pytest.approx(ref.cost_per_m, rel=1e-4)
 
@@ -168,8 +170,6 @@ def test_full_stride_gait_equals_two_symmetric_steps():
     """A full-stride sequence (four phases, no leg swap, closed on itself shifted by the stride)
     started from the symmetric optimum and its mirror image finds the same cost per metre: the
     swap-free closure and the swap closure describe the same periodic gait."""
-    from gaitforge.walking.general_gait import _algebraic_guess
-
     sym = five_link_problem()
     n1 = nlp_for(sym)
     s = n1.solve(sym, n1.guess(sym, 0.125))
@@ -193,7 +193,7 @@ def test_full_stride_gait_equals_two_symmetric_steps():
     for i in (1, 2, 3):
         p[L.anchors[i]["foot2"]] = D
     p[L.anchors[3]["foot1"]] = 2 * D
-    f = n2.solve(fp, n2.tr.pack(p, xs, us, _algebraic_guess(n2.form, p, xs, us)))
+    f = n2.solve(fp, n2.pack_knots(p, xs, us, fp.speed_si))
     assert f.success
     assert f.objective == pytest.approx(s.objective, rel=1e-6)
     assert f.step_length == pytest.approx(2 * s.step_length, rel=1e-5)

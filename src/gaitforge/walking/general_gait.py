@@ -234,18 +234,19 @@ class GeneralNLP:
         """The scaled inverse-kinematics guess (:func:`.guess_ik.ik_guess`) at the problem's speed."""
         p, xs, us = ik_guess(self.form, step_length, clearance, speed_si=problem.speed_si)
         p[1] = impulse if impulse_free(problem) else 0.0
-        return self._packed(p, xs, us, problem.speed_si)
+        return self.pack_knots(p, xs, us, problem.speed_si)
 
     def remesh(self, sol: GeneralGait) -> np.ndarray:
         """A guess on this mesh from a solution on another (knots resampled per phase)."""
         p = sol.w[: self.tr.n_params] * self.tr.p_scale
         return self._resampled([(ph.t, ph.q, ph.v, ph.u) for ph in sol.phases], p)
 
-    def _packed(self, p, xs, us, speed_si: float) -> np.ndarray:
-        """Scaled ``w`` from physical knots: forces and accelerations from the explicit contact
-        dynamics at every knot and, in the separated form, the midpoint states of the cubics
-        through the knots with their own accelerations and forces (a guess that satisfies the
-        midpoint rows of the transcription, as the five-link path's)."""
+    def pack_knots(self, p, xs, us, speed_si: float) -> np.ndarray:
+        """Scaled ``w`` from physical parameters ``p`` and per-phase knots ``xs[i] (N+1, nx)``,
+        ``us[i] (N+1, nu)`` timed for the average speed ``speed_si`` (m/s): accelerations and
+        forces from the explicit contact dynamics at every knot and, in the separated form, the
+        midpoint states of the cubics through the knots with their own accelerations and forces
+        (a guess that satisfies the midpoint rows of the transcription, as the five-link path's)."""
         zs = _algebraic_guess(self.form, self.dynamics, p, xs, us)
         if not self.tr.separated:
             return self.tr.pack(p, xs, us, zs)
@@ -279,7 +280,7 @@ class GeneralNLP:
             us.append(interp(u))
         # the speed of the knots' own timing: the step length over the step time
         speed_si = p[0] / max(sum(float(t[-1] - t[0]) for t, *_ in phases), 1e-12)
-        return self._packed(p, xs, us, speed_si)
+        return self.pack_knots(p, xs, us, speed_si)
 
     def _finish(self, problem, res, s) -> GeneralGait:
         form = self.form
