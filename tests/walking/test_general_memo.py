@@ -88,7 +88,7 @@ def test_guess_midpoints_are_the_cubic_midpoints():
     xms = nlp.tr.midpoint_states(w)
     nq = pr.model.nq
     f = lambda x, u, z: np.concatenate([x[nq:], z[:nq]])  # noqa: E731
-    for i, ph in enumerate(nlp.form.seq.phases):
+    for i in range(len(NODES)):
         h = nlp.form.layout.share(i, p) * p[0] / pr.speed_si / NODES[i]
         for k in range(NODES[i]):
             _, xc, _ = hermite_simpson_defect(f, xs[i][k], xs[i][k + 1], us[i][k], us[i][k + 1], h,

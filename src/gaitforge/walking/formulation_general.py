@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import InitVar, dataclass, field
 
 import casadi as ca
 import numpy as np
@@ -114,13 +114,17 @@ class GeneralProblem:
     mirror: tuple = ()
     """Declared leg-swap pairing ``((a, b), ...)`` of coordinates (:func:`.biped.declared_pairing`);
     empty: the swap inferred from body poses (:func:`.biped.swap_map`)."""
+    model_checked: InitVar[bool] = False
+    """The model, sequence, limits and mirror are those of a problem already checked (set by
+    :meth:`with_` when it changes none of them: a search derives many problems per speed)."""
 
-    def __post_init__(self):
-        require_walkable(self.model, self.limits)
-        for c in {c for ph in self.sequence.phases for c in ph.contacts}:
-            self.model.contact(c)
-        if self.sequence.symmetric:
-            check_swap(self.model, self.sequence, mirror=self.mirror)
+    def __post_init__(self, model_checked: bool = False):
+        if not model_checked:
+            require_walkable(self.model, self.limits)
+            for c in {c for ph in self.sequence.phases for c in ph.contacts}:
+                self.model.contact(c)
+            if self.sequence.symmetric:
+                check_swap(self.model, self.sequence, mirror=self.mirror)
         if not (math.isfinite(self.speed) and self.speed > 0):
             raise InputError(f"speed must be a positive number of m/min, got {self.speed}")
         if self.objective not in OBJECTIVES:
@@ -161,7 +165,10 @@ class GeneralProblem:
         )
 
     def with_(self, **changes) -> "GeneralProblem":
-        return dataclasses.replace(self, **changes)
+        """A copy with ``changes``, checked again (the model's checks only when it changes the
+        model, sequence, limits or mirror)."""
+        same_model = not {"model", "sequence", "limits", "mirror"} & set(changes)
+        return dataclasses.replace(self, model_checked=same_model, **changes)
 
 
 # ---------------------------------------------------------------------------------- dynamics
@@ -271,8 +278,15 @@ def _held_terms(model, contacts, rows, q, v):
 
 def held_impact(model, q, v, contacts):
     """Inelastic impact with the independent rows of ``contacts`` held (appendix 1, eq. 11 of
-    Hardt et al.): ``v+ = v - M^-1 J^T L``, ``L = (J M^-1 J^T)^-1 J v``; returns ``(v+, L)``."""
+    Hardt et al.): ``v+ = v + M^-1 J^T f``, ``f = -(J M^-1 J^T)^-1 J v``; returns ``(v+, f)``,
+    ``f`` the ground's impulses on :func:`held_rows`.
+
+    With every row held (point feet) this is :func:`gaitforge.multibody.impact_map`, whose
+    expression (and Hessian) is a third the size of the dense solve below; a flat foot, held
+    in fewer rows, takes the dense solve."""
     rows = list(held_rows(model, contacts))
+    if len(rows) == 2 * len(contacts):
+        return mb.impact_map(model, q, v, list(contacts))
     J = mb.contact_jacobian(model, q, list(contacts))[rows, :]
     M = mb.mass_matrix(model, q)
     MiJt = ca.solve(M, J.T)

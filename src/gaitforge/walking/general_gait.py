@@ -208,11 +208,13 @@ class GeneralNLP:
         return lbw, ubw
 
     def solve(
-        self, problem: GeneralProblem, w0, warm: GeneralGait | None = None, impulse: float | None = None
+        self, problem: GeneralProblem, w0, warm: GeneralGait | None = None, impulse: float | None = None,
+        verify: bool = True,
     ) -> GeneralGait:
         """Solve from the scaled guess ``w0``; with ``warm`` (a solution of this transcription)
         primal-dual from its multipliers (to follow its branch); with ``impulse`` (N s) the
-        release impulse held at that value."""
+        release impulse held at that value. Without ``verify`` the re-simulation is left to
+        :meth:`verify` (its error NaN until then): a search verifies only the gaits it keeps."""
         v = problem.speed_si
         empty = empty_step_bounds(problem)
         if empty:
@@ -228,26 +230,46 @@ class GeneralNLP:
             lam = (warm.lam_g * warm.static[1] / s[1], warm.lam_x * warm.static[1] / s[1])
         # the bounds of this solve only: the shared transcription is never modified
         res = self.tr.solve(w0, s, *lam, lbw=lbw, ubw=ubw)
-        return self._finish(problem, res, s)
+        sol = self._finish(problem, res, s)
+        return self.verify(sol) if verify else sol
+
+    def verify(self, sol: GeneralGait) -> GeneralGait:
+        """``sol`` (a solution of this transcription) with its interval-by-interval
+        re-simulation error (:func:`gaitforge.walking.verify.resimulate`), if not yet known."""
+        if not sol.success or not math.isnan(sol.resim_error):
+            return sol
+        p = sol.w[: self.tr.n_params] * self.tr.p_scale
+        times = [ph.t - ph.t[0] for ph in sol.phases]
+        xs = [np.hstack([ph.q, ph.v]) for ph in sol.phases]
+        err = resimulate(numeric_rhs(self.form, p, self.dynamics), times, xs, [ph.u for ph in sol.phases]).max_error
+        return dataclasses.replace(sol, resim_error=err)
 
     def guess(self, problem: GeneralProblem, step_length: float, clearance=None, impulse=0.0) -> np.ndarray:
         """The scaled inverse-kinematics guess (:func:`.guess_ik.ik_guess`) at the problem's speed."""
         p, xs, us = ik_guess(self.form, step_length, clearance, speed_si=problem.speed_si)
         p[1] = impulse if impulse_free(problem) else 0.0
-        return self.pack_knots(p, xs, us, problem.speed_si)
+        # no torques yet: accelerations of the knots' own motion, not of the passive dynamics
+        return self.pack_knots(p, xs, us, problem.speed_si, kinematic=True)
 
     def remesh(self, sol: GeneralGait) -> np.ndarray:
         """A guess on this mesh from a solution on another (knots resampled per phase)."""
         p = sol.w[: self.tr.n_params] * self.tr.p_scale
         return self._resampled([(ph.t, ph.q, ph.v, ph.u) for ph in sol.phases], p)
 
-    def pack_knots(self, p, xs, us, speed_si: float) -> np.ndarray:
+    def pack_knots(self, p, xs, us, speed_si: float, kinematic: bool = False) -> np.ndarray:
         """Scaled ``w`` from physical parameters ``p`` and per-phase knots ``xs[i] (N+1, nx)``,
         ``us[i] (N+1, nu)`` timed for the average speed ``speed_si`` (m/s): accelerations and
         forces from the explicit contact dynamics at every knot and, in the separated form, the
         midpoint states of the cubics through the knots with their own accelerations and forces
-        (a guess that satisfies the midpoint rows of the transcription, as the five-link path's)."""
+        (a guess that satisfies the midpoint rows of the transcription, as the five-link path's).
+        With ``kinematic`` the knot accelerations are the finite differences of the knot
+        velocities instead (for a guess without torques, whose explicit accelerations would be
+        those of a falling robot: from the inverse-kinematics guess of the five-link at 12 m/min
+        on (15, 6) they lead to a local optimum 1.3 % dearer, in twice the iterations)."""
         zs = _algebraic_guess(self.form, self.dynamics, p, xs, us)
+        if kinematic:
+            zs = [np.hstack([_knot_rates(x[:, self.form.nq :], self._durations(p, speed_si)[i]), z[:, self.form.nq :]])
+                  for i, (x, z) in enumerate(zip(xs, zs))]
         if not self.tr.separated:
             return self.tr.pack(p, xs, us, zs)
         xms, zms = _midpoint_guess(self.form, self.dynamics, p, xs, us, zs, speed_si)
@@ -282,6 +304,10 @@ class GeneralNLP:
         speed_si = p[0] / max(sum(float(t[-1] - t[0]) for t, *_ in phases), 1e-12)
         return self.pack_knots(p, xs, us, speed_si)
 
+    def _durations(self, p, speed_si: float) -> list[float]:
+        """Phase durations (s) of parameters ``p`` at the average speed ``speed_si``."""
+        return [float(self.form.layout.share(i, p)) * p[0] / speed_si for i in range(len(self.nodes))]
+
     def _finish(self, problem, res, s) -> GeneralGait:
         form = self.form
         p = res.p
@@ -297,8 +323,7 @@ class GeneralNLP:
         status = _clear_status(res.status)
         u2, cot = self._report(res, p, s) if finite else (np.nan, np.nan)
         drift = contact_drift(form, phases, p) if finite else np.inf
-        resim = (resimulate(numeric_rhs(form, p, self.dynamics), res.times, res.x, res.u).max_error
-                 if res.success else np.inf)
+        resim = math.nan if res.success else math.inf  # known after verify()
         return GeneralGait(
             problem,
             self.nodes,
@@ -370,6 +395,11 @@ def _explicit_algebraic(form, F, i, p, x, u) -> np.ndarray:
     qdd, f = mapped(x[:, : form.nq].T, x[:, form.nq :].T, np.asarray(u, float).T, np.tile(cref[:, None], len(x)))
     z = np.vstack([np.asarray(qdd), np.asarray(f)]).T
     return np.clip(np.nan_to_num(z), -40000, 40000)
+
+
+def _knot_rates(a: np.ndarray, duration: float) -> np.ndarray:
+    """``(N+1, n)`` time derivatives of knot values ``a`` spread evenly over ``duration`` s."""
+    return np.gradient(a, np.linspace(0.0, duration, len(a)), axis=0)
 
 
 def _algebraic_guess(form, dynamics, p, xs, us):
@@ -540,10 +570,10 @@ def impulse_branch(problem: GeneralProblem, step_length: float, impulse: float,
     continuation (``test_five_link_impulse_branch_at_50``).
     """
     nlp = nlp_for(problem, memo=search_memo(memo))
-    held = nlp.solve(problem, nlp.guess(problem, step_length, impulse=impulse), impulse=impulse)
+    held = nlp.solve(problem, nlp.guess(problem, step_length, impulse=impulse), impulse=impulse, verify=False)
     if not held.success:
         return held
-    return nlp.solve(problem, held.w)
+    return nlp.verify(nlp.solve(problem, held.w, verify=False))
 
 
 def impulse_start(problem: GeneralProblem) -> tuple[float, float]:
@@ -563,10 +593,17 @@ def multistart_general(problem: GeneralProblem, nodes=None, starts=None, memo: M
     nlp = nlp_for(problem, nodes, search_memo(memo))
     best: GeneralGait | None = None
     for D, imp in starts or starts_for(problem):
-        best = _better(best, nlp.solve(problem, nlp.guess(problem, D, impulse=imp)))
+        best = _better(best, nlp.solve(problem, nlp.guess(problem, D, impulse=imp), verify=False))
     if best is None:
         raise ValueError("multistart_general needs at least one start")
-    return best
+    return nlp.verify(best)
+
+
+def easy_gait(problem: GeneralProblem, memo: Memo | None = None) -> GeneralGait:
+    """The gait at :data:`EASY_SPEED` from the first two starts of :func:`starts_for`: where the
+    continuations in speed start (one per search, shared by them)."""
+    easy = problem.with_(speed=EASY_SPEED)
+    return multistart_general(easy, starts=starts_for(easy)[:2], memo=memo)
 
 
 def speed_continuation(
@@ -578,26 +615,25 @@ def speed_continuation(
     with ``dual`` primal-dual, which keeps to the branch)."""
     memo = search_memo(memo)
     nlp = nlp_for(problem, memo=memo)
-    sol = start or multistart_general(
-        problem.with_(speed=EASY_SPEED), starts=starts_for(problem.with_(speed=EASY_SPEED))[:2], memo=memo
-    )
+    sol = start or easy_gait(problem, memo)
     if not sol.success:
         return sol
     n = max(1, int(np.ceil(abs(problem.speed - sol.problem.speed) / step)))
     for sp in np.linspace(sol.problem.speed, problem.speed, n + 1)[1:]:
-        nxt = nlp.solve(problem.with_(speed=float(sp)), sol.w, warm=sol if dual else None)
+        nxt = nlp.solve(problem.with_(speed=float(sp)), sol.w, warm=sol if dual else None, verify=False)
         if not nxt.success:
             return nxt
         sol = nxt
-    return sol
+    return nlp.verify(sol)
 
 
 def overshoot_continuation(problem: GeneralProblem, overshoot: float = 0.2, step: float = 4.0,
-                           memo: Memo | None = None):
-    """Continue past the speed to ``(1 + overshoot)`` times it, then back on that branch
-    (primal-dual): the five-link's impulse branch at high speed is reached only from above."""
+                           memo: Memo | None = None, start: GeneralGait | None = None):
+    """Continue past the speed to ``(1 + overshoot)`` times it (from ``start``, default
+    :func:`easy_gait`), then back on that branch (primal-dual): the five-link's impulse branch
+    at high speed is reached only from above."""
     memo = search_memo(memo)
-    up = speed_continuation(problem.with_(speed=problem.speed * (1 + overshoot)), step=step, memo=memo)
+    up = speed_continuation(problem.with_(speed=problem.speed * (1 + overshoot)), start=start, step=step, memo=memo)
     if not up.success:
         return up
     return speed_continuation(problem, start=up, step=step, dual=True, memo=memo)
@@ -611,12 +647,12 @@ def _solve_on(problem, w0, restarts: int = 2, memo: Memo | None = None):
     """Solve from ``w0``; an iteration-limited solve continues from where it stopped (the
     positive-power objective is slow near zero power, not wrong)."""
     nlp = nlp_for(problem, memo=memo)
-    sol = nlp.solve(problem, w0)
+    sol = nlp.solve(problem, w0, verify=False)
     for _ in range(restarts):
         if sol.success or "Maximum_Iterations" not in sol.status or not np.all(np.isfinite(sol.w)):
             break
-        sol = nlp.solve(problem, sol.w)
-    return sol
+        sol = nlp.solve(problem, sol.w, verify=False)
+    return nlp.verify(sol)
 
 
 def cot_from_energy(problem: GeneralProblem, energy: GeneralGait, max_solves: int = 8,
@@ -666,17 +702,20 @@ def solve_general_gait(
         sol = _solve_on(problem, energy.w, memo=memo) if energy.success else energy
     else:
         if starts is None:
-            # as the five-link's solve_gait: two default starts and the impulse branch's (the
-            # other starts of starts_for serve the sweep's fallbacks)
+            # as the five-link's solve_gait: two default starts, and the impulse branch's start
+            # (by impulse_branch below where the impulse is free: as a plain start its free
+            # impulse falls to zero, onto the branch the default starts reach)
             all_starts = starts_for(problem)
-            starts = all_starts[:2] + (all_starts[-1:] if len(all_starts) > 2 else [])
+            branch = impulse_free(problem) and problem.step_length is None
+            starts = all_starts[:2] + (all_starts[-1:] if len(all_starts) > 2 and not branch else [])
         sol = multistart_general(problem, None, starts, memo=memo)
         if impulse_free(problem) and problem.step_length is None:
             sol = _better(sol, impulse_branch(problem, *impulse_start(problem), memo=memo))
     if problem.objective == "energy" and problem.step_length is None and abs(problem.speed - EASY_SPEED) > 5.0:
-        sol = _better(sol, speed_continuation(problem, memo=memo))
+        easy = easy_gait(problem, memo)
+        sol = _better(sol, speed_continuation(problem, start=easy, memo=memo))
         if impulse_free(problem) and problem.speed > EASY_SPEED:
-            sol = _better(sol, overshoot_continuation(problem, memo=memo))
+            sol = _better(sol, overshoot_continuation(problem, memo=memo, start=easy))
     if not sol.success or mesh_tol is None:
         return sol
     return _refine(problem, sol, mesh_tol, max_levels, memo)
@@ -688,7 +727,7 @@ def _refine(problem, sol, mesh_tol, max_levels, memo: Memo | None = None):
     converged = False
     for _ in range(max_levels - 1):
         nlp = nlp_for(problem, finer(sol.nodes, 1.5), memo)
-        nxt = nlp.solve(problem, nlp.remesh(sol))
+        nxt = nlp.solve(problem, nlp.remesh(sol), verify=False)
         if not nxt.success:
             break
         history.append((*nxt.nodes, nxt.objective))
@@ -697,6 +736,7 @@ def _refine(problem, sol, mesh_tol, max_levels, memo: Memo | None = None):
         if change < mesh_tol:
             converged = True
             break
+    sol = nlp_for(problem, sol.nodes, memo).verify(sol)
     return dataclasses.replace(sol, mesh_converged=converged, mesh_history=tuple(history))
 
 
@@ -748,8 +788,8 @@ def speed_sweep(problem: GeneralProblem, speeds, mesh_tol: float | None = None, 
     if mesh_tol is not None:
         best = [_refine(pr, g, mesh_tol, 3, memo) if g.success else g for pr, g in zip(prs, best)]
     out: list = [None] * len(prs)
-    for k, g in zip(order, best):
-        out[k] = g
+    for k, pr, g in zip(order, prs, best):
+        out[k] = nlp_for(pr, g.nodes, memo).verify(g) if g.success else g
     return out
 
 
@@ -793,12 +833,12 @@ def _kick(pr: GeneralProblem, src: GeneralGait, memo: Memo) -> GeneralGait:
     nlp = nlp_for(pr, memo=memo)
     w0 = np.array(src.w, float)
     w0[1] = max(w0[1], KICK_IMPULSE * pr.model.total_mass / 42.0 / nlp.tr.p_scale[1])
-    return nlp.solve(pr, w0)
+    return nlp.solve(pr, w0, verify=False)
 
 
 def _from_neighbour(pr: GeneralProblem, nb: GeneralGait, memo: Memo) -> GeneralGait:
     """A solve at ``pr`` primal-dual from the gait ``nb`` of the same transcription."""
-    return nlp_for(pr, memo=memo).solve(pr, nb.w, warm=nb)
+    return nlp_for(pr, memo=memo).solve(pr, nb.w, warm=nb, verify=False)
 
 
 def _downward(prs, best: list, memo: Memo) -> None:
