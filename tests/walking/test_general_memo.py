@@ -96,13 +96,15 @@ def test_guess_midpoints_are_the_cubic_midpoints():
             assert np.allclose(xms[i][k], xc, atol=1e-9)
 
 
-def test_separated_and_compressed_forms_reach_the_same_optimum():
-    """Both forms of Hermite-Simpson collocation have the same solutions: from the separated
-    optimum, the compressed transcription stays there (12 m/min, no liftoff)."""
+def test_the_separated_optimum_is_a_solution_of_the_compressed_form():
+    """Both forms of Hermite-Simpson collocation have the same solutions: the separated form's
+    optimum (12 m/min, no liftoff), its midpoints eliminated, satisfies every constraint of
+    the compressed transcription and has the same cost there."""
     pr = five_link(nodes=NODES, liftoff=False)
     sep = gg.GeneralNLP(pr, separated=True)
     a = sep.solve(pr, sep.guess(pr, 0.12))
     comp = gg.GeneralNLP(pr, separated=False)
-    b = comp.solve(pr, comp.remesh(a))
-    assert a.success and b.success
-    assert b.cost_per_m == pytest.approx(a.cost_per_m, rel=1e-6)
+    w = comp.remesh(a)
+    assert a.success
+    assert comp.tr.violation(w, a.static) < 1e-6
+    assert comp.tr.cost(w, a.static) == pytest.approx(a.objective, rel=1e-7)

@@ -259,21 +259,19 @@ class GeneralNLP:
     def pack_knots(self, p, xs, us, speed_si: float, kinematic: bool = False) -> np.ndarray:
         """Scaled ``w`` from physical parameters ``p`` and per-phase knots ``xs[i] (N+1, nx)``,
         ``us[i] (N+1, nu)`` timed for the average speed ``speed_si`` (m/s): accelerations and
-        forces from the explicit contact dynamics at every knot and, in the separated form, the
-        midpoint states of the cubics through the knots with their own accelerations and forces
-        (a guess that satisfies the midpoint rows of the transcription, as the five-link path's).
+        forces from the explicit contact dynamics at every knot and at the midpoint states of
+        the cubics through the knots (those states are variables in the separated form): a
+        guess that satisfies the midpoint rows of the transcription, as the five-link path's.
         With ``kinematic`` the knot accelerations are the finite differences of the knot
         velocities instead (for a guess without torques, whose explicit accelerations would be
         those of a falling robot: from the inverse-kinematics guess of the five-link at 12 m/min
-        on (15, 6) they lead to a local optimum 1.3 % dearer, in twice the iterations)."""
+        on (15, 6) they lead to a dearer local optimum, docs/own_biped.md)."""
         zs = _algebraic_guess(self.form, self.dynamics, p, xs, us)
         if kinematic:
             zs = [np.hstack([_knot_rates(x[:, self.form.nq :], self._durations(p, speed_si)[i]), z[:, self.form.nq :]])
                   for i, (x, z) in enumerate(zip(xs, zs))]
-        if not self.tr.separated:
-            return self.tr.pack(p, xs, us, zs)
         xms, zms = _midpoint_guess(self.form, self.dynamics, p, xs, us, zs, speed_si)
-        return self.tr.pack(p, xs, us, zs, zms=zms, xms=xms)
+        return self.tr.pack(p, xs, us, zs, zms=zms, xms=xms if self.tr.separated else None)
 
     def from_knots(self, phases, step_length: float, impulse: float = 0.0) -> np.ndarray:
         """A guess on this mesh from any gait's knots ``[(t, q, v, u), ...]`` (one per phase of
