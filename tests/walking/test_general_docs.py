@@ -52,9 +52,9 @@ def test_seven_link_resim_table_is_the_study():
 def test_five_link_paths_table_is_the_comparison():
     """The generated five-link comparison in docs/own_biped.md is the script's, and the claims
     of its prose hold on the stored numbers: 12 and 50 m/min within 0.2 % (the issue's bound;
-    507.9 at 12), 59 of 60 sweep points within 0.01 %, the other cheaper on the general path
-    and reached by both transcriptions from either gait; from (10, 4) on the meshes agree to
-    1e-5; on (6, 2) both reach the five-link path's optimum from the other's."""
+    507.9 at 12), all 60 sweep points within 0.01 % (the issue asks 0.5 %), so no cross-start;
+    from (10, 4) on the meshes agree to 1e-5; on (6, 2) both reach the five-link path's
+    optimum from the other's, the general path's default start a dearer one."""
     mod = _script("five_link_paths")
     out = json.loads((ROOT / "docs" / "five_link_paths.json").read_text())
     assert mod.tables(out) in (ROOT / "docs" / "own_biped.md").read_text()
@@ -62,16 +62,11 @@ def test_five_link_paths_table_is_the_comparison():
     for r in out["refined"]:
         assert abs(rel(r["five_link"]["cost_per_m"], r["general"]["cost_per_m"])) < 2e-3
     assert round(out["refined"][0]["five_link"]["cost_per_m"], 1) == 507.9
-    assert mod.agreeing(out["sweep"]) == (60, 59)
-    for c in out["sweep"]["cross"]:
-        a, b = c["five_link"]["cost_per_m"], c["general"]["cost_per_m"]
-        low = min(a, b)
-        assert b < a and c["case"] == "no-liftoff+ankle" and c["speed"] == 60.0
-        for k in ("five_link_from_general", "general_from_five_link"):
-            assert abs(rel(low, c[k]["cost_per_m"])) < 1e-4
+    assert mod.agreeing(out["sweep"]) == (60, 60) and out["sweep"]["cross"] == []
     coarse = out["coarse"]
     for r in coarse["meshes"][1:]:
         assert abs(rel(r["five_link"]["cost_per_m"], r["general"]["cost_per_m"])) < 1e-5
-    first = coarse["meshes"][0]["five_link"]["cost_per_m"]
+    first = coarse["meshes"][0]
+    assert first["general"]["cost_per_m"] > first["five_link"]["cost_per_m"]
     for k in ("five_link_from_general", "general_from_five_link"):
-        assert abs(rel(first, coarse["cross"][k]["cost_per_m"])) < 1e-5
+        assert abs(rel(first["five_link"]["cost_per_m"], coarse["cross"][k]["cost_per_m"])) < 1e-5
