@@ -17,6 +17,8 @@ def test_own_biped_table_is_the_sweeps():
     assert mod.answer(out) in " ".join(doc.split())  # the paragraph, as wrapped in the page
     for d in out.values():
         assert all(r["success"] for r in d["rows"])
+    # the caveat's claim: the seven-link's speed of least cost per metre lies between 40 and 60 m/min
+    assert 40.0 < out["seven-link (feet, heel-toe)"]["minimum"]["speed_m_per_min"] < 60.0
 
 
 def _script(name):
@@ -70,3 +72,21 @@ def test_five_link_paths_table_is_the_comparison():
     assert first["general"]["cost_per_m"] > first["five_link"]["cost_per_m"]
     for k in ("five_link_from_general", "general_from_five_link"):
         assert abs(rel(first["five_link"]["cost_per_m"], coarse["cross"][k]["cost_per_m"])) < 1e-5
+
+def test_five_link_bench_table_is_the_measurement():
+    """The side-by-side table of docs/own_biped.md is benchmarks/bench_general.py's rendering of
+    docs/five_link_bench.json, and the optima it compares agree: the four-case sweep point by
+    point within 0.5 % and the whole solves at 12 and 50 m/min within 0.2 % (the bounds the
+    comparison asks); every pair was run more than once."""
+    spec = importlib.util.spec_from_file_location("bench_general", ROOT / "benchmarks" / "bench_general.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    out = json.loads((ROOT / "docs" / "five_link_bench.json").read_text())
+    assert mod.doc_table(out) in (ROOT / "docs" / "own_biped.md").read_text()
+    rows = {r["pair"]: r for r in out["rows"]}
+    assert set(rows) == {label for label, _ in mod.PAIRS} and out["repeat"] >= 2
+    assert len(rows["sweep"]["builtin_costs"]) == 60 and rows["sweep"]["largest_cost_difference"] < 5e-3
+    for pair in ("walk 12", "walk 50", "cli walk 12"):
+        assert rows[pair]["largest_cost_difference"] < 2e-3
+    for r in rows.values():
+        assert r["ratio"] == r["general_s"] / r["builtin_s"]

@@ -124,3 +124,12 @@ def test_general_nlp_has_the_five_link_size():
     hg, hr = (t.solver.get_function("nlp_hess_l") for t in (gen, ref))
     assert hg.sparsity_out(0).nnz() == pytest.approx(hr.sparsity_out(0).nnz(), rel=0.05)
     assert hg.n_instructions() == pytest.approx(hr.n_instructions(), rel=0.01)
+
+
+def test_walk_command_reports_what_its_memo_built():
+    """`gaitforge walk --general` reports the build time of the transcriptions its own memo
+    built (positive: the search built one transcription)."""
+    from gaitforge.cli.walking_general import _solve_timed
+
+    sol, build_s = _solve_timed(five_link(nodes=NODES, liftoff=False, speed=12.0), None)
+    assert sol.success and build_s > 0
