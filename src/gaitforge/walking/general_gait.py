@@ -712,7 +712,9 @@ def solve_general_gait(
     if problem.objective == "energy" and problem.step_length is None and abs(problem.speed - EASY_SPEED) > 5.0:
         easy = easy_gait(problem, memo)
         sol = _better(sol, speed_continuation(problem, start=easy, memo=memo))
-        if impulse_free(problem) and problem.speed > EASY_SPEED:
+        if impulse_free(problem) and problem.speed > EASY_SPEED and not on_impulse_branch(sol):
+            # the overshoot is the second route to the impulse branch: needed only where the
+            # impulse-branch start did not reach it
             sol = _better(sol, overshoot_continuation(problem, memo=memo, start=easy))
     if not sol.success or mesh_tol is None:
         return sol
@@ -808,8 +810,7 @@ def _continued(prs, memo: Memo, progress) -> list:
             sol = _better(sol, multistart_general(prs[k], starts=sweep_starts(prs[k]), memo=memo))
         elif nb is not None and impulse_free(prs[k]) and prs[k].step_length is None:
             kicked = _kick(prs[k], chain if chain is not None else nb, memo)
-            on_branch = kicked.success and kicked.impulse > IMPULSE_BRANCH * prs[k].model.total_mass / 42.0
-            chain = kicked if on_branch else None
+            chain = kicked if on_impulse_branch(kicked) else None
             sol = _better(sol, kicked)
         best[k] = sol
         if progress is not None:
@@ -824,6 +825,11 @@ start that can leave the neighbour's branch (the five-link path's sweep kicks by
 IMPULSE_BRANCH = 0.5
 """N s per 42 kg: a gait with a larger release impulse is on the impulse branch, which the
 kicks of :func:`speed_sweep` follow from point to point."""
+
+
+def on_impulse_branch(sol: GeneralGait) -> bool:
+    """Whether ``sol`` succeeded with a release impulse above :data:`IMPULSE_BRANCH` (per 42 kg)."""
+    return sol.success and sol.impulse > IMPULSE_BRANCH * sol.problem.model.total_mass / 42.0
 
 
 def _kick(pr: GeneralProblem, src: GeneralGait, memo: Memo) -> GeneralGait:
