@@ -90,3 +90,6 @@ def test_five_link_bench_table_is_the_measurement():
         assert rows[pair]["largest_cost_difference"] < 2e-3
     for r in rows.values():
         assert r["ratio"] == r["general_s"] / r["builtin_s"]
+    # the prose: the Python runs within 10 % or faster, the command with stored starts faster
+    assert all(rows[p]["ratio"] < 1.1 for p in ("walk 12", "walk 50", "sweep"))
+    assert rows["cli walk 12"]["ratio"] > 1.0
