@@ -345,7 +345,8 @@ class ParameterLayout:
 
 
 class GeneralFormulation:
-    """Phase specifications and junction constraints of :class:`GeneralProblem`."""
+    """Phase specifications and junction constraints of :class:`GeneralProblem`; its contact
+    residuals are built once per ``memo`` (:func:`contact_residual`), afresh without one."""
 
     name = "general"
 

@@ -1,12 +1,16 @@
 """Solve, verify and report a gait of :class:`~.formulation_general.GeneralProblem`.
 
-:class:`GeneralNLP` builds the transcription once per structure (model, sequence, mesh, bounds,
-objective) and solves it for any speed and step-length choice; :func:`solve_general_gait` runs a
-small multistart over step-length guesses, refines the mesh until the cost settles
-(:func:`gaitforge.walking.mesh.refine_until_converged`) and verifies the result: constraint
-violation, contact drift of the held points, and interval-by-interval re-integration of the
-explicit contact dynamics (:mod:`gaitforge.walking.verify`). Every gait reports the integral of
-``u^T u`` and the mechanical cost of transport whatever the objective.
+:class:`GeneralNLP` is the transcription of one structure (model, sequence, mesh, bounds,
+objective), solved for any speed and step-length choice; a search builds each structure once in
+the :class:`~gaitforge.memo.Memo` it creates and passes down (:func:`nlp_for`).
+:func:`solve_general_gait` runs a small multistart over step-length guesses and continuations in
+speed (the search of the five-link path of Hardt et al., "Obtaining Minimum Energy Biped Walking
+Gaits with Symbolic Models and Numerical Optimal Control", in :mod:`gaitforge.walking.continuation`),
+refines the mesh until the cost settles and verifies the kept gait: constraint violation, contact
+drift of the held points, and interval-by-interval re-integration of the explicit contact
+dynamics (:mod:`gaitforge.walking.verify`). :func:`speed_sweep` follows the optimum in speed as
+the five-link path's sweep does (:mod:`gaitforge.walking.sweep`). Every gait reports the integral
+of ``u^T u`` and the mechanical cost of transport whatever the objective.
 """
 
 from __future__ import annotations
