@@ -30,8 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field
-from functools import lru_cache
+from dataclasses import InitVar, dataclass, field
 
 import casadi as ca
 import numpy as np
@@ -39,6 +38,7 @@ import numpy as np
 from .. import multibody as mb
 from ..contact_sequence import ContactSequence
 from ..errors import InputError
+from ..memo import Memo, built
 from ..multibody.model import Model
 from .biped import JointLimits, check_swap, require_walkable, swap_map
 from .collocate import Boundary, PhaseSpec
@@ -114,13 +114,17 @@ class GeneralProblem:
     mirror: tuple = ()
     """Declared leg-swap pairing ``((a, b), ...)`` of coordinates (:func:`.biped.declared_pairing`);
     empty: the swap inferred from body poses (:func:`.biped.swap_map`)."""
+    model_checked: InitVar[bool] = False
+    """The model, sequence, limits and mirror are those of a problem already checked (set by
+    :meth:`with_` when it changes none of them: a search derives many problems per speed)."""
 
-    def __post_init__(self):
-        require_walkable(self.model, self.limits)
-        for c in {c for ph in self.sequence.phases for c in ph.contacts}:
-            self.model.contact(c)
-        if self.sequence.symmetric:
-            check_swap(self.model, self.sequence, mirror=self.mirror)
+    def __post_init__(self, model_checked: bool = False):
+        if not model_checked:
+            require_walkable(self.model, self.limits)
+            for c in {c for ph in self.sequence.phases for c in ph.contacts}:
+                self.model.contact(c)
+            if self.sequence.symmetric:
+                check_swap(self.model, self.sequence, mirror=self.mirror)
         if not (math.isfinite(self.speed) and self.speed > 0):
             raise InputError(f"speed must be a positive number of m/min, got {self.speed}")
         if self.objective not in OBJECTIVES:
@@ -161,19 +165,36 @@ class GeneralProblem:
         )
 
     def with_(self, **changes) -> "GeneralProblem":
-        return dataclasses.replace(self, **changes)
+        """A copy with ``changes``, checked again (the model's checks only when it changes the
+        model, sequence, limits or mirror)."""
+        same_model = not {"model", "sequence", "limits", "mirror"} & set(changes)
+        return dataclasses.replace(self, model_checked=same_model, **changes)
 
 
 # ---------------------------------------------------------------------------------- dynamics
+def _tilted(model, slope):
+    """The model with gravity ``g cos(a)`` along -y: the normal part of gravity on the slope."""
+    return dataclasses.replace(model, gravity=model.gravity * math.cos(slope))
+
+
+def _slope_force(model, q, slope):
+    """Generalised force of gravity's component along the slope, ``m g sin(a) d(com_x)/dq``."""
+    com_x = mb.centre_of_mass(model, q)[0]
+    return model.total_mass * model.gravity * math.sin(slope) * ca.jacobian(com_x, q).T
+
+
 def _slope_bias(model, q, v, slope):
     """Bias forces in the slope frame: gravity g cos(a) along -y plus m g sin(a) along -x."""
-    g = model.gravity
-    tilted = dataclasses.replace(model, gravity=g * math.cos(slope))
-    h = mb.bias_forces(tilted, q, v)
-    if slope:
-        com_x = mb.centre_of_mass(model, q)[0]
-        h = h + model.total_mass * g * math.sin(slope) * ca.jacobian(com_x, q).T
-    return h
+    h = mb.bias_forces(_tilted(model, slope), q, v)
+    return h + _slope_force(model, q, slope) if slope else h
+
+
+def _inverse_dynamics(model, q, v, qdd, slope):
+    """``M(q) qdd + h(q, v)`` in the slope frame by the recursive Newton-Euler algorithm
+    (Featherstone (2008), ch. 5): the same value as the mass matrix times ``qdd`` plus
+    :func:`_slope_bias`, with fewer operations and so smaller derivatives."""
+    tau = mb.rnea(_tilted(model, slope), q, v, qdd)
+    return tau + _slope_force(model, q, slope) if slope else tau
 
 
 def _generalised_torque(model, contacts, foot_torque, q, u):
@@ -184,29 +205,40 @@ def _generalised_torque(model, contacts, foot_torque, q, u):
     return tau
 
 
-@lru_cache(maxsize=64)
-def contact_residual(model, contacts: tuple[str, ...], foot_torque: bool, slope: float, alpha: float = BAUMGARTE):
-    """``casadi.Function (q, v, u, qdd, f, cref) -> r``: eq. (1) and the Baumgarte-stabilised
-    contact constraint as residuals (rows scaled by 1/100 and 1/10)."""
+def contact_residual(model, contacts: tuple[str, ...], foot_torque: bool, slope: float, alpha: float = BAUMGARTE,
+                     memo: Memo | None = None):
+    """``casadi.Function (q, v, u, qdd, f, cref) -> r``: eq. (1) of Hardt et al. and the
+    Baumgarte-stabilised contact constraint as residuals (rows scaled by 1/100 and 1/10).
+
+    ``M qdd + h`` is the recursive Newton-Euler algorithm's (:func:`_inverse_dynamics`), as in
+    the five-link formulation. Built once per ``memo`` (or afresh without one)."""
+    key = ("contact_residual", model, tuple(contacts), bool(foot_torque), float(slope), float(alpha))
+    return built(memo, key, lambda: _contact_residual(model, tuple(contacts), foot_torque, slope, alpha))
+
+
+def _contact_residual(model, contacts, foot_torque, slope, alpha):
     n = model.nq
     nu = model.nu + (len(contacts) if foot_torque else 0)
     rows = list(held_rows(model, contacts))
     q, v, u, qdd = ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("u", nu), ca.SX.sym("qdd", n)
     f, cref_all = ca.SX.sym("f", len(rows)), ca.SX.sym("cref", 2 * len(contacts))
-    M = mb.mass_matrix(model, q)
-    h = _slope_bias(model, q, v, slope)
     tau = _generalised_torque(model, contacts, foot_torque, q, u)
     J, Jdv, c = _held_terms(model, contacts, rows, q, v)
     cref = cref_all[rows]
-    r1 = (ca.mtimes(M, qdd) + h - tau - ca.mtimes(J.T, f)) / 100.0
+    r1 = (_inverse_dynamics(model, q, v, qdd, slope) - tau - ca.mtimes(J.T, f)) / 100.0
     r2 = (ca.mtimes(J, qdd) + Jdv + 2 * alpha * ca.mtimes(J, v) + alpha**2 * (c - cref)) / 10.0
     return ca.Function("contact_residual", [q, v, u, qdd, f, cref_all], [ca.vertcat(r1, r2)])
 
 
-@lru_cache(maxsize=64)
-def contact_dynamics(model, contacts: tuple[str, ...], foot_torque: bool, slope: float, alpha: float = BAUMGARTE):
-    """``casadi.Function (q, v, u, cref) -> (qdd, f)``: the residual solved explicitly (for
-    guesses and re-simulation)."""
+def contact_dynamics(model, contacts: tuple[str, ...], foot_torque: bool, slope: float, alpha: float = BAUMGARTE,
+                     memo: Memo | None = None):
+    """``casadi.Function (q, v, u, cref) -> (qdd, f)``: the residual of :func:`contact_residual`
+    solved explicitly (for guesses and re-simulation). Built once per ``memo``."""
+    key = ("contact_dynamics", model, tuple(contacts), bool(foot_torque), float(slope), float(alpha))
+    return built(memo, key, lambda: _contact_dynamics(model, tuple(contacts), foot_torque, slope, alpha))
+
+
+def _contact_dynamics(model, contacts, foot_torque, slope, alpha):
     n = model.nq
     nu = model.nu + (len(contacts) if foot_torque else 0)
     rows = list(held_rows(model, contacts))
@@ -246,8 +278,15 @@ def _held_terms(model, contacts, rows, q, v):
 
 def held_impact(model, q, v, contacts):
     """Inelastic impact with the independent rows of ``contacts`` held (appendix 1, eq. 11 of
-    Hardt et al.): ``v+ = v - M^-1 J^T L``, ``L = (J M^-1 J^T)^-1 J v``; returns ``(v+, L)``."""
+    Hardt et al.): ``v+ = v + M^-1 J^T f``, ``f = -(J M^-1 J^T)^-1 J v``; returns ``(v+, f)``,
+    ``f`` the ground's impulses on :func:`held_rows`.
+
+    With every row held (point feet) this is :func:`gaitforge.multibody.impact_map`, whose
+    expression (and Hessian) is a third the size of the dense solve below; a flat foot, held
+    in fewer rows, takes the dense solve."""
     rows = list(held_rows(model, contacts))
+    if len(rows) == 2 * len(contacts):
+        return mb.impact_map(model, q, v, list(contacts))
     J = mb.contact_jacobian(model, q, list(contacts))[rows, :]
     M = mb.mass_matrix(model, q)
     MiJt = ca.solve(M, J.T)
@@ -306,12 +345,14 @@ class ParameterLayout:
 
 
 class GeneralFormulation:
-    """Phase specifications and junction constraints of :class:`GeneralProblem`."""
+    """Phase specifications and junction constraints of :class:`GeneralProblem`; its contact
+    residuals are built once per ``memo`` (:func:`contact_residual`), afresh without one."""
 
     name = "general"
 
-    def __init__(self, problem: GeneralProblem):
+    def __init__(self, problem: GeneralProblem, memo: Memo | None = None):
         self.problem = problem
+        self.memo = memo
         self.model = m = problem.model
         self.seq = problem.sequence
         self.layout = ParameterLayout.of(self.seq)
@@ -429,7 +470,7 @@ class GeneralFormulation:
         specs = []
         for i, ph in enumerate(self.seq.phases):
             contacts = tuple(ph.contacts)
-            R = contact_residual(self.model, contacts, pr.foot_torque, pr.slope)
+            R = contact_residual(self.model, contacts, pr.foot_torque, pr.slope, memo=self.memo)
             nzc = len(held_rows(self.model, contacts))
             ul, uu = self._control_bounds(i)
             path, plo, phi = self._path(i)
