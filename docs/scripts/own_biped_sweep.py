@@ -17,6 +17,7 @@ from gaitforge.modelfile import resolve_multibody_model
 from gaitforge.plotting.general import figure_speed_sweep
 from gaitforge.walking.from_model import problem_from_description
 from gaitforge.walking.general_gait import speed_sweep
+from gaitforge.walking.optimum_speed import HUMAN_OPTIMUM, least_cost_speed
 
 MESH_TOL = 0.01
 SPEEDS = {
@@ -26,23 +27,14 @@ SPEEDS = {
 
 
 def _minimum(gaits):
-    """Speed of least cost per metre: the vertex of a parabola through the best point and its
-    neighbours in log cost (the grid point itself at an end of the grid)."""
+    """Speed of least cost per metre (:func:`gaitforge.walking.optimum_speed.least_cost_speed`)."""
     ok = [g for g in gaits if g.success]
-    v = np.array([g.problem.speed for g in ok])
-    c = np.array([g.cost_per_m for g in ok])
-    k = int(np.argmin(c))
-    if 0 < k < len(v) - 1:
-        a, b, _ = np.polyfit(v[k - 1 : k + 2], np.log(c[k - 1 : k + 2]), 2)
-        vmin = -b / (2 * a)
-    else:
-        vmin = v[k]
-    step = float(np.interp(vmin, v, [g.step_length for g in ok]))
+    m = least_cost_speed([g.problem.speed for g in ok], [g.cost_per_m for g in ok], [g.step_length for g in ok])
     return {
-        "speed_m_per_min": float(vmin),
-        "step_length_m": step,
-        "grid_speed": float(v[k]),
-        "grid_cost_per_m": float(c[k]),
+        "speed_m_per_min": m.speed,
+        "step_length_m": m.step_length,
+        "grid_speed": m.grid_speed,
+        "grid_cost_per_m": m.grid_cost_per_m,
     }
 
 
@@ -65,8 +57,7 @@ def table(out) -> str:
     return "\n".join(lines)
 
 
-HUMAN = (32 / 0.005) ** 0.5
-"""m/min: the speed of least energy per metre of Hardt et al.'s eq. (3), E_m = 32/v + 0.005 v."""
+HUMAN = HUMAN_OPTIMUM
 
 
 def answer(out) -> str:
