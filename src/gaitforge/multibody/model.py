@@ -290,7 +290,8 @@ def ellipsoid_inertia(mass: float, length: float, radius: float) -> float:
     >>> round(ellipsoid_inertia(20.0, 0.72, 0.12), 5)
     0.576
     """
-    return mass * ((length / 2) ** 2 + radius**2) / 5
+    a = length / 2
+    return mass * (a * a + radius * radius) / 5  # products, not powers: an absurd size gives inf, not OverflowError
 
 
 @dataclass
