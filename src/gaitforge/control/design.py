@@ -105,6 +105,9 @@ class ControllerDesign:
     cone_guard: float = 0.0
     """Single support: keep the stance foot inside this friction coefficient by the least-squares
     projection of :func:`.law.cone_projection` (0: the exact law alone)."""
+    load_guard: float = 0.0
+    """Single support: keep the stance foot's normal force at least this many newtons by the
+    least-squares projection of :func:`.law.load_projection` (0: off)."""
     double_entry: bool = False
     """Re-plan the double-support reference from the post-impact state to the optimum's
     liftoff state relative to the front foot (:func:`.law.double_support_function`)."""
@@ -203,6 +206,9 @@ def design_controller(
     blend_phase: float = DEFAULT_BLEND_PHASE,
     double_entry: bool = False,
     cone_guard: float = 0.0,
+    double_prefix: bool = False,
+    landing_fade: float = 0.0,
+    load_guard: float = 0.0,
 ) -> ControllerDesign:
     """Fit the virtual constraints and feed-forward torques to the optimum ``ref`` on ``model``.
 
@@ -245,6 +251,16 @@ def design_controller(
     landing_start : phase where the landing shaping begins (snapped down to a knot).
     blend_phase : width in s over which the error left at the start of single support is
         blended out (:func:`.law.transient_correction`; 0: the PD answers it at once).
+    double_prefix : continue the constraints before ``s = 0`` through the optimum's double
+        support seen from the front foot (:func:`_double_support_prefix`; composite curves of a
+        gait with double support). Off by default: it does not widen the margins
+        (docs/closed_loop.md, generated lines).
+    landing_fade : make the landing extension C² with the optimum at ``s = 1``: the joints'
+        touchdown curvature continued, fading linearly to zero over this width in s, and the
+        foot's descent and torso consistent with it (:func:`_path_curvature`; 0: the C¹
+        extension). Off by default (same reason).
+    load_guard : keep the stance foot's normal force at least this (N) in single support
+        (:func:`.law.load_projection`; 0: off).
     """
     if phase_variable not in PHASE_VARIABLES:
         raise InputError(f"phase variable must be one of {', '.join(PHASE_VARIABLES)}, got {phase_variable!r}")
@@ -258,7 +274,8 @@ def design_controller(
         landing_descent = default_landing_descent(ref)
     if representation != "bezier":
         th0, th1, alpha, ff, alpha_d, ff_d = _fit_composite(
-            ref, model, phase_variable, landing_descent, landing_speed, landing_start, representation == "quintic"
+            ref, model, phase_variable, landing_descent, landing_speed, landing_start, representation == "quintic",
+            double_prefix, landing_fade,
         )
     else:
         th0, th1, alpha, ff, alpha_d, ff_d = _fit_bezier(ref, model, phase_variable, degree, degree_double, samples)
@@ -293,6 +310,7 @@ def design_controller(
         blend_phase=blend_phase,
         double_entry=double_entry,
         cone_guard=cone_guard,
+        load_guard=load_guard,
         planned=planned,
     )
 
@@ -338,6 +356,40 @@ TORSO_WEIGHT = 10.0
 squares: the torso is the heaviest body, tilting it to lower the foot costs torque."""
 
 
+def _path_curvature(model, kind, q, idx, m, kappa, theta_rate, h=1e-5):
+    """The second derivatives at the planned touchdown ``q`` of the path whose joints move with
+    slopes ``m`` and curvatures ``kappa`` (nu,) about the held foot 1: ``(target, foot)``, the
+    joints' and the torso's (nu + 1,) and the swing foot's vertical rate's slope, by a central
+    difference of :func:`_joint_path_velocity` (the numbers that make the landing extension
+    C² with the optimum's curves)."""
+    from .. import multibody as mb
+
+    ia = root_indices(model)[0]
+    out = []
+    for sgn in (1.0, -1.0):
+        r0 = _joint_path_velocity(model, kind, q, idx, m, theta_rate)
+        qh = q + sgn * h * r0
+        rh = _joint_path_velocity(model, kind, qh, idx, m + sgn * h * kappa, theta_rate)
+        foot = float((np.asarray(mb.contact_jacobian(model, qh, ["foot2"]), float) @ rh)[1])
+        out.append((np.r_[rh[idx], rh[ia]], foot))
+    (a, fa), (b, fb) = out
+    return (a - b) / (2 * h), (fa - fb) / (2 * h)
+
+
+def _joint_path_velocity(model, kind, q, idx, joint_rates, theta_rate):
+    """dq/ds (nq,) with foot 1 at rest, the phase variable advancing at ``theta_rate`` and the
+    actuated coordinates at ``joint_rates`` (nu,): seven equations in seven rates for the
+    five-link (the base follows from the joints about the held foot). The posture path along
+    which the virtual constraints continue the optimum's joint curvature past the touchdown."""
+    from .. import multibody as mb
+
+    n = model.nq
+    S = np.zeros((len(idx), n))
+    S[np.arange(len(idx)), idx] = 1.0
+    A = np.vstack([np.asarray(mb.contact_jacobian(model, q, ["foot1"]), float), _phase_gradient(kind, q, model), S])
+    return np.linalg.lstsq(A, np.r_[0.0, 0.0, theta_rate, joint_rates], rcond=None)[0]
+
+
 def _landing_velocity(model, kind, q, idx, m_lin, theta_rate, foot_rate):
     """dq/ds (nq,) on the landing extension at ``q``: foot 1 at rest, the phase advancing at
     ``theta_rate`` and the swing foot's height changing at ``foot_rate``, with the actuated
@@ -362,7 +414,26 @@ def _landing_velocity(model, kind, q, idx, m_lin, theta_rate, foot_rate):
     return np.linalg.solve(K, np.r_[W @ target, r])[:n]
 
 
-def _landing_extension(model, kind, ph, idx, values, slopes, sdot_end, descent):
+def end_curvature(knots, values, slopes) -> np.ndarray:
+    """Second derivative (n,) at the last knot of the composite cubic curve through ``values``
+    and ``slopes`` (n, m+1) at ``knots`` (m+1,): ``6 (v0 - v1) / h² + (2 m0 + 4 m1) / h`` of its
+    last segment."""
+    h = knots[-1] - knots[-2]
+    v0, v1, m0, m1 = values[:, -2], values[:, -1], slopes[:, -2], slopes[:, -1]
+    return 6 * (v0 - v1) / h**2 + (2 * m0 + 4 * m1) / h
+
+
+def curvature_fade(delta, width):
+    """``∫₀^δ (1 - t/w)₊ dt``: the slope change of a second derivative that starts at one and
+    fades linearly to zero over ``width`` past the planned touchdown (0: none; a large width
+    keeps the optimum's touchdown curvature)."""
+    if not width > 0:
+        return 0.0
+    d = min(delta, width)
+    return d - d * d / (2 * width)
+
+
+def _landing_extension(model, kind, ph, idx, values, slopes, sdot_end, descent, fade=0.0, knots=None):
     """Knots past the planned touchdown (``1 + LANDING_KNOTS``) that keep the swing foot going
     down (HZD practice: the virtual constraints extended past the planned impact so that a
     lower floor is still reached, Westervelt et al. 2007, ch. 6). The path is integrated in s
@@ -374,7 +445,9 @@ def _landing_extension(model, kind, ph, idx, values, slopes, sdot_end, descent):
     swing leg). The plain linear continuation swings the 50 m/min foot forward and *up* (more
     than a centimetre by s = 1.1, tested), so a floor a millimetre lower was never reached. On the orbit the touchdown
     is at s = 1 and nothing changes. Returns ``(values, slopes, knots)`` past s = 1 ((nu, k),
-    (nu, k), (k,))."""
+    (nu, k), (k,)). ``fade`` > 0 (with the curve's ``knots``, ``values``, ``slopes`` up to
+    s = 1): the target slopes and the foot's rate also carry the optimum's touchdown curvature
+    (:func:`_path_curvature`), faded by :func:`curvature_fade`, so the extension is C²."""
     from .. import multibody as mb
 
     q = np.array(ph.q[-1], float)
@@ -382,8 +455,16 @@ def _landing_extension(model, kind, ph, idx, values, slopes, sdot_end, descent):
     theta_rate = phase_value(kind, q, np.zeros(2), model) - phase_value(kind, ph.q[0], np.zeros(2), model)
     m_lin = np.r_[slopes[:, -1], ph.v[-1, root_indices(model)[0]] / sdot_end]
 
+    kappa, foot_acc = np.zeros_like(m_lin), 0.0
+    if fade > 0 and knots is not None:
+        kappa, foot_acc = _path_curvature(
+            model, kind, q, idx, slopes[:, -1], end_curvature(knots, values, slopes), theta_rate
+        )
+
     def rate(delta, qk):
-        return _landing_velocity(model, kind, qk, idx, m_lin, theta_rate, landing_rate(vy_end, delta, descent))
+        target = m_lin + kappa * curvature_fade(delta, fade)
+        foot = landing_rate(vy_end, delta, descent) + foot_acc * curvature_fade(delta, fade)
+        return _landing_velocity(model, kind, qk, idx, target, theta_rate, foot)
 
     vals, slps, delta = [], [], 0.0
     for stop in LANDING_KNOTS:
@@ -494,7 +575,10 @@ def _phase_acceleration(kind, q, v, a, model):
     return (ax * dy - dx * ay) / r2 - 2 * rate * (dx * vx + dy * vy) / r2
 
 
-def _fit_composite(ref, model, kind, landing_descent=0.1, landing_speed=0.0, landing_start=0.8, quintic=True):
+def _fit_composite(
+    ref, model, kind, landing_descent=0.1, landing_speed=0.0, landing_start=0.8, quintic=True, double_prefix=False,
+    landing_fade=0.0,
+):
     """Composite curves through the single-support knots: cubic (values and slopes, C¹) or
     quintic (also the second derivatives the model's dynamics give at the knots under the
     optimum's torques, C²). With the quintic curve the exact law's torque at every knot of the
@@ -518,11 +602,17 @@ def _fit_composite(ref, model, kind, landing_descent=0.1, landing_speed=0.0, lan
         model, ph.q[-1], idx, s, values, slopes, curv, landing_speed, landing_start, float(sdot[-1])
     )
     knots = s
+    if double_prefix and ref.double is not None:
+        pre = _double_support_prefix(ref, model, kind, th0, span, idx, quintic)
+        joined = zip(pre, (knots, values, slopes, curv))
+        knots, values, slopes, curv = (np.concatenate([a, b], axis=-1) for a, b in joined)
     if landing_descent > 0 and ref.double is None:
         values, slopes, s_ext = _landing_knot(model, ph.q[-1], idx, values, slopes, landing_descent)
         knots, curv = np.append(knots, s_ext), np.column_stack([curv, curv[:, -1]])
     elif landing_descent > 0:
-        ext_v, ext_m, s_ext = _landing_extension(model, kind, ph, idx, values, slopes, float(sdot[-1]), landing_descent)
+        ext_v, ext_m, s_ext = _landing_extension(
+            model, kind, ph, idx, values, slopes, float(sdot[-1]), landing_descent, landing_fade, knots
+        )
         values, slopes = np.column_stack([values, ext_v]), np.column_stack([slopes, ext_m])
         knots = np.append(knots, s_ext)
         curv = np.column_stack([curv, np.zeros((nu, len(s_ext)))])
@@ -537,6 +627,41 @@ def _fit_composite(ref, model, kind, landing_descent=0.1, landing_speed=0.0, lan
     if ref.double is not None:
         alpha_d, ff_d = _fit_double(ref, model, quintic)
     return th0, th1, alpha, ff, alpha_d, ff_d
+
+
+def _double_support_prefix(ref, model, kind, th0, span, idx, quintic):
+    """Knots before ``s = 0`` (k,), values, slopes and second derivatives (nu, k) from the
+    optimum's double support seen from the front foot: the double-support knots (all but the
+    liftoff knot, which is the single support's ``s = 0``) with the legs swapped, the phase
+    variable measured from the front foot. A single support that starts before ``s = 0`` (the
+    rear foot left at the heel strike, so double support was skipped) then follows the planned
+    double-support posture as a function of the phase — the front foot as the stance foot, the
+    rear leg on its planned path as the swing leg (at ground level: a graze, not a touchdown,
+    since touchdown is armed only near the planned step length) — instead of the single
+    support's linear continuation. On the orbit single support starts at ``s = 0``: nothing
+    changes there (the flat-ground cost is compared in tests/control)."""
+    from .. import multibody as mb
+    from ..contact_sequence import paper_sequence, swap_permutation
+
+    d = ref.double
+    perm = list(swap_permutation(model.joint_names, paper_sequence()))
+    front = np.asarray(mb.contact_points(model, d.q[0]), float)[1]
+    q, v = d.q[:, perm].copy(), d.v[:, perm]
+    _, ix, iy = root_indices(model)
+    q[:, ix] -= front[0]
+    q[:, iy] -= front[1]
+    theta, rate = _phase_and_rate(kind, q, v, model)
+    s, sdot = (theta - th0) / span, rate / span
+    keep = np.flatnonzero(s < -1e-6)
+    if len(keep) < 1 or np.any(np.diff(s[keep]) <= 0) or np.any(rate[keep] <= 0):
+        raise InputError(f"phase variable {kind} is not monotonic over the gait's double support")
+    values, slopes = q[keep][:, idx].T, (v[keep][:, idx] / sdot[keep, None]).T
+    curv = np.zeros_like(values)
+    if quintic:
+        acc = knot_accelerations(model, d.q, d.v, d.u, ("foot1", "foot2"))[:, perm][keep]
+        sddot = _phase_acceleration(kind, q[keep], v[keep], acc, model) / span
+        curv = ((acc[:, idx] - slopes.T * sddot[:, None]) / (sdot[keep] ** 2)[:, None]).T
+    return s[keep], values, slopes, curv
 
 
 def _fit_double(ref, model, quintic):

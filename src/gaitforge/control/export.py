@@ -190,6 +190,7 @@ def controller_from_dict(d: dict) -> tuple[ControllerDesign, np.ndarray | None, 
             blend_phase=float(d.get("blend_phase", 0.0)),
             double_entry=bool(d.get("double_entry", False)),
             cone_guard=float(d.get("cone_guard", 0.0)),
+            load_guard=float(d.get("load_guard", 0.0)),
             friction=float(d["friction"]),
             planned=dict(d["planned"]),
         )

@@ -81,6 +81,20 @@ def cone_projection(u, D, f0, F, mu):
     return ca.if_else(ca.logic_and(mu > 0, excess > 0), proj, u)
 
 
+def load_projection(u, D, f0, F, f_min):
+    """The torque closest to ``u`` in the output-acceleration metric (``min |D (u' - u)|²``) that
+    keeps the stance foot's normal force ``f0[1] + F[1] u'`` at least ``f_min`` (N): ``u``
+    itself when it does, else its projection onto ``f_n = f_min`` (one active linear
+    constraint, closed form). ``f_min <= 0``: no guard. A single support that starts off its
+    plan (the rear foot left at the heel strike) can ask for accelerations that pull on the
+    floor; the guard gives up output tracking there rather than the contact."""
+    W = ca.solve(ca.mtimes(D.T, D), ca.DM.eye(D.shape[1]))
+    a = F[1, :]
+    deficit = f_min - (f0[1] + ca.mtimes(a, u))
+    proj = u + ca.mtimes(W, a.T) * deficit / ca.mtimes(ca.mtimes(a, W), a.T)
+    return ca.if_else(ca.logic_and(f_min > 0, deficit > 0), proj, u)
+
+
 def transient_correction(corr, blend, s):
     """``(c0 + c1 (s - s0)) b(w)``, ``w = (s - s0) / width``, ``b = 1 - 3 w² + 2 w³`` on [0, 1] and
     0 after: with ``c0 = y(s0)`` and ``c1 = dy/ds(s0)`` of the uncorrected outputs at the start of
@@ -108,14 +122,16 @@ def single_support_function(
     stance: str = "foot1",
     memo: Memo | None = None,
 ) -> ca.Function:
-    """``(q, v, anchor, theta_range, alpha, ff, kp, kd, umax, correction, blend, cone) ->
+    """``(q, v, anchor, theta_range, alpha, ff, kp, kd, umax, correction, blend, guard) ->
     (qdd, u, u_raw, f, y, ydot, s, points)``.
 
     ``alpha`` and ``ff`` are the curves' coefficient matrices of shapes ``shape`` and ``ff_shape``
     (:func:`~.bezier.curve` of ``kind``), ``theta_range`` = (θ+, θ−). ``correction`` (nu, 2) and
     ``blend`` = (s0, width) add the transient term of :func:`transient_correction` to the
-    constraint (zeros: none). ``cone`` > 0 keeps the stance foot inside that friction cone
-    (:func:`cone_projection`; 0: the plain law). ``memo``: the caller's store of built functions
+    constraint (zeros: none). ``guard`` = (cone, load): ``cone`` > 0 keeps the stance foot
+    inside that friction cone (:func:`cone_projection`), ``load`` > 0 keeps its normal force at
+    least that many newtons (:func:`load_projection`, applied first); zeros: the plain law.
+    ``memo``: the caller's store of built functions
     (None: built afresh).
     """
     key = ("single_support_law", model, kind, tuple(shape), tuple(ff_shape), phase_variable, linearisation, stance)
@@ -136,7 +152,7 @@ def _single_support(model, kind, shape, ff_shape, phase_variable, linearisation,
     s = (theta - th[0]) / (th[1] - th[0])
     idx = [model.coordinate_index(n) for n in model.actuated_names]
     corr, blend = ca.SX.sym("correction", nu, 2), ca.SX.sym("blend", 2)
-    cone = ca.SX.sym("cone")
+    guard = ca.SX.sym("guard", 2)
     y = ca.vertcat(*[q[i] for i in idx]) - bezier.curve(kind, alpha, s) - transient_correction(corr, blend, s)
     Jy = ca.jacobian(y, q)
     ydot = ca.mtimes(Jy, v)
@@ -148,15 +164,15 @@ def _single_support(model, kind, shape, ff_shape, phase_variable, linearisation,
         u = ca.solve(D, pd - ca.mtimes(Jy, a0) - Jdv_y)
     else:
         u = bezier.curve(kind, ff, s) + ca.solve(D, pd)
-    u = cone_projection(u, D, f0, F, cone)
+    u = cone_projection(load_projection(u, D, f0, F, guard[1]), D, f0, F, guard[0])
     us = _saturate(u, umax)
     qdd = a0 + ca.mtimes(B, us)
     f = f0 + ca.mtimes(F, us)
     return ca.Function(
         "single_support_law",
-        [q, v, anchor, th, alpha, ff, kp, kd, umax, corr, blend, cone],
+        [q, v, anchor, th, alpha, ff, kp, kd, umax, corr, blend, guard],
         [qdd, us, u, f, y, ydot, s, ca.vec(pts.T)],
-        ["q", "v", "anchor", "theta_range", "alpha", "ff", "kp", "kd", "umax", "correction", "blend", "cone"],
+        ["q", "v", "anchor", "theta_range", "alpha", "ff", "kp", "kd", "umax", "correction", "blend", "guard"],
         ["qdd", "u", "u_raw", "f", "y", "ydot", "s", "points"],
     )
 

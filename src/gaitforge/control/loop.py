@@ -128,7 +128,8 @@ class ClosedLoop:
         n, nu = self.model.nq, self.model.nu
         q, v, anchor = ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("anchor", 2)
         corr, blend = ca.SX.sym("correction", nu, 2), ca.SX.sym("blend", 2)
-        qdd, u, u_raw, f, y, yd, s, pts = self._ss(q, v, anchor, *self._ss_par, corr, blend, self.design.cone_guard)
+        guard = ca.DM([self.design.cone_guard, self.design.load_guard])
+        qdd, u, u_raw, f, y, yd, s, pts = self._ss(q, v, anchor, *self._ss_par, corr, blend, guard)
         if not self._same:
             qdd, f, pts = self._plant1(q, v, u, anchor)
         z = ca.vertcat(q, v, anchor, ca.vec(corr), blend)
