@@ -111,6 +111,8 @@ def design_facts(model) -> list[str]:
     out += landing_diagnosis(model)
     out += compass_landing_fact()
     out += lighter_plant_fact(model)
+    out += margin_option_facts(model)
+    out += touchdown_facts(model)
     out += landing_facts(model)
     for speed in (50,):
         r = reference.load(DATA / f"gait{speed}.json")
@@ -238,6 +240,106 @@ def lighter_plant_fact(model) -> list[str]:
         )
         end = f"fell after {res.steps_completed} steps: {res.fall_reason}" if res.fell else "10 steps walked"
         out.append(f"* {key} m/min, plant 2 % lighter: {what}; {end}")
+    return out
+
+
+MARGIN_OPTIONS = (
+    ("default", {}),
+    ("double_prefix", dict(double_prefix=True)),
+    ("landing_fade 2", dict(landing_fade=2.0)),
+    ("landing_descent 0.02", dict(landing_descent=0.02)),
+    ("load_guard 50 N + cone_guard 0.9", dict(load_guard=50.0, cone_guard=0.9)),
+    ("all of double_prefix, landing_fade 2, load_guard 50 N, cone_guard 0.9",
+     dict(double_prefix=True, landing_fade=2.0, load_guard=50.0, cone_guard=0.9)),
+)
+"""The options measured against the step down and the lighter plant (:func:`margin_option_facts`)."""
+
+
+def margin_option_facts(model) -> list[str]:
+    """Each option of :data:`MARGIN_OPTIONS`: cost on flat ground (20 steps) and whether a 1 mm
+    and a 3 mm step down and a 2 % lighter plant are walked (10 recovery steps)."""
+    from gaitforge.control.robustness import ground_step_survived, mass_error_survived
+
+    out = []
+    for key in (50, 12):
+        r = reference.load(DATA / f"gait{key}.json")
+        q0, v0 = reference_start(r)
+        parts = []
+        for how, kw in MARGIN_OPTIONS:
+            loop = ClosedLoop(ds.design_controller(r, model, **kw), model)
+            res = execute(loop, q0, v0, steps=20, record=False)
+            m = measure(res, loop.design.planned)
+            c = m.cost_per_m_measured
+            cost = f"fell in step {res.steps_completed + 1}" if res.fell or c is None else (
+                f"cost {100 * (c / m.cost_per_m_planned - 1):+.2f} %")
+            ok = {
+                "1 mm down": ground_step_survived(loop, q0, v0, -0.001),
+                "3 mm down": ground_step_survived(loop, q0, v0, -0.003),
+                "2 % lighter": mass_error_survived(loop, q0, v0, -0.02),
+            }
+            parts.append(f"{how}: {cost}; " + ", ".join(f"{k} {'survived' if v else 'fell'}" for k, v in ok.items()))
+        out.append(f"* {key} m/min, options against a step down and a lighter plant — " + "; ".join(parts))
+    return out
+
+
+def touchdown_facts(model) -> list[str]:
+    """Why a late touchdown is hard for the optimum: at its planned touchdown, the swing knee's
+    velocity and acceleration and the hip's forward acceleration (the model's dynamics under the
+    optimum's torque, Hardt et al. eq. 9–10); the exact law's torque just before and after
+    ``s = 1`` on the 1 mm (50 m/min) step down with the default and the C² extension; and, after
+    the single-foot impact that skips double support, the new stance foot's normal force with
+    zero torque and the largest one any torque within the bounds gives (a linear program)."""
+    from gaitforge.control.law import plant_function
+    from gaitforge.hybrid.simulate import Ground
+
+    out = []
+    for key in (50, 12):
+        r = reference.load(DATA / f"gait{key}.json")
+        ph = r.single
+        acc = ds.knot_accelerations(model, ph.q[-1:], ph.v[-1:], ph.u[-1:])[0]
+        k2, ix = model.coordinate_index("k2"), ds.root_indices(model)[1]
+        out.append(
+            f"* {key} m/min at the planned touchdown: swing knee velocity {ph.v[-1, k2]:.3g} rad/s, acceleration "
+            f"{acc[k2]:.3g} rad/s², hip forward velocity {ph.v[-1, ix]:.3g} m/s, acceleration {acc[ix]:.3g} m/s²"
+        )
+    r = reference.load(DATA / "gait50.json")
+    q0, v0 = reference_start(r)
+    parts = []
+    for how, kw in (("default extension", {}), ("landing_fade 2", dict(landing_fade=2.0))):
+        loop = ClosedLoop(ds.design_controller(r, model, **kw), model)
+        flat = execute(loop, q0, v0, steps=2, record=False)
+        edge = float(flat.final_anchor[0]) + 0.25 * loop.design.planned["step_length"]
+        res = execute(loop, q0, v0, steps=4, ground=Ground(steps=((edge, -0.001),)))
+        seg = [g for g in res.segments if g.phase == "single" and g.step == 2][-1]
+        anchor = np.asarray(mb.contact_points(model, seg.q[0]), float)[0]
+        outs = [loop.single(q, v, anchor) for q, v in zip(seg.q, seg.v)]
+        before = max(np.max(np.abs(o.u_raw)) for o in outs if 0.99 <= o.s <= 1.0)
+        late = [o for o in outs if 1.0 < o.s <= 1.02]
+        after = max((np.max(np.abs(o.u_raw)) for o in late), default=float("nan"))
+        err = max((np.max(np.abs(o.y)) for o in late), default=float("nan"))
+        parts.append(
+            f"{how}: largest unsaturated |u| {before:.3g} N·m over s in [0.99, 1], {after:.3g} N·m over (1, 1.02] "
+            f"(largest output error there {err:.2g} rad)"
+        )
+    out.append("* 50 m/min, 1 mm step down, the exact law's torque past the planned touchdown (step 3; bound 200 N·m): "
+               + "; ".join(parts))
+    loop = ClosedLoop(ds.design_controller(r, model), model)
+    flat = execute(loop, q0, v0, steps=2, record=False)
+    edge = float(flat.final_anchor[0]) + 0.25 * loop.design.planned["step_length"]
+    res = execute(loop, q0, v0, steps=4, ground=Ground(steps=((edge, -0.001),)))
+    seg = [g for g in res.segments if g.phase == "single" and g.step == 3]
+    if seg:
+        q, v = seg[0].q[0], seg[0].v[0]
+        anchor = np.asarray(mb.contact_points(model, q), float)[0]
+        pf = plant_function(model, ("foot1",))
+        f0 = np.asarray(pf(q, v, np.zeros(4), anchor)[1]).ravel()
+        fn = np.array([float(np.asarray(pf(q, v, e, anchor)[1]).ravel()[1]) - f0[1] for e in np.eye(4)])
+        lim = np.asarray(loop.design.torque_limit, float)
+        out.append(
+            f"* 50 m/min, 1 mm step down, after the single-foot impact (rear foot left): the new stance foot's normal "
+            f"force {f0[1]:.3g} N with zero torque, {f0[1] + float(np.abs(fn) @ lim):.3g} N at most within the torque "
+            "bounds (it is affine in the torque: the load guard holds it, see the option lines)"
+        )
     return out
 
 
