@@ -282,6 +282,31 @@ def margin_option_facts(model) -> list[str]:
     return out
 
 
+def decoupling_fact(model, r) -> str:
+    """The smallest singular value and the condition number of the decoupling matrix
+    ``D = J_y B`` (single support, Westervelt et al. ch. 5) at the optimum's knots with s >= 0.9,
+    by finite differences of the outputs (in q) and of the plant's accelerations (in u)."""
+    from gaitforge.control.law import plant_function
+
+    loop = ClosedLoop(ds.design_controller(r, model), model)
+    pf, a = plant_function(model, ("foot1",)), np.zeros(2)
+    smallest, cond = [], []
+    for q, v in zip(r.single.q, r.single.v):
+        o = loop.single(q, v, a)
+        if o.s < 0.9:
+            continue
+        base = np.asarray(pf(q, v, np.zeros(model.nu), a)[0]).ravel()
+        B = np.column_stack([np.asarray(pf(q, v, e, a)[0]).ravel() - base for e in np.eye(model.nu)])
+        Jy = np.column_stack([(loop.single(q + 1e-7 * e, v, a).y - o.y) / 1e-7 for e in np.eye(model.nq)])
+        sv = np.linalg.svd(Jy @ B, compute_uv=False)
+        smallest.append(sv[-1])
+        cond.append(sv[0] / sv[-1])
+    return (
+        f"* 50 m/min, decoupling matrix at the optimum's knots with s >= 0.9: smallest singular value "
+        f"{min(smallest):.2g}–{max(smallest):.2g}, condition number {min(cond):.3g}–{max(cond):.3g}"
+    )
+
+
 def touchdown_facts(model) -> list[str]:
     """Why a late touchdown is hard for the optimum: at its planned touchdown, the swing knee's
     velocity and acceleration and the hip's forward acceleration (the model's dynamics under the
@@ -304,6 +329,7 @@ def touchdown_facts(model) -> list[str]:
         )
     r = reference.load(DATA / "gait50.json")
     q0, v0 = reference_start(r)
+    out.append(decoupling_fact(model, r))
     parts = []
     for how, kw in (("default extension", {}), ("landing_fade 2", dict(landing_fade=2.0))):
         loop = ClosedLoop(ds.design_controller(r, model, **kw), model)
