@@ -232,14 +232,22 @@ def lighter_plant_fact(model) -> list[str]:
     for key in (50, 12):
         r = reference.load(DATA / f"gait{key}.json")
         loop = ClosedLoop(ds.design_controller(r, model), model, scaled_masses(model, 0.98))
-        res = execute(loop, *reference_start(r), steps=10, record=False)
+        res = execute(loop, *reference_start(r), steps=10)
         early = next((s for s in res.steps if s.early_liftoff), None)
+        first = res.segments[0]
+        outs = [loop.single(q, v, np.zeros(2)) for q, v in zip(first.q, first.v)]
+        on_plan = [o for o in outs if o.s <= 1.0]
+        worst = max(np.max(np.abs(o.y)) for o in on_plan)
+        late = (
+            f"step 1 touches down at s = {outs[-1].s:.3g}, its swing foot {1000 * on_plan[-1].points[1][1]:.2g} mm "
+            f"high at s = {on_plan[-1].s:.4g} (largest output error before it {worst:.2g} rad)"
+        )
         what = "no rear foot left early" if early is None else (
             f"step {early.index + 1}'s rear foot leaves early (its heel-strike impulse {early.rear_impulse:.3g} N·s, "
             "a pull; the optimum's is positive)"
         )
         end = f"fell after {res.steps_completed} steps: {res.fall_reason}" if res.fell else "10 steps walked"
-        out.append(f"* {key} m/min, plant 2 % lighter: {what}; {end}")
+        out.append(f"* {key} m/min, plant 2 % lighter: {late}; {what}; {end}")
     return out
 
 
@@ -343,9 +351,10 @@ def touchdown_facts(model) -> list[str]:
         late = [o for o in outs if 1.0 < o.s <= 1.02]
         after = max((np.max(np.abs(o.u_raw)) for o in late), default=float("nan"))
         err = max((np.max(np.abs(o.y)) for o in late), default=float("nan"))
+        rise = max((1000 * o.points[1][1] for o in late), default=float("nan"))
         parts.append(
             f"{how}: largest unsaturated |u| {before:.3g} N·m over s in [0.99, 1], {after:.3g} N·m over (1, 1.02] "
-            f"(largest output error there {err:.2g} rad)"
+            f"(largest output error there {err:.2g} rad, swing foot up to {rise:.2g} mm above the upper floor)"
         )
     out.append("* 50 m/min, 1 mm step down, the exact law's torque past the planned touchdown (step 3; bound 200 N·m): "
                + "; ".join(parts))
