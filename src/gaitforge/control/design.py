@@ -451,8 +451,11 @@ def _landing_extension(model, kind, ph, idx, values, slopes, sdot_end, descent, 
     from .. import multibody as mb
 
     q = np.array(ph.q[-1], float)
-    vy_end = float((np.asarray(mb.contact_jacobian(model, q, ["foot2"]), float) @ ph.v[-1])[1] / sdot_end)
     theta_rate = phase_value(kind, q, np.zeros(2), model) - phase_value(kind, ph.q[0], np.zeros(2), model)
+    J2 = np.asarray(mb.contact_jacobian(model, q, ["foot2"]), float)
+    vy_end = float((J2 @ ph.v[-1])[1] / sdot_end)
+    if fade > 0:  # the curves' own end slopes (with a landing shaping, not the optimum's): C¹ at s = 1
+        vy_end = float((J2 @ _joint_path_velocity(model, kind, q, idx, slopes[:, -1], theta_rate))[1])
     m_lin = np.r_[slopes[:, -1], ph.v[-1, root_indices(model)[0]] / sdot_end]
 
     kappa, foot_acc = np.zeros_like(m_lin), 0.0
