@@ -256,6 +256,7 @@ MARGIN_OPTIONS = (
     ("double_prefix", dict(double_prefix=True)),
     ("landing_fade 2", dict(landing_fade=2.0)),
     ("landing_descent 0.02", dict(landing_descent=0.02)),
+    ("landing_speed 0.05 m/s + landing_fade 2", dict(landing_speed=0.05, landing_fade=2.0)),
     ("load_guard 50 N + cone_guard 0.9", dict(load_guard=50.0, cone_guard=0.9)),
     ("all of double_prefix, landing_fade 2, load_guard 50 N, cone_guard 0.9",
      dict(double_prefix=True, landing_fade=2.0, load_guard=50.0, cone_guard=0.9)),
