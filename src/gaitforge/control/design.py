@@ -186,6 +186,17 @@ def default_representation(ref: GaitReference) -> str:
     return "composite" if ref.double is not None else "quintic"
 
 
+def _checked_choices(ref: GaitReference, phase_variable: str, representation: str) -> str:
+    """Refuse an unknown phase variable or representation; ``auto`` resolved."""
+    if phase_variable not in PHASE_VARIABLES:
+        raise InputError(f"phase variable must be one of {', '.join(PHASE_VARIABLES)}, got {phase_variable!r}")
+    if representation == "auto":
+        representation = default_representation(ref)
+    if representation not in REPRESENTATIONS:
+        raise InputError(f"representation must be one of auto, {', '.join(REPRESENTATIONS)}, got {representation!r}")
+    return representation
+
+
 def design_controller(
     ref: GaitReference,
     model,
@@ -262,16 +273,10 @@ def design_controller(
     load_guard : keep the stance foot's normal force at least this (N) in single support
         (:func:`.law.load_projection`; 0: off).
     """
-    if phase_variable not in PHASE_VARIABLES:
-        raise InputError(f"phase variable must be one of {', '.join(PHASE_VARIABLES)}, got {phase_variable!r}")
-    if representation == "auto":
-        representation = default_representation(ref)
-    if representation not in REPRESENTATIONS:
-        raise InputError(f"representation must be one of auto, {', '.join(REPRESENTATIONS)}, got {representation!r}")
+    representation = _checked_choices(ref, phase_variable, representation)
     nu = model.nu
     _check_ankles(ref, nu)
-    if landing_descent is None:
-        landing_descent = default_landing_descent(ref)
+    landing_descent = default_landing_descent(ref) if landing_descent is None else landing_descent
     if representation != "bezier":
         th0, th1, alpha, ff, alpha_d, ff_d = _fit_composite(
             ref, model, phase_variable, landing_descent, landing_speed, landing_start, representation == "quintic",
@@ -280,15 +285,6 @@ def design_controller(
     else:
         th0, th1, alpha, ff, alpha_d, ff_d = _fit_bezier(ref, model, phase_variable, degree, degree_double, samples)
     limit = tuple(float(x) for x in np.broadcast_to(np.asarray(torque_limit, float), (nu,)))
-    planned = dict(
-        cost_per_m=ref.cost_per_m,
-        integral_u2=ref.integral_u2,
-        step_length=ref.step_length,
-        step_time=ref.step_time,
-        speed=ref.speed,
-        impulse=ref.impulse,
-        case=ref.case,
-    )
     return ControllerDesign(
         model_name=model.name,
         actuated=tuple(model.actuated_names),
@@ -311,8 +307,14 @@ def design_controller(
         double_entry=double_entry,
         cone_guard=cone_guard,
         load_guard=load_guard,
-        planned=planned,
+        planned=planned_measures(ref),
     )
+
+
+def planned_measures(ref: GaitReference) -> dict:
+    """What the optimum promises, for the execution's measures to be compared with."""
+    return dict(cost_per_m=ref.cost_per_m, integral_u2=ref.integral_u2, step_length=ref.step_length,
+                step_time=ref.step_time, speed=ref.speed, impulse=ref.impulse, case=ref.case)
 
 
 def _phase_and_rate(kind, q, v, model):

@@ -558,6 +558,20 @@ class GeneralFormulation:
             )
         ]
 
+    def _touchdown(self, i, label, qe, ve, now, after, p):
+        """A touchdown's rows (the new points on the ground at their anchors, descending, the
+        impact inside the friction cone) and the post-impact velocity."""
+        m, out = self.model, []
+        for c in (x for x in after if x not in now):
+            pt = mb.contact_points(m, qe)[m.contact_names.index(c), :]
+            out.append(Boundary(ca.vertcat(pt[0] - self.next_anchor(i, c, p), pt[1]), np.zeros(2), np.zeros(2),
+                                f"{label}: {c} touches down"))
+            out.append(Boundary(mb.contact_velocities(m, qe, ve, [c])[1], [-np.inf], [0.0], f"{label}: {c} descends"))
+        vp, imp = held_impact(m, qe, ve, after)
+        cone = cone_rows(m, after, imp / 10.0, self.problem.friction)
+        out.append(Boundary(cone, np.zeros(cone.numel()), np.full(cone.numel(), np.inf), f"{label}: impact in cone"))
+        return out, vp
+
     def _junction(self, i, xe, xs, p):
         m, seq, nq = self.model, self.seq, self.nq
         tr = seq.transition(i)
@@ -578,24 +592,8 @@ class GeneralFormulation:
                     )
                 )
         if tr.touchdown:
-            for c in (x for x in after if x not in now):
-                pt = mb.contact_points(m, qe)[m.contact_names.index(c), :]
-                out.append(
-                    Boundary(
-                        ca.vertcat(pt[0] - self.next_anchor(i, c, p), pt[1]),
-                        np.zeros(2),
-                        np.zeros(2),
-                        f"{label}: {c} touches down",
-                    )
-                )
-                out.append(
-                    Boundary(mb.contact_velocities(m, qe, ve, [c])[1], [-np.inf], [0.0], f"{label}: {c} descends")
-                )
-            vp, imp = held_impact(m, qe, ve, after)
-            cone = cone_rows(m, after, imp / 10.0, self.problem.friction)
-            out.append(
-                Boundary(cone, np.zeros(cone.numel()), np.full(cone.numel(), np.inf), f"{label}: impact in cone")
-            )
+            rows, vp = self._touchdown(i, label, qe, ve, now, after, p)
+            out += rows
         else:
             vp, _ = held_impact(m, qe, ve, now)
             if tr.impulse and tr.release:
