@@ -164,6 +164,20 @@ LONG = [["simulate", "four-link", "--duration", "600", "--knee", "restoring", "-
         ["calibrate", "--out", "out/calibration.json"]]
 
 
+def _assert_complete(path: str) -> None:
+    """A result file that loads whole (JSON or NumPy archive)."""
+    import json
+
+    import numpy as np
+
+    if path.endswith(".json"):
+        with open(path, encoding="utf-8") as fh:
+            json.load(fh)
+    else:
+        with np.load(path) as data:
+            [data[k] for k in data.files]
+
+
 @settings(max_examples=6, deadline=None)
 @given(argv=st.sampled_from(LONG), sig=st.sampled_from([signal.SIGINT, signal.SIGTERM]),
        delay=st.floats(0.3, 2.5))
@@ -171,8 +185,16 @@ def test_fuzz_signals(argv, sig, delay):
     with tempfile.TemporaryDirectory() as scratch:
         o = run_gaitforge(argv, scratch, sig=sig, delay=delay)
         assert o.code in (0, 130) and "Traceback" not in o.stderr, (argv, o)
-        files = sorted(os.listdir(os.path.join(scratch, "out"))) if os.path.isdir(os.path.join(scratch, "out")) else []
-        assert files == ([] if o.code == 130 else [os.path.basename(argv[-1])]), files
+        out = os.path.join(scratch, "out")
+        files = sorted(os.listdir(out)) if os.path.isdir(out) else []
+        if o.code == 0:
+            assert files == [os.path.basename(argv[-1])], files
+        else:
+            # interrupted: nothing, or (a signal landing after the atomic write, as the command
+            # ends) the complete result; never a partial or temporary file
+            assert files in ([], [os.path.basename(argv[-1])]), files
+            for name in files:
+                _assert_complete(os.path.join(out, name))
     counts[("signal " + argv[0], o.code)] = counts.get(("signal " + argv[0], o.code), 0) + 1
 
 

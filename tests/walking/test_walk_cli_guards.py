@@ -83,9 +83,9 @@ def _spawned_children(pid):
 @pytest.mark.parametrize("group", [False, True], ids=["parent-only", "process-group"])
 def test_sigint_stops_a_two_worker_sweep_with_130_no_file_no_orphans(tmp_path, group):
     save = tmp_path / "sweep.json"
-    # --search: the full search (about 20 s), so that the interrupt lands inside it; from the
-    # stored starts this sweep can finish before the signal is sent
-    argv = ["sweep", "--speeds", "10,20,30,40", "--workers", "2", "--search", "--quiet", "--save", str(save),
+    # the full search (--search) of the whole default speed grid, so that the interrupt lands
+    # inside it; from the stored starts, or on a few speeds, the sweep can end before the signal
+    argv = ["sweep", "--workers", "2", "--search", "--quiet", "--save", str(save),
             "--figures", str(tmp_path / "figs")]
     code, elapsed, out, err = _interrupt(argv, 6.0, tmp_path, group=group)
     assert code == 130, err
