@@ -147,8 +147,14 @@ def test_compass_across_slopes(compass):
         assert ("unstable" in mod) == (not g.stable)
 
 
-def test_choices_table_is_the_code_defaults():
+def _default(fn, name: str):
+    """The default value of ``fn``'s keyword ``name``, as the code has it."""
     import inspect
+
+    return inspect.signature(fn).parameters[name].default
+
+
+def test_choices_table_is_the_code_defaults():
 
     from gaitforge.hybrid import continuation, periodic
     from gaitforge.hybrid.simulate import SimulationOptions
@@ -158,13 +164,13 @@ def test_choices_table_is_the_code_defaults():
     check(DOC.number(r"\| touchdown arming \| ([\d.e-]+) \(model length units\)"), opts.arm_distance, "arming")
     tol = DOC.number(r"\| integration tolerance \| rtol = atol = ([\d.e-]+) \(DOP853\) \|")
     assert float(tol) == opts.rtol == opts.atol and opts.method == "DOP853"
-    default = {name: p.default for name, p in inspect.signature(periodic.find_periodic_gait).parameters.items()}
-    assert float(DOC.number(r"\| Newton tolerance \| max \\\|P\(x\) − x\\\| < ([\d.e-]+) \|")) == default["tol"]
-    h = inspect.signature(periodic.stride_jacobian).parameters["h"].default
+    assert float(DOC.number(r"\| Newton tolerance \| max \\\|P\(x\) − x\\\| < ([\d.e-]+) \|")) \
+        == _default(periodic.find_periodic_gait, "tol")
+    h = _default(periodic.stride_jacobian, "h")
     assert float(DOC.number(r"\| finite-difference step \| ([\d.e-]+) \(relative\)")) == h
-    xtol = inspect.signature(continuation.locate_flip).parameters["xtol"].default
+    xtol = _default(continuation.locate_flip, "xtol")
     assert float(DOC.number(r"\| flip location \| Brent's method, ([\d.e-]+) rad \|")) == xtol
-    amp = inspect.signature(continuation.period_two_branch).parameters["amplitude"].default
+    amp = _default(continuation.period_two_branch, "amplitude")
     assert float(DOC.number(r"\| period-2 start \| ([\d.]+) along the flip eigenvector")) == amp
     factor = DOC.number(r"\| leg inertia of a point mass \| ([\d.e-]+) m l² \|")
     m = simplest_walker(foot_mass=2.0, leg_length=1.5)
@@ -173,7 +179,6 @@ def test_choices_table_is_the_code_defaults():
 
 
 def test_method_sections_quote_the_code_defaults():
-    import inspect
 
     from gaitforge.hybrid import continuation, passive, periodic
     from gaitforge.hybrid.simulate import SimulationOptions
@@ -182,13 +187,13 @@ def test_method_sections_quote_the_code_defaults():
     tol, arm = DOC.numbers(r"with `solve_ivp` \(DOP853, rtol = atol = ([\d.e-]+)\) .*? armed only while it is "
                            r"`arm_distance` = ([\d.e-]+) ahead")
     assert float(tol) == opts.rtol == opts.atol and float(arm) == opts.arm_distance
-    h = inspect.signature(periodic.stride_jacobian).parameters["h"].default
+    h = _default(periodic.stride_jacobian, "h")
     assert float(DOC.number(r"Central finite differences of whole steps \(h = ([\d.e-]+)\)")) == h
-    newton = inspect.signature(periodic.find_periodic_gait).parameters["tol"].default
+    newton = _default(periodic.find_periodic_gait, "tol")
     assert float(DOC.number(r"converged when `max \|P\(x\) − x\| < ([\d.e-]+)`")) == newton
-    xtol = inspect.signature(continuation.locate_flip).parameters["xtol"].default
+    xtol = _default(continuation.locate_flip, "xtol")
     assert float(DOC.number(r"Brent's method on `min Re λ \+ 1` to ([\d.e-]+) rad")) == xtol
-    amp = inspect.signature(continuation.period_two_guess).parameters["amplitude"].default
+    amp = _default(continuation.period_two_guess, "amplitude")
     assert float(DOC.number(r"the period-1 gait displaced by ([\d.]+) along the flip eigenvector")) == amp
-    steps = inspect.signature(passive._settle).parameters["steps"].default
+    steps = _default(passive._settle, "steps")
     assert DOC.number(r"each first walked for (\w+) steps") == {8: "eight"}.get(steps)

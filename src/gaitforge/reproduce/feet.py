@@ -17,6 +17,7 @@ costs depend on how it is continued: the text states the grid, and the minimum f
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from importlib.resources import files
 from pathlib import Path
@@ -128,7 +129,7 @@ def _run(ctx: Context) -> StageOutput:
              Comparison("seven-link with feet: speed of least energy per metre", None, m7.speed, "m/min",
                         remark="not in the paper: its open question")]
     raw = {"seven_link": [g.summary() for g in seven], "five_link": [g.summary() for g in five],
-           "minimum": {"seven_link": m7.__dict__, "five_link": m5.__dict__}, "grids": grids}
+           "minimum": {"seven_link": dataclasses.asdict(m7), "five_link": dataclasses.asdict(m5)}, "grids": grids}
     return StageOutput(figures={"beyond_feet_speed_sweep": figure_speed_sweep(series, "with and without feet")},
                        tables=[table, minima], comparisons=comps, raw=raw, text=_text(m7, m5, grids))
 
