@@ -58,3 +58,47 @@ def test_text_buffered_before_the_fork_is_printed_once(tmp_path):
     # flushes the streams before it forks, so nothing is)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.count("before") == 1
+
+
+def test_a_warm_first_transcription_gives_the_warm_solve_of_a_cold_first_one():
+    """``prebuild="warm"`` (the mesh check expected to get multipliers builds the primal-dual
+    IPOPT instance first, differentiating the NLP itself) against the default order (the
+    primal-dual instance built from the cold one's derivative functions): the same solves."""
+    from gaitforge.walking.gait import WalkingNLP
+
+    pr = GaitProblem(speed=14.0, liftoff=False, nodes=(6, 3))
+    g, p, _ = continuation.starts_for(pr, (6, 3))[0]
+    cold_first = WalkingNLP(pr, (6, 3))
+    base = cold_first.solve(pr, g, p)
+    warm_first = WalkingNLP(pr, (6, 3), prebuild="warm")
+    assert warm_first.tr._solver is None and warm_first.tr._warm_solver is not None
+    target = pr.with_(speed=14.5)
+    a, b = cold_first.solve(target, warm=base), warm_first.solve(target, warm=base)
+    assert a.success and a.iterations == b.iterations
+    np.testing.assert_array_equal(a.w, b.w)
+    c = warm_first.solve(pr, g, p)   # the cold instance, now built from the warm one's functions
+    assert c.iterations == base.iterations
+    np.testing.assert_array_equal(c.w, base.w)
+
+
+def test_the_forked_dual_started_mesh_check_equals_the_in_process_one(monkeypatch, tmp_path):
+    """With a library the mesh check starts from stored multipliers; the worker, told so, builds
+    the warm-start instance first and ends as soon as it has sent its solve."""
+    from gaitforge.cache import Cache
+    from gaitforge.walking.library import GaitLibrary
+
+    pr = GaitProblem(speed=31.0)
+    serial = continuation.solve_gait(pr, library=GaitLibrary(Cache(tmp_path / "a")), concurrent=False)
+    built = []
+    init = mesh_worker.MeshCheckWorker.__init__
+
+    def recorded(self, problem, nodes, solver="ipopt", prebuild="cold"):
+        built.append(prebuild)
+        init(self, problem, nodes, solver, prebuild)
+
+    monkeypatch.setattr(mesh_worker, "idle_core", lambda: True)
+    monkeypatch.setattr(mesh_worker.MeshCheckWorker, "__init__", recorded)
+    forked = continuation.solve_gait(pr, library=GaitLibrary(Cache(tmp_path / "b")), concurrent=True)
+    assert built == ["warm"] and serial.start == forked.start == "stored start"
+    assert forked.mesh_history == serial.mesh_history and forked.mesh_converged
+    np.testing.assert_array_equal(forked.w, serial.w)

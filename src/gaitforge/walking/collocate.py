@@ -447,15 +447,22 @@ class Transcription:
         :func:`hermite_simpson_defect`) or compressed (the midpoint eliminated). Same
         solutions; the separated form's derivatives are a third the size, so it builds and
         iterates faster (docs/walking.md, "Performance").
+    prebuild : {"cold", "warm"}
+        Which IPOPT instance is built with the NLP: the default one (:attr:`solver`) or the
+        primal-dual warm-start one (:meth:`warm_solver`), for a transcription whose first solve
+        is known to start from multipliers. The other is built on first use from the first
+        one's derivative functions (a tenth of the build), so a transcription that only ever
+        warm-starts never pays for the second.
+
     Attributes
     ----------
     build_time_s : float
-        Seconds spent building the NLP and its solver.
+        Seconds spent building the NLP and its ``prebuild`` solver.
     """
 
     def __init__(self, phases, n_params, p_lb, p_ub, p_scale, n_static, boundary,
                  terminal_cost=None, cost_transform=None, objective_scale=1.0,
-                 solver="ipopt", options=None, separated=True):
+                 solver="ipopt", options=None, separated=True, prebuild="cold"):
         self.phases = tuple(phases)
         self.separated = bool(separated)
         self.n_params = int(n_params)
@@ -467,9 +474,15 @@ class Transcription:
             raise InputError("a parameter lower bound exceeds its upper bound")
         if solver != "ipopt":
             raise InputError(f"unknown NLP solver {solver!r} (use ipopt)")
+        if prebuild not in ("cold", "warm"):
+            raise InputError(f"prebuild must be 'cold' or 'warm', got {prebuild!r}")
         self.solver_name = solver
         t0 = time.perf_counter()
         self._build(boundary, terminal_cost, cost_transform, objective_scale, options or {})
+        if prebuild == "warm":
+            self.warm_solver()
+        else:
+            _ = self.solver
         self.build_time_s = time.perf_counter() - t0
 
     # ------------------------------------------------------------------ building
@@ -510,9 +523,10 @@ class Transcription:
         nlp = {"x": w, "p": s, "f": ca.cse(cost / scale), "g": ca.cse(G)}
         opts = dict(IPOPT_OPTIONS)
         opts.update(options)
-        self.solver = ca.nlpsol("collocation", "ipopt", nlp, opts)
         self._nlp_fn = ca.Function("nlp", [w, s], [nlp["f"], nlp["g"]], ["x", "p"], ["f", "g"])
-        self._opts, self._warm_solver = opts, None
+        self._nlp, self._opts = nlp, opts
+        self._solver: Any = None
+        self._warm_solver: Any = None
 
     # ------------------------------------------------------------------ packing
     def pack(self, p, xs, us, zs=None, zms=None, s=None, xms=None) -> np.ndarray:
@@ -610,6 +624,13 @@ class Transcription:
         return float(self._cost_fn(w, s))
 
     # ------------------------------------------------------------------ solving
+    @property
+    def solver(self):
+        """The IPOPT instance of cold and primal starts (built on first use, see ``prebuild``)."""
+        if self._solver is None:
+            self._solver = self._nlpsol("collocation", self._opts, self._warm_solver)
+        return self._solver
+
     def warm_solver(self):
         """The same NLP with IPOPT in primal-dual warm-start mode (built on first use).
 
@@ -618,13 +639,17 @@ class Transcription:
         building it costs no second symbolic differentiation.
         """
         if self._warm_solver is None:
-            opts = dict(self._opts)
-            opts.update(WARM_START_OPTIONS)
-            opts.update(hess_lag=self.solver.get_function("nlp_hess_l"),
-                        jac_g=self.solver.get_function("nlp_jac_g"),
-                        grad_f=self.solver.get_function("nlp_grad_f"))
-            self._warm_solver = ca.nlpsol("collocation_warm", "ipopt", self._nlp_fn, opts)
+            self._warm_solver = self._nlpsol("collocation_warm", {**self._opts, **WARM_START_OPTIONS}, self._solver)
         return self._warm_solver
+
+    def _nlpsol(self, name, opts, other):
+        """An IPOPT instance with ``opts``: differentiating the NLP, or with the derivative
+        functions of the instance ``other`` when there is one (the same functions either way)."""
+        if other is None:
+            return ca.nlpsol(name, "ipopt", self._nlp, opts)
+        derivatives = {"hess_lag": "nlp_hess_l", "jac_g": "nlp_jac_g", "grad_f": "nlp_grad_f"}
+        return ca.nlpsol(name, "ipopt", self._nlp_fn,
+                         {**opts, **{k: other.get_function(f) for k, f in derivatives.items()}})
 
     def solve(self, w0, s, lam_g0=None, lam_x0=None, lbw=None, ubw=None) -> CollocationResult:
         """Solve from the scaled initial guess ``w0`` with static parameters ``s``.

@@ -241,7 +241,9 @@ def solve_gait(problem: GaitProblem, mesh_tol: float | None = 0.01, max_levels: 
         worker = None
         if concurrent and mesh_tol is not None and max_levels > 1 and mesh_worker.available() \
                 and mesh_worker.idle_core():
-            worker = stack.enter_context(mesh_worker.MeshCheckWorker(problem, fine, solver))
+            warm = library is not None and library.has_duals(problem, fine)
+            worker = stack.enter_context(mesh_worker.MeshCheckWorker(problem, fine, solver,
+                                                                     prebuild="warm" if warm else "cold"))
         sol = library_start(problem, library, solver, cache) if library is not None else None
         if sol is None:
             sol = search_gait(problem, solver, cache)
@@ -326,7 +328,7 @@ def refine_mesh(problem: GaitProblem, sol: GaitSolution, mesh_tol: float | None 
         if worker is not None and tuple(nodes) == worker.nodes:
             nxt = worker.solve(g, p, duals)
         if nxt is None:
-            nlp = nlp_for(problem, nodes, solver, cache)
+            nlp = nlp_for(problem, nodes, solver, cache, prebuild="warm" if duals is not None else "cold")
             if duals is not None and (len(duals[0]) != nlp.tr.n_g or len(duals[1]) != nlp.tr.n_w):
                 duals = None
             nxt = nlp.solve(problem, g, p, verify=True, duals=duals)

@@ -116,7 +116,8 @@ def formulation_class(name: str, memo: Memo | None = None):
 class WalkingNLP:
     """A transcription of the step for one (formulation, ankle, mesh, bounds), re-usable."""
 
-    def __init__(self, problem: GaitProblem, nodes=None, solver="ipopt", options=None, memo=None):
+    def __init__(self, problem: GaitProblem, nodes=None, solver="ipopt", options=None, memo=None,
+                 prebuild: str = "cold"):
         self.problem = problem
         # (SolverCache, this NLP's key in it): the cache whose memo stores this NLP's solves
         self._memo: SolverCache | None = memo[0] if memo is not None else None
@@ -132,7 +133,7 @@ class WalkingNLP:
             list(P_SCALE), 2, self.form.boundary,
             terminal_cost=lambda p, s: problem.impulse_weight * p[1] ** 2,
             cost_transform=lambda J, p, s: J / p[0],
-            objective_scale=lambda p, s: s[1], solver=solver, options=options)
+            objective_scale=lambda p, s: s[1], solver=solver, options=options, prebuild=prebuild)
 
     def bounds_for(self, problem: GaitProblem):
         """Variable bounds with the per-solve parameter boxes (step length, impulse, step time)."""
@@ -300,12 +301,13 @@ class SolverCache:
         """Solves returned from :attr:`memo`."""
         return self.memo.hits if self.memo is not None else 0
 
-    def nlp(self, problem: GaitProblem, nodes=None, solver="ipopt") -> "WalkingNLP":
-        """The transcription for the problem's structure (speed, liftoff, step are per solve)."""
+    def nlp(self, problem: GaitProblem, nodes=None, solver="ipopt", prebuild: str = "cold") -> "WalkingNLP":
+        """The transcription for the problem's structure (speed, liftoff, step are per solve);
+        ``prebuild`` (:class:`~.collocate.Transcription`) applies when it is built here."""
         nodes = tuple(nodes or problem.nodes)
         key = (problem.formulation, problem.ankle, nodes, problem.bounds, problem.impulse_weight,
                problem.model, solver)
-        return built(self.nlps, key, lambda: WalkingNLP(problem, nodes, solver, memo=(self, key)))
+        return built(self.nlps, key, lambda: WalkingNLP(problem, nodes, solver, memo=(self, key), prebuild=prebuild))
 
     def recall(self, key):
         """A stored solve (or None)."""
@@ -318,10 +320,12 @@ class SolverCache:
             self.memo.get(key, lambda: sol)
 
 
-def nlp_for(problem: GaitProblem, nodes=None, solver="ipopt", cache: SolverCache | None = None) -> WalkingNLP:
-    """The :class:`WalkingNLP` for the problem's structure: from ``cache`` if given, else new."""
+def nlp_for(problem: GaitProblem, nodes=None, solver="ipopt", cache: SolverCache | None = None,
+            prebuild: str = "cold") -> WalkingNLP:
+    """The :class:`WalkingNLP` for the problem's structure: from ``cache`` if given, else new
+    (``prebuild``: which IPOPT instance a new one builds first, :class:`~.collocate.Transcription`)."""
     if cache is None:
-        return WalkingNLP(problem, tuple(nodes or problem.nodes), solver)
-    return cache.nlp(problem, nodes, solver)
+        return WalkingNLP(problem, tuple(nodes or problem.nodes), solver, prebuild=prebuild)
+    return cache.nlp(problem, nodes, solver, prebuild)
 
 

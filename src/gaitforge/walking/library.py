@@ -326,6 +326,15 @@ class GaitLibrary:
                 return duals
         return None
 
+    def has_duals(self, problem: GaitProblem, nodes) -> bool:
+        """Whether a stored gait on ``nodes`` within :attr:`radius` of the speed has multipliers
+        (so that :meth:`mesh_check_duals` may find some, whatever the branch)."""
+        table = self.table(problem, nodes)
+        if table is None:
+            return False
+        return any(table.duals(j) is not None for j in np.flatnonzero(np.abs(table.speeds - problem.speed)
+                                                                       <= self.radius))
+
     def add_start(self, sol: GaitSolution) -> None:
         """Add a successful solution's decision vector to its structure's table (read, add,
         replace atomically: two runs adding at once may keep only one of the two)."""
@@ -388,11 +397,15 @@ def sweep_starts(base: GaitProblem, cases, nodes, fine_nodes):
 
 
 def improve_by_neighbours(gaits: list, nodes, fine_nodes, cache, mesh_tol: float = 0.01,
-                          rounds: int = 4) -> list[tuple[float, float, float]]:
+                          rounds: int = 4, relaxed=None) -> list[tuple[float, float, float]]:
     """Restart every point of one case's sweep (``gaits`` by speed, replaced in place) from the
     optima of the neighbouring speeds (primal starts, free to change branch), keeping a cheaper
     one if it passes the mesh check (:func:`mesh_check`: a primal restart can land on a gait of
-    the coarse mesh only), until no point changes (at most ``rounds`` times). Returns
+    the coarse mesh only), until no point changes (at most ``rounds`` times). ``relaxed`` (the
+    liftoff case's gaits at the same speeds, for a no-liftoff case) adds the start from the
+    liftoff gait at the same speed with its impulse set to zero (primal): the impulse branch's
+    long steps lead to optima the no-liftoff continuations miss (no-liftoff+ankle at 60 m/min:
+    2239.7 from its neighbours, 2051.3 from there, docs/walking.md "Sweeps"). Returns
     ``(speed, old, new cost)`` of each improvement."""
     from .continuation import better
     from .gait import nlp_for
@@ -404,8 +417,9 @@ def improve_by_neighbours(gaits: list, nodes, fine_nodes, cache, mesh_tol: float
             if g is None:
                 continue
             nlp = nlp_for(g.problem, nodes, cache=cache)
-            for j in (i - 1, i + 1):
-                src = gaits[j] if 0 <= j < len(gaits) else None
+            sources = [gaits[j] if 0 <= j < len(gaits) else None for j in (i - 1, i + 1)]
+            sources.append(relaxed[i] if relaxed is not None else None)
+            for src in sources:
                 if src is None or not src.success or not nlp.same_structure(src):
                     continue
                 sol = nlp.solve(g.problem, w0=src.w, verify=False)
@@ -449,11 +463,15 @@ def main(argv=None) -> int:
     base = GaitProblem()
     result = sweep(base, workers=2)
     cache, fine_nodes = SolverCache(), finer(base.nodes, DEFAULT_STRATEGY.mesh_factor)
-    out = []
-    for case in result.cases:
+    out, improved = [], {}
+    # the liftoff cases first: their gaits, impulse removed, start the no-liftoff ones
+    for case in sorted(result.cases, key=lambda c: not c[0]):
         gaits = list(result.gaits[case])
-        for speed, old, new in improve_by_neighbours(gaits, base.nodes, fine_nodes, cache):
-            print(f"{case_label(*case)} at {speed:g} m/min: {old:.2f} -> {new:.2f} from a neighbour's optimum")
+        improved[case] = gaits
+        relaxed = improved.get((True, case[1])) if not case[0] else None
+        for speed, old, new in improve_by_neighbours(gaits, base.nodes, fine_nodes, cache, relaxed=relaxed):
+            print(f"{case_label(*case)} at {speed:g} m/min: {old:.2f} -> {new:.2f} "
+                  "restarted from a neighbour or the liftoff gait")
         for g in gaits:
             if g is None or not g.success:
                 continue

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import os
 import sys
+from typing import NoReturn
 
 from .gait import GaitSolution, WalkingNLP
 from .problem import GaitProblem
@@ -44,17 +45,19 @@ def idle_core(cores: int | None = None, load: float | None = None) -> bool:
     return cores >= 2 and load <= cores - 1
 
 
-def _serve(problem: GaitProblem, nodes: tuple[int, ...], solver: str, conn) -> None:
-    """The worker: build, wait for ``(guess, p)`` (or None: not needed), solve, send it back."""
+def _serve(problem: GaitProblem, nodes: tuple[int, ...], solver: str, conn, prebuild: str = "cold") -> None:
+    """The worker: build, wait for ``(guess, p)`` (or None: not needed), solve, send it back,
+    and end at once (:func:`_leave`)."""
     try:
-        nlp = WalkingNLP(problem, nodes, solver)
+        nlp = WalkingNLP(problem, nodes, solver, prebuild=prebuild)
         message = conn.recv()
         if message is None:
-            return
+            _leave(conn)
         guess, p, duals = message
         if duals is not None and (len(duals[0]) != nlp.tr.n_g or len(duals[1]) != nlp.tr.n_w):
             duals = None
         conn.send(("ok", nlp.solve(problem, guess, p, verify=True, duals=duals)))
+        _leave(conn)
     except KeyboardInterrupt:   # Ctrl-C reaches the whole process group: the parent reports it
         pass
     except Exception as exc:    # the parent then solves in-process (and meets the error itself)
@@ -63,20 +66,30 @@ def _serve(problem: GaitProblem, nodes: tuple[int, ...], solver: str, conn) -> N
         conn.close()
 
 
+def _leave(conn) -> NoReturn:
+    """End the worker now, its work sent: returning would first free its NLP's symbolic graphs
+    (tens of milliseconds, docs/walking.md "Performance") while the parent waits in
+    :meth:`MeshCheckWorker.close`. Nothing is lost: the worker writes no file, and what it
+    inherited in its stream buffers was flushed by :mod:`multiprocessing` before the fork."""
+    conn.close()
+    os._exit(0)
+
+
 class MeshCheckWorker:
     """A forked process that builds the :class:`~.gait.WalkingNLP` of ``(problem, nodes)`` now
-    and solves on it once, from the guess :meth:`solve` sends.
+    and solves on it once, from the guess :meth:`solve` sends. ``prebuild="warm"`` builds the
+    IPOPT instance of primal-dual starts first, for a solve expected to get multipliers.
 
     Use as a context manager (the process never outlives the ``with`` block).
     """
 
-    def __init__(self, problem: GaitProblem, nodes, solver: str = "ipopt"):
+    def __init__(self, problem: GaitProblem, nodes, solver: str = "ipopt", prebuild: str = "cold"):
         import multiprocessing as mp
 
         self.problem, self.nodes = problem, tuple(int(n) for n in nodes)
         ctx = mp.get_context("fork")
         self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(target=_serve, args=(problem, self.nodes, solver, child), daemon=True,
+        self._proc = ctx.Process(target=_serve, args=(problem, self.nodes, solver, child, prebuild), daemon=True,
                                  name="gaitforge-mesh-check")
         self._proc.start()
         child.close()
