@@ -149,6 +149,19 @@ def _warm_started_gait() -> dict:
             "load": f"{os.getloadavg()[0]:.1f}"}
 
 
+def _timeline(speed: float = 30.0, *extra: str) -> list[str]:
+    """The time-stamped events of one new-speed ``walk`` (``_timeline.py``, a scratch cache)."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    with tempfile.TemporaryDirectory() as folder:
+        env = dict(os.environ, GAITFORGE_CACHE_DIR=folder, PYTHONPATH=SRC)
+        t0 = time.perf_counter()
+        out = subprocess.run([sys.executable, os.path.join(here, "_timeline.py"), "walk", "--speed", str(speed),
+                              "--json", *extra], env=env, capture_output=True, text=True, check=True)
+        wall = time.perf_counter() - t0
+    lines = [line for line in out.stderr.splitlines() if line.startswith("[")]
+    return lines + [f"process ended after {wall:.3f} s (load {os.getloadavg()[0]:.1f})"]
+
+
 def main() -> None:
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     print("-- whole `gaitforge walk --json` processes, medians of 3 (targets 1.0 s remembered, 3 s first) --")
@@ -156,6 +169,8 @@ def main() -> None:
                                      "cost_per_m", "cost_vs_baseline", "start"])
     print("\n-- in the library --")
     print_table([_warm_started_gait()], ["case", "median_s", "iterations", "ratio to 30 ms target", "load"])
+    print("\n-- timeline of one new-speed walk, 30 m/min ([pid] seconds event; a worker only on an idle core) --")
+    print("\n".join(_timeline()))
     print("\n-- levers, one process --")
     print_table(_levers(), ["transcription (15, 6)", "build_s", "hessian_instructions", "n_w", "serialised"])
 

@@ -76,6 +76,7 @@ def test_a_warm_first_transcription_gives_the_warm_solve_of_a_cold_first_one():
     a, b = cold_first.solve(target, warm=base), warm_first.solve(target, warm=base)
     assert a.success and a.iterations == b.iterations
     np.testing.assert_array_equal(a.w, b.w)
+    assert warm_first.tr._solver is None   # a warm solve builds no cold instance
     c = warm_first.solve(pr, g, p)   # the cold instance, now built from the warm one's functions
     assert c.iterations == base.iterations
     np.testing.assert_array_equal(c.w, base.w)

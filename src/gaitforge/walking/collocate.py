@@ -672,11 +672,12 @@ class Transcription:
         ubw = self.ubw if ubw is None else np.asarray(ubw, float)
         args = dict(x0=np.clip(w0, lbw, ubw), p=np.asarray(s, float).reshape(-1),
                     lbx=lbw, ubx=ubw, lbg=self.lbg, ubg=self.ubg)
-        solver = self.solver
         if lam_g0 is not None and lam_x0 is not None:
             args["lam_g0"] = lam_g0
             args["lam_x0"] = lam_x0
             solver = self.warm_solver()
+        else:
+            solver = self.solver
         t0 = time.perf_counter()
         with interrupt_guard() as interrupted:
             try:
