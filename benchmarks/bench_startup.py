@@ -126,8 +126,27 @@ def _levers() -> list[dict]:
             t1 = time.perf_counter()
             ca.Function.deserialize(blob)
             row["serialised"] = f"{len(blob) / 1e6:.0f} MB, save {t1 - t0:.2f} s, load {time.perf_counter() - t1:.2f} s"
+            row["derivatives only"] = _derivatives_reloaded(nlp.tr)
         rows.append(row)
     return rows
+
+
+def _derivatives_reloaded(tr) -> str:
+    """Only the derivative Functions serialised, loaded, and an IPOPT instance built from them
+    (the route a per-user cache of derivatives would take), against one more plain build."""
+    import casadi as ca
+
+    names = {"hess_lag": "nlp_hess_l", "jac_g": "nlp_jac_g", "grad_f": "nlp_grad_f"}
+    blobs = {k: tr.solver.get_function(f).serialize() for k, f in names.items()}
+    t0 = time.perf_counter()
+    loaded = {k: ca.Function.deserialize(b) for k, b in blobs.items()}
+    t1 = time.perf_counter()
+    ca.nlpsol("reloaded", "ipopt", tr._nlp_fn, {**tr._opts, **loaded})
+    t2 = time.perf_counter()
+    ca.nlpsol("again", "ipopt", tr._nlp, tr._opts)
+    t3 = time.perf_counter()
+    size = sum(len(b) for b in blobs.values()) / 1e6
+    return f"{size:.0f} MB, load {t1 - t0:.2f} s + instance {t2 - t1:.2f} s, against a build {t3 - t2:.2f} s"
 
 
 def _warm_started_gait() -> dict:
@@ -172,7 +191,8 @@ def main() -> None:
     print("\n-- timeline of one new-speed walk, 30 m/min ([pid] seconds event; a worker only on an idle core) --")
     print("\n".join(_timeline()))
     print("\n-- levers, one process --")
-    print_table(_levers(), ["transcription (15, 6)", "build_s", "hessian_instructions", "n_w", "serialised"])
+    print_table(_levers(), ["transcription (15, 6)", "build_s", "hessian_instructions", "n_w", "serialised",
+                            "derivatives only"])
 
 
 if __name__ == "__main__":

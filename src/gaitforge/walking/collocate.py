@@ -478,11 +478,18 @@ class Transcription:
             raise InputError(f"prebuild must be 'cold' or 'warm', got {prebuild!r}")
         self.solver_name = solver
         t0 = time.perf_counter()
-        self._build(boundary, terminal_cost, cost_transform, objective_scale, options or {})
-        if prebuild == "warm":
-            self.warm_solver()
-        else:
-            _ = self.solver
+        # a Ctrl-C inside CasADi's symbolic work surfaces as a RuntimeError: re-raised as the interrupt
+        with interrupt_guard() as interrupted:
+            try:
+                self._build(boundary, terminal_cost, cost_transform, objective_scale, options or {})
+                if prebuild == "warm":
+                    self.warm_solver()
+                else:
+                    _ = self.solver
+            except RuntimeError:
+                if interrupted():
+                    raise KeyboardInterrupt from None
+                raise
         self.build_time_s = time.perf_counter() - t0
 
     # ------------------------------------------------------------------ building

@@ -14,6 +14,7 @@ violation including contact drift, interval-by-interval re-integration).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -127,6 +128,7 @@ class WalkingNLP:
         functions = self._memo.functions if self._memo is not None else None
         self.form = formulation_class(problem.formulation, functions)(self.model, problem, self.nodes)
         self._integrators: tuple | None = None
+        self._points: Any = None
         b = problem.bounds
         self.tr = Transcription(
             self.form.phase_specs(), 2, [b.step_length_min, 0.0], [b.step_length_max, b.impulse_max],
@@ -230,6 +232,17 @@ class WalkingNLP:
                                            np.asarray(u, float), theta)
                        for integ, t, x, u in zip(self._integrators, times, xs, us)])
 
+    def _contact_points(self):
+        """``q (nq, K) -> contact points (2 n_contacts, K)`` as one CasADi Function of many
+        knots (built once per NLP: a verification's drift check is then one call, not one
+        per knot)."""
+        if self._points is None:
+            import casadi as ca
+
+            q = ca.SX.sym("q", self.model.nq)
+            self._points = ca.Function("contact_points", [q], [ca.vec(mb.contact_points(self.model, q))])
+        return self._points
+
     def _finish(self, problem, res, s, verify):
         p = res.p
         xs, us = res.x, res.u
@@ -239,7 +252,7 @@ class WalkingNLP:
         T1 = res.times[0][-1]
         phases = (PhaseData(res.times[0], *full[0], forces[0]),
                   PhaseData(res.times[1] + T1, *full[1], forces[1]))
-        drift = contact_drift(self.model, phases, p[0]) if res.success else float("inf")
+        drift = contact_drift(self.model, phases, p[0], self._contact_points()) if res.success else float("inf")
         resim = float("inf")
         if verify and res.success:
             resim = self.resimulate(p, s, res.times, xs, us).max_error
@@ -252,8 +265,21 @@ class WalkingNLP:
             lam_g=res.lam_g, lam_x=res.lam_x)
 
 
-def contact_drift(model, phases, step_length) -> float:
-    """Largest distance of a stance foot from its nominal ground point over all knots."""
+def contact_drift(model, phases, step_length, points=None) -> float:
+    """Largest distance of a stance foot from its nominal ground point over all knots.
+
+    ``points`` (optional) is a CasADi Function ``q (nq,) -> vec(contact_points)`` (x of every
+    contact, then y), evaluated on all knots of a phase at once; the same numbers as the
+    knot-by-knot :func:`~gaitforge.multibody.contact_points` (tested)."""
+    if points is not None:
+        worst = 0.0
+        for i, ph in enumerate(phases):
+            xy = np.asarray(points.map(len(ph.q))(np.asarray(ph.q, float).T))
+            k = xy.shape[0] // 2
+            worst = max(worst, float(np.max(np.hypot(xy[0], xy[k]))))
+            if i == 1:
+                worst = max(worst, float(np.max(np.hypot(xy[1] - step_length, xy[k + 1]))))
+        return worst
     worst = 0.0
     for i, ph in enumerate(phases):
         for q in ph.q:

@@ -76,10 +76,16 @@ def integrate_intervals(integrator, times: np.ndarray, x: np.ndarray, u: np.ndar
     n = len(times) - 1
     extra = np.repeat(np.asarray(theta, float).reshape(-1, 1), n, axis=1)
     P = np.vstack([u[:-1].T, u[1:].T, np.diff(times)[None, :], extra])
-    try:
-        end = np.asarray(integrator.map(n)(x0=x[:-1].T, p=P)["xf"]).T
-    except RuntimeError:  # CVODES gave up (too many steps, error test failures)
-        return np.full(n, np.inf)
+    from .collocate import interrupt_guard
+
+    # CasADi turns a Ctrl-C inside CVODES into a RuntimeError: the guard tells it from a failure
+    with interrupt_guard() as interrupted:
+        try:
+            end = np.asarray(integrator.map(n)(x0=x[:-1].T, p=P)["xf"]).T
+        except RuntimeError:  # CVODES gave up (too many steps, error test failures)
+            if interrupted():
+                raise KeyboardInterrupt from None
+            return np.full(n, np.inf)
     err = np.max(np.abs(end - x[1:]), axis=1)
     return np.where(np.isfinite(err), err, np.inf)
 
