@@ -532,8 +532,7 @@ class Transcription:
         opts.update(options)
         self._nlp_fn = ca.Function("nlp", [w, s], [nlp["f"], nlp["g"]], ["x", "p"], ["f", "g"])
         self._nlp, self._opts = nlp, opts
-        self._solver: Any = None
-        self._warm_solver: Any = None
+        self._solver = self._warm_solver = None  # the IPOPT instances, built by prebuild or on first use
 
     # ------------------------------------------------------------------ packing
     def pack(self, p, xs, us, zs=None, zms=None, s=None, xms=None) -> np.ndarray:

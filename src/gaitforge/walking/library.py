@@ -332,8 +332,8 @@ class GaitLibrary:
         table = self.table(problem, nodes)
         if table is None:
             return False
-        return any(table.duals(j) is not None for j in np.flatnonzero(np.abs(table.speeds - problem.speed)
-                                                                       <= self.radius))
+        near = np.flatnonzero(np.abs(table.speeds - problem.speed) <= self.radius)
+        return any(table.duals(int(j)) is not None for j in near)
 
     def add_start(self, sol: GaitSolution) -> None:
         """Add a successful solution's decision vector to its structure's table (read, add,
