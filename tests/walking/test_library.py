@@ -137,3 +137,20 @@ def test_the_shipped_table_fits_the_transcription_and_holds_its_optima(tmp_path,
     at = GaitProblem(speed=float(table.speeds[i]))
     again = library_start(at, GaitLibrary(Cache(tmp_path)), cache=cache)
     assert again is not None and again.cost_per_m == pytest.approx(table.costs[i], rel=1e-6)
+
+
+def test_the_coarse_gait_is_verified_when_it_is_the_result(tmp_path):
+    """The stored-start solve skips its verification when the mesh check follows (the result is
+    then the finer mesh's, verified there); without refinement the coarse gait is the result and
+    carries its re-simulation error, the same as a verification of it afterwards."""
+    import dataclasses
+
+    from gaitforge.walking.continuation import solve_gait
+    from gaitforge.walking.gait import SolverCache, nlp_for
+
+    cache = SolverCache()
+    pr = GaitProblem(speed=31.0)
+    coarse = solve_gait(pr, mesh_tol=None, cache=cache, library=GaitLibrary(Cache(tmp_path)))
+    assert coarse.start == "stored start" and coarse.nodes == pr.nodes and np.isfinite(coarse.resim_error)
+    unverified = dataclasses.replace(coarse, resim_error=float("inf"))
+    assert nlp_for(pr, pr.nodes, cache=cache).verify(unverified).resim_error == coarse.resim_error

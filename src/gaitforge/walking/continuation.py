@@ -244,20 +244,26 @@ def solve_gait(problem: GaitProblem, mesh_tol: float | None = 0.01, max_levels: 
             warm = library is not None and library.has_duals(problem, fine)
             worker = stack.enter_context(mesh_worker.MeshCheckWorker(problem, fine, solver,
                                                                      prebuild="warm" if warm else "cold"))
-        sol = library_start(problem, library, solver, cache) if library is not None else None
+        # the coarse gait is verified only if it is the result (refinement refused or failed)
+        refining = mesh_tol is not None and max_levels > 1
+        sol = library_start(problem, library, solver, cache, verify=not refining) if library is not None else None
         if sol is None:
             sol = search_gait(problem, solver, cache)
         if library is not None:
             library.add_start(sol)
         result = refine_mesh(problem, sol, mesh_tol, max_levels, solver, cache, worker=worker, library=library)
+    if result.success and not np.isfinite(result.resim_error):
+        result = nlp_for(problem, result.nodes, solver, cache).verify(result)
     if library is not None:
         library.remember(result, mesh_tol, max_levels, solver)
     return result
 
 
-def library_start(problem: GaitProblem, library, solver="ipopt", cache: SolverCache | None = None):
-    """The better verified solve from the library's nearest stored starts below and above the
-    speed, or None (no start within its radius, or every such solve failed). The starts are
+def library_start(problem: GaitProblem, library, solver="ipopt", cache: SolverCache | None = None,
+                  verify: bool = True):
+    """The better solve (verified unless ``verify`` is False) from the library's nearest stored
+    starts below and above the speed, or None (no start within its radius, or every such solve
+    failed). The starts are
     primal, free to change branch: primal-dual ones (the table's multipliers) took half the
     iterations but stayed on a dearer branch at one of the sweep's points (docs/walking.md,
     "Performance")."""
@@ -269,7 +275,8 @@ def library_start(problem: GaitProblem, library, solver="ipopt", cache: SolverCa
         best = better(best, sol)
     if best is None or not best.success:
         return None
-    return dataclasses.replace(nlp.verify(best), total_solve_time_s=t, total_iterations=it, start="stored start")
+    best = nlp.verify(best) if verify else best
+    return dataclasses.replace(best, total_solve_time_s=t, total_iterations=it, start="stored start")
 
 
 def search_gait(problem: GaitProblem, solver="ipopt", cache: SolverCache | None = None) -> GaitSolution:
