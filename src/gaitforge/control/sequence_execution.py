@@ -1,0 +1,268 @@
+"""N steps of a gait with any contact sequence under the per-phase law of :mod:`.sequence_law`.
+
+Each step runs the gait's phases in order on the shared hybrid kernel
+(:func:`gaitforge.hybrid.simulate.simulate_phase`, with the held points of the phase and the law
+of :class:`.sequence_controller.PhaseLoop`). A phase whose transition brings new points down
+(:meth:`gaitforge.contact_sequence.ContactSequence.transition`) ends when the first of them
+touches the ground (a located event, armed once it is a quarter of its planned lead ahead of the
+held points); the inelastic impact map with the next phase's points held follows (Hardt et al.,
+*Obtaining Minimum Energy Biped Walking Gaits with Symbolic Models and Numerical Optimal
+Control*, eq. 11, on the independent rows of a flat foot:
+:func:`gaitforge.walking.formulation_general.held_impact`). A phase that only releases points
+ends at its planned duration, or earlier when a released point's normal force reaches zero (an
+early release); the liftoff impulse along the released leg follows when the phase has one (the
+five-link's p2, section 3.4). After the last phase the legs are relabelled as the gait's sequence
+defines it (its mirror pairs; :func:`gaitforge.walking.biped.swap_map`). Coordinates stay in the
+world frame; every held point keeps the ground position where it touched down.
+
+The result is the :class:`.execution.ExecutionResult` of the five-link controller, so that
+:func:`.measures.measure` and the command line read it unchanged.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+from scipy.integrate import simpson
+
+from .. import multibody as mb
+from ..errors import InputError
+from ..hybrid.simulate import Ground, SimulationOptions, simulate_phase
+from ..memo import Memo
+from ..walking.formulation_general import held_impact, held_rows
+from .execution import ExecutionOptions, ExecutionResult, Segment, StepRecord
+from .sequence_controller import SequenceController, SequenceLawOptions
+from .sequence_gait import SequenceGait
+
+UNLOADED = 1.0
+"""A held point with less normal force than this (N) is unloading, not slipping."""
+
+
+class SequenceFall(Exception):
+    """The biped fell: ``reason`` in words, ``t`` the time since the start."""
+
+    def __init__(self, reason: str, t: float):
+        super().__init__(reason)
+        self.reason, self.t = reason, t
+
+
+@dataclass
+class _Step:
+    """What one step accumulates over its phases."""
+
+    w: float = 0.0
+    error: float = 0.0
+    sat: int = 0
+    count: int = 0
+    clearance: float = np.inf
+    single: float = 0.0
+    double: float = 0.0
+    early: bool = False
+    impulse: float = float("nan")
+    segments: list = field(default_factory=list)
+
+
+def _points(model, q) -> dict[str, np.ndarray]:
+    return dict(zip(model.contact_names, np.asarray(mb.contact_points(model, q), float)))
+
+
+def planned_lead(model, gait: SequenceGait, i: int) -> float:
+    """How far (along x) the points touching down after phase ``i`` are ahead of its held points
+    at the phase's last planned knot (the touchdown's arming distance is a quarter of it)."""
+    ph, tr = gait.phases[i], gait.sequence.transition(i)
+    p = _points(model, ph.q[-1])
+    return min(p[c][0] - p[h][0] for c in tr.touchdown for h in ph.contacts)
+
+
+def _failure(res, name: str, index: int) -> str:
+    what = {
+        "fell": f"{res.point} went below the ground",
+        "slipped": f"{res.point} slipped (friction cone left)",
+        "lifted off": f"{res.point} unloaded (flight is not modelled)",
+        "timeout": "the next contact never touched down (stalled or walked backwards)",
+    }
+    return f"{what.get(res.status, f'{res.status} ({res.event}: {res.point})')} in the {name} phase of step {index + 1}"
+
+
+def _kernel_options(opts: ExecutionOptions, t_max: float, arm: float) -> SimulationOptions:
+    return SimulationOptions(rtol=opts.rtol, atol=opts.atol, t_max=t_max, arm_distance=arm, mu=opts.friction,
+                             method=opts.method)
+
+
+def _simulate(ctrl: SequenceController, i, q, v, held, ground, opts):
+    """Phase ``i`` from ``(q, v)`` with its points held at ``held``: the kernel's result and the
+    bound law."""
+    gait, model = ctrl.gait, ctrl.model
+    ph, tr = gait.phases[i], gait.sequence.transition(i)
+    anchors = np.concatenate([held[c] for c in ph.contacts])
+    loop: Any = ctrl.phase_loop(i, anchors, ctrl.correction_at(i, q, v, anchors))  # the kernel's PhaseFunctions
+    if tr.touchdown:
+        kernel = _kernel_options(opts, opts.time_factor * ph.duration, 0.25 * planned_lead(model, gait, i))
+        res = simulate_phase(model, q, v, ph.contacts, loop.control, ground, touchdown=tr.touchdown,
+                             options=kernel, functions=loop)
+    else:
+        # every held point's unloading ends the phase: which one, and when, is judged by _ended
+        res = simulate_phase(model, q, v, ph.contacts, loop.control, ground, release=ph.contacts,
+                             duration=ph.duration, options=_kernel_options(opts, ph.duration, 0.0), functions=loop)
+    return res, loop
+
+
+def _ended(gait: SequenceGait, i: int, res, end_tolerance: float) -> str | None:
+    """``"planned"``, ``"early"`` (a released point unloaded first) or None (a fall) for phase
+    ``i``'s kernel result. A point the next phase holds that unloads within the last
+    ``end_tolerance`` of a phase ended by time ends it as planned: the optimum lets such a point
+    unload exactly at the phase's end (the seven-link's toe at the end of its flat foot, where
+    the torques jump and the next phase loads it again), which the closed loop meets a little
+    early."""
+    ph, tr = gait.phases[i], gait.sequence.transition(i)
+    if res.event == "slip" and abs(res.forces[-1][2 * ph.contacts.index(res.point) + 1]) < UNLOADED:
+        # a foot's second point carries the foot's tangential share in proportion to its load
+        # (:func:`.sequence_law.point_forces`): it reaches its cone's edge as it unloads
+        res = replace(res, status="ok", event="release")
+    if res.status not in ("ok", "lifted off"):
+        return None
+    if res.status == "lifted off":
+        res = replace(res, status="ok", event="release")
+    if tr.touchdown:
+        return "planned" if res.event == "touchdown" else None
+    if res.event == "duration":
+        return "planned"
+    if res.point in tr.release:
+        return "early"
+    late = res.duration >= (1.0 - end_tolerance) * ph.duration
+    return "planned" if late and res.point in gait.sequence.next_contacts(i) else None
+
+
+def _record_phase(ctrl, i, res, loop, step: _Step, index: int, t0: float, ground) -> None:
+    """Accumulate phase ``i``'s samples into ``step``: ∫ uᵀu dt, largest |y|, saturation, the
+    clearance of the points it waits for."""
+    outs = [loop.output(tk, qk, vk) for tk, qk, vk in zip(res.t, res.q, res.v)]
+    err = np.array([np.max(np.abs(o["y"])) for o in outs])
+    step.segments.append(Segment(index, ctrl.gait.phases[i].name, t0 + res.t, res.q, res.v, res.u, err))
+    step.error = max(step.error, float(err.max()))
+    step.sat += sum(bool(np.any(np.abs(o["u_raw"] - o["u"]) > 1e-9)) for o in outs)
+    step.count += len(outs)
+    u2 = np.sum(res.u**2, axis=1)
+    step.w += float(simpson(u2, x=res.t)) if len(res.t) > 2 else float(np.sum(np.diff(res.t) * u2[1:]))
+    names = ctrl.model.contact_names
+    for c in ctrl.gait.sequence.transition(i).touchdown:
+        j = names.index(c)
+        step.clearance = min(step.clearance, min(ground.clearance(o["points"][j]) for o in outs))
+    one_foot = len({ctrl.model.contact(c).body for c in ctrl.gait.phases[i].contacts}) == 1
+    if one_foot:
+        step.single += res.duration
+    else:
+        step.double += res.duration
+
+
+def _transition(ctrl, i, q, v, held, step: _Step, opts: ExecutionOptions, index: int, t: float):
+    """The impact of the points touching down (held positions recorded) and the liftoff impulse
+    of the released ones: the velocities after the transition at the end of phase ``i``."""
+    gait, model = ctrl.gait, ctrl.model
+    tr, nxt = gait.sequence.transition(i), gait.sequence.next_contacts(i)
+    if tr.touchdown:
+        pts = _points(model, q)
+        held.update({c: pts[c] for c in tr.touchdown})
+        v_plus, imp = (np.asarray(a, float).ravel() for a in held_impact(model, q, v, list(nxt)))
+        rows = held_rows(model, nxt)
+        normal = min(imp[k] for k, r in enumerate(rows) if r % 2 == 1)
+        step.impulse = normal if np.isnan(step.impulse) else min(step.impulse, normal)
+        if normal < -opts.impulse_tolerance:
+            raise SequenceFall(f"the impact of {', '.join(tr.touchdown)} would pull a held point off the ground "
+                               f"({normal:.3g} N s) in step {index + 1}", t)
+        v = v_plus
+    for c in tr.release:
+        held.pop(c, None)
+    if tr.release and tr.impulse and gait.impulse > 1e-6:
+        v = np.asarray(mb.liftoff_velocity_jump(model, q, v, tr.release[0], gait.impulse, tuple(nxt)), float).ravel()
+    return v
+
+
+def _step(ctrl, q, v, held, ground, opts, index: int, t0: float, segments: list, end_tolerance: float):
+    """One pass through the sequence from ``(q, v)``; returns the relabelled end state, the held
+    points after the relabelling and what the step measured (its phases' samples appended to
+    ``segments``)."""
+    gait, step, t = ctrl.gait, _Step(segments=segments), t0
+    for i, ph in enumerate(gait.phases):
+        res, loop = _simulate(ctrl, i, q, v, held, ground, opts)
+        _record_phase(ctrl, i, res, loop, step, index, t, ground)
+        ended = _ended(gait, i, res, end_tolerance)
+        if ended is None:
+            failed = replace(res, status="lifted off") if res.event == "release" else res
+            raise SequenceFall(_failure(failed, ph.name, index), t + res.t[-1])
+        step.early |= ended == "early"
+        q, t = res.q[-1], t + res.duration
+        v = _transition(ctrl, i, q, res.v[-1], held, step, opts, index, t)
+    q, v = ctrl.swap(q, v)
+    held = {gait.sequence.swap(c): p for c, p in held.items()}
+    return q, v, held, step, t - t0
+
+
+def execute_sequence_gait(
+    gait: SequenceGait,
+    model,
+    steps: int = 20,
+    q0=None,
+    v0=None,
+    ground: Ground = Ground(),
+    options: ExecutionOptions = ExecutionOptions(),
+    law: SequenceLawOptions | None = None,
+    torque_limit: tuple = (),
+    record: bool = True,
+    memo: Memo | None = None,
+    controller: SequenceController | None = None,
+    end_tolerance: float = 0.02,
+) -> ExecutionResult:
+    """Walk ``steps`` steps of ``gait`` in closed loop from ``(q0, v0)`` (default: the optimum's
+    first knot), the first phase's points held where they stand in ``q0``.
+
+    Parameters
+    ----------
+    gait : SequenceGait (:func:`.sequence_gait.sequence_gait_from_dict`)
+    model : the multibody model (controller and plant)
+    steps, ground, options : as :func:`.execution.execute` (``options.friction`` the floor's
+        Coulomb coefficient, ``time_factor`` the stall limit in planned phase durations,
+        ``impulse_tolerance`` the pull an impact may ask of a held point)
+    law : the per-phase law's gains and regularisation (None: the defaults of
+        :class:`.sequence_controller.SequenceLawOptions`)
+    torque_limit : |u| bounds (nu,), default 200 N·m each
+    controller : a :class:`.sequence_controller.SequenceController` already built (``law``,
+        ``torque_limit`` and ``memo`` are then its own)
+    end_tolerance : share of a time-ended phase at whose end a point the next phase holds may
+        unload without it being a fall (:func:`_ended`)
+
+    Returns
+    -------
+    ExecutionResult : steps completed (``StepRecord``: ``single_time`` the time on one foot,
+        ``double_time`` on two, ``rear_impulse`` the smallest normal impulse on a held point at
+        the step's impacts, ``max_base_error`` NaN), fall reason and time.
+    """
+    if steps < 1:
+        raise InputError(f"steps must be at least 1, got {steps}")
+    ctrl = controller or SequenceController(gait, model, law or SequenceLawOptions(), tuple(torque_limit), memo)
+    q = np.asarray(gait.phases[0].q[0] if q0 is None else q0, float).copy()
+    v = np.asarray(gait.phases[0].v[0] if v0 is None else v0, float).copy()
+    if q.shape != (model.nq,) or v.shape != (model.nq,) or not np.all(np.isfinite(np.r_[q, v])):
+        raise InputError(f"the start state needs {model.nq} finite positions and velocities")
+    start = _points(model, q)
+    held = {c: start[c] for c in gait.phases[0].contacts}
+    first = gait.phases[0].contacts[0]
+    records: list[StepRecord] = []
+    segs: list[Segment] = []
+    t = 0.0
+    try:
+        for k in range(steps):
+            qs, vs, anchor = q.copy(), v.copy(), held[first].copy()
+            q, v, held, st, dur = _step(ctrl, q, v, held, ground, options, k, t, segs, end_tolerance)
+            records.append(StepRecord(
+                k, t, dur, st.single, st.double, float(held[first][0] - anchor[0]), st.w, gait.impulse,
+                st.error, float("nan"), st.sat / max(1, st.count), st.early, float(st.clearance), st.impulse,
+                qs, vs, anchor,
+            ))
+            t += dur
+    except SequenceFall as fall:
+        return ExecutionResult(tuple(records), True, fall.reason, fall.t, tuple(segs) if record else (), ground)
+    return ExecutionResult(tuple(records), False, "", None, tuple(segs) if record else (), ground, q, v,
+                           held[first].copy())
