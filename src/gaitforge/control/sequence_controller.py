@@ -50,13 +50,19 @@ class SequenceLawOptions:
     feed-forward law in over-actuated phases (:mod:`.sequence_law`)."""
     regularisation: float = 0.03
     blend: float = 0.5
+    cone_guard: float = 0.95
+    """A pivot's (one held point's) friction guard (:func:`.law.cone_projection`): the torque
+    keeps it inside ``|f_t| <= cone_guard f_n``; 0.95 of the default floor's coefficient
+    (:class:`.execution.ExecutionOptions` ``friction`` = 1), above the walking problem's 0.8,
+    which the optimum meets at the end of its heel pivot (0 disables it)."""
     friction: float = 0.76
     """The cone ``|f_t| <= friction f_n`` an over-actuated phase's null-space torque keeps the
     held points in (:class:`PhaseLoop`): 0.95 x 0.8, the walking problem's cone with the
     five-link controller's margin (:attr:`.loop.ClosedLoop.friction_margin`); 0: no shift."""
 
     def __post_init__(self):
-        if not (self.omega_time > 0 and self.omega_pivot > 0 and self.regularisation > 0 and 0 <= self.blend <= 1):
+        if not (self.omega_time > 0 and self.omega_pivot > 0 and self.regularisation > 0 and 0 <= self.blend <= 1
+                and self.cone_guard >= 0 and self.friction >= 0):
             raise InputError("sequence law options: bandwidths and regularisation must be positive, blend in [0, 1]")
         if self.linearisation not in ("auto", "exact", "feedforward"):
             raise InputError(f"linearisation must be auto, exact or feedforward, got {self.linearisation!r}")
@@ -136,7 +142,7 @@ class SequenceController:
         w = law.omega
         bound = [ca.DM(law.curve), ca.DM(law.torque), ca.DM(law.span), ca.DM([w * w] * nu), ca.DM([2 * w] * nu),
                  ca.DM(self.limit), ca.DM(self.options.regularisation),
-                 ca.DM(1.0 if self.cancels(i) else 0.0)]
+                 ca.DM(1.0 if self.cancels(i) else 0.0), ca.DM(self.options.cone_guard)]
         return PhaseLoop(law, self.model, np.asarray(anchors, float), bound, corr, blend, self.options.friction)
 
     def cancels(self, i: int) -> bool:

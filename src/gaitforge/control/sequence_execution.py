@@ -4,8 +4,10 @@ Each step runs the gait's phases in order on the shared hybrid kernel
 (:func:`gaitforge.hybrid.simulate.simulate_phase`, with the held points of the phase and the law
 of :class:`.sequence_controller.PhaseLoop`). A phase whose transition brings new points down
 (:meth:`gaitforge.contact_sequence.ContactSequence.transition`) ends when the first of them
-touches the ground (a located event, armed once it is a quarter of its planned lead ahead of the
-held points); the inelastic impact map with the next phase's points held follows (Hardt et al.,
+touches the ground (a located event, armed once it is ``arm_share`` = 0.85 of its planned lead
+ahead of the held points: the five-link controller's ``touchdown_min_phase``, as a graze of the
+floor earlier in the swing is a scuff, measured but ignored); the inelastic impact map with the next
+phase's points held follows (Hardt et al.,
 *Obtaining Minimum Energy Biped Walking Gaits with Symbolic Models and Numerical Optimal
 Control*, eq. 11, on the independent rows of a flat foot:
 :func:`gaitforge.walking.formulation_general.held_impact`). A phase that only releases points
@@ -70,7 +72,7 @@ def _points(model, q) -> dict[str, np.ndarray]:
 
 def planned_lead(model, gait: SequenceGait, i: int) -> float:
     """How far (along x) the points touching down after phase ``i`` are ahead of its held points
-    at the phase's last planned knot (the touchdown's arming distance is a quarter of it)."""
+    at the phase's last planned knot (the touchdown is armed at ``arm_share`` of it)."""
     ph, tr = gait.phases[i], gait.sequence.transition(i)
     p = _points(model, ph.q[-1])
     return min(p[c][0] - p[h][0] for c in tr.touchdown for h in ph.contacts)
@@ -91,7 +93,7 @@ def _kernel_options(opts: ExecutionOptions, t_max: float, arm: float) -> Simulat
                              method=opts.method)
 
 
-def _simulate(ctrl: SequenceController, i, q, v, held, ground, opts):
+def _simulate(ctrl: SequenceController, i, q, v, held, ground, opts, arm_share: float):
     """Phase ``i`` from ``(q, v)`` with its points held at ``held``: the kernel's result and the
     bound law."""
     gait, model = ctrl.gait, ctrl.model
@@ -99,7 +101,7 @@ def _simulate(ctrl: SequenceController, i, q, v, held, ground, opts):
     anchors = np.concatenate([held[c] for c in ph.contacts])
     loop: Any = ctrl.phase_loop(i, anchors, ctrl.correction_at(i, q, v, anchors))  # the kernel's PhaseFunctions
     if tr.touchdown:
-        kernel = _kernel_options(opts, opts.time_factor * ph.duration, 0.25 * planned_lead(model, gait, i))
+        kernel = _kernel_options(opts, opts.time_factor * ph.duration, arm_share * planned_lead(model, gait, i))
         res = simulate_phase(model, q, v, ph.contacts, loop.control, ground, touchdown=tr.touchdown,
                              options=kernel, functions=loop)
     else:
@@ -180,15 +182,15 @@ def _transition(ctrl, i, q, v, held, step: _Step, opts: ExecutionOptions, index:
     return v
 
 
-def _step(ctrl, q, v, held, ground, opts, index: int, t0: float, segments: list, end_tolerance: float):
+def _step(ctrl, q, v, held, ground, opts, index: int, t0: float, segments: list, limits: tuple[float, float]):
     """One pass through the sequence from ``(q, v)``; returns the relabelled end state, the held
     points after the relabelling and what the step measured (its phases' samples appended to
-    ``segments``)."""
+    ``segments``); ``limits`` = (arm_share, end_tolerance) of :func:`execute_sequence_gait`."""
     gait, step, t = ctrl.gait, _Step(segments=segments), t0
     for i, ph in enumerate(gait.phases):
-        res, loop = _simulate(ctrl, i, q, v, held, ground, opts)
+        res, loop = _simulate(ctrl, i, q, v, held, ground, opts, limits[0])
         _record_phase(ctrl, i, res, loop, step, index, t, ground)
-        ended = _ended(gait, i, res, end_tolerance)
+        ended = _ended(gait, i, res, limits[1])
         if ended is None:
             failed = replace(res, status="lifted off") if res.event == "release" else res
             raise SequenceFall(_failure(failed, ph.name, index), t + res.t[-1])
@@ -214,6 +216,7 @@ def execute_sequence_gait(
     memo: Memo | None = None,
     controller: SequenceController | None = None,
     end_tolerance: float = 0.02,
+    arm_share: float = 0.85,
 ) -> ExecutionResult:
     """Walk ``steps`` steps of ``gait`` in closed loop from ``(q0, v0)`` (default: the optimum's
     first knot), the first phase's points held where they stand in ``q0``.
@@ -232,6 +235,8 @@ def execute_sequence_gait(
         ``torque_limit`` and ``memo`` are then its own)
     end_tolerance : share of a time-ended phase at whose end a point the next phase holds may
         unload without it being a fall (:func:`_ended`)
+    arm_share : a touchdown counts once the point is this share of its planned lead ahead of
+        the held points (:func:`planned_lead`)
 
     Returns
     -------
@@ -255,7 +260,7 @@ def execute_sequence_gait(
     try:
         for k in range(steps):
             qs, vs, anchor = q.copy(), v.copy(), held[first].copy()
-            q, v, held, st, dur = _step(ctrl, q, v, held, ground, options, k, t, segs, end_tolerance)
+            q, v, held, st, dur = _step(ctrl, q, v, held, ground, options, k, t, segs, (arm_share, end_tolerance))
             records.append(StepRecord(
                 k, t, dur, st.single, st.double, float(held[first][0] - anchor[0]), st.w, gait.impulse,
                 st.error, float("nan"), st.sat / max(1, st.count), st.early, float(st.clearance), st.impulse,

@@ -136,13 +136,14 @@ def sequence_gait_from_dict(d: dict) -> SequenceGait:
 def sequence_gait_from_reference(ref: GaitReference, model) -> SequenceGait:
     """A five-link (or compass) :class:`~.reference.GaitReference` as a :class:`SequenceGait`:
     the paper's sequence with the model's mirror pairs when it has double support, else the
-    instantaneous transfer."""
+    instantaneous transfer; the torques are the first ``model.nu`` columns (the walking problem
+    stores ankle torques after the joint torques, zero without an ankle)."""
     names = set(model.joint_names)
     pairs = tuple((a, b) for a, b in (("h1", "h2"), ("k1", "k2"), ("a1", "a2")) if a in names and b in names)
     double = ref.double is not None
     seq = paper_sequence(coordinates=pairs) if double else instantaneous_transfer(coordinates=pairs)
     knots = [ref.single] + ([ref.double] if ref.double is not None else [])
     phases = tuple(
-        PlannedPhase(p.name, p.contacts, k.t - k.t[0], k.q, k.v, k.u) for p, k in zip(seq.phases, knots)
+        PlannedPhase(p.name, p.contacts, k.t - k.t[0], k.q, k.v, k.u[:, : model.nu]) for p, k in zip(seq.phases, knots)
     )
     return SequenceGait(seq, phases, ref.step_length, ref.step_time, ref.impulse, ref.cost_per_m, ref.speed)

@@ -55,7 +55,7 @@ from ..walking.biped import mobility
 from ..walking.formulation_general import held_rows
 from . import bezier
 from .design import root_indices
-from .law import BAUMGARTE, transient_correction
+from .law import BAUMGARTE, cone_projection, transient_correction
 
 PHASE_KINDS = ("time", "hip_x")
 
@@ -106,7 +106,7 @@ def point_forces(model, contacts, lam):
 
 
 def phase_law_function(model, contacts, kind: str, n_knots: int, memo: Memo | None = None) -> ca.Function:
-    """``(t, q, v, anchors, curve, torque, span, kp, kd, umax, eps, cancel, correction, blend) ->
+    """``(t, q, v, anchors, curve, torque, span, kp, kd, umax, eps, cancel, guard, correction, blend) ->
     (qdd, u, u_raw, f, y, ydot, s, points, origins, a0, B, f0, F)`` for one phase.
 
     ``t`` time since the phase's start; ``anchors`` (2 k,) the held points' ground positions;
@@ -114,7 +114,9 @@ def phase_law_function(model, contacts, kind: str, n_knots: int, memo: Memo | No
     joints and torques (:func:`~.bezier.composite`); ``span`` = (θ0, θ1) the phase variable's
     range (``kind="hip_x"``: hip x relative to the first held point) or (0, T) (``"time"``);
     ``eps`` the regularisation ε; ``cancel`` 1 for the exact law (the drift ``b`` cancelled), 0 for
-    the feed-forward law ``u = u_opt + (DᵀD + ε² I)⁻¹ Dᵀ (-kp y - kd ẏ)``; ``correction`` (nu, 2),
+    the feed-forward law ``u = u_opt + (DᵀD + ε² I)⁻¹ Dᵀ (-kp y - kd ẏ)``; ``guard`` > 0 keeps a single
+    held point (a pivot) inside ``|f_t| <= guard f_n`` (:func:`.law.cone_projection`, the torque
+    closest in output acceleration; 0: no guard); ``correction`` (nu, 2),
     ``blend`` (2,) the transient term of
     :func:`.law.transient_correction` (zeros: none). ``f`` (2 k,) world forces per held point
     (:func:`point_forces`), ``points`` and ``origins`` every contact point and body frame origin
@@ -136,7 +138,7 @@ def _phase_law(model, contacts, kind, n_knots) -> ca.Function:
     t, q, v = ca.SX.sym("t"), ca.SX.sym("q", n), ca.SX.sym("v", n)
     anchors = ca.SX.sym("anchors", 2 * k)
     curve, torque = ca.SX.sym("curve", 1 + 3 * nu, n_knots), ca.SX.sym("torque", 1 + 2 * nu, n_knots)
-    span, eps, cancel = ca.SX.sym("span", 2), ca.SX.sym("eps"), ca.SX.sym("cancel")
+    span, eps, cancel, guard = ca.SX.sym("span", 2), ca.SX.sym("eps"), ca.SX.sym("cancel"), ca.SX.sym("guard")
     kp, kd, umax = ca.SX.sym("kp", nu), ca.SX.sym("kd", nu), ca.SX.sym("umax", nu)
     corr, blend = ca.SX.sym("correction", nu, 2), ca.SX.sym("blend", 2)
     s = _phase_variable(model, kind, t, q, anchors, span)
@@ -150,6 +152,8 @@ def _phase_law(model, contacts, kind, n_knots) -> ca.Function:
     uff = bezier.curve("composite", torque, s)
     gap = -kp * y - kd * ydot - cancel * (b + ca.mtimes(D, uff))
     u = uff + ca.solve(ca.mtimes(D.T, D) + eps**2 * ca.DM.eye(nu), ca.mtimes(D.T, gap))
+    if k == 1 and len(held_rows(model, contacts)) == 2:  # a pivot: the five-link's stance-foot guard
+        u = cone_projection(u, D, f0, F, guard)
     us = ca.fmin(ca.fmax(u, -umax), umax)
     f = point_forces(model, contacts, f0 + ca.mtimes(F, us))
     pts = ca.vec(mb.contact_points(model, q).T)
@@ -158,10 +162,10 @@ def _phase_law(model, contacts, kind, n_knots) -> ca.Function:
     Fp = ca.substitute(ca.jacobian(point_forces(model, contacts, f0 + ca.mtimes(F, w)), w), w, u)
     return ca.Function(
         "sequence_phase_law",
-        [t, q, v, anchors, curve, torque, span, kp, kd, umax, eps, cancel, corr, blend],
+        [t, q, v, anchors, curve, torque, span, kp, kd, umax, eps, cancel, guard, corr, blend],
         [a0 + ca.mtimes(B, us), us, u, f, y, ydot, s, pts, origins, a0, ca.vec(B), f - ca.mtimes(Fp, us), ca.vec(Fp)],
-        ["t", "q", "v", "anchors", "curve", "torque", "span", "kp", "kd", "umax", "eps", "cancel", "correction",
-         "blend"],
+        ["t", "q", "v", "anchors", "curve", "torque", "span", "kp", "kd", "umax", "eps", "cancel", "guard",
+         "correction", "blend"],
         ["qdd", "u", "u_raw", "f", "y", "ydot", "s", "points", "origins", "a0", "B", "f0", "F"],
     )
 
