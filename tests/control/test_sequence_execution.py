@@ -179,3 +179,21 @@ def test_section_chart_places_the_flat_foot(ctrl7, gait7):
     np.testing.assert_allclose(pts[[0, 1]].ravel()[[0, 1, 3]], section.anchors[[0, 1, 3]], atol=1e-12)
     vel = np.asarray(mb.contact_jacobian(model, q, ["heel1", "toe1"])) @ v
     assert np.max(np.abs(vel)) < 1e-12
+
+
+def test_trial_dispatches_only_other_sequences_and_reports_like_the_cli(seven):
+    """The five-link and compass files stay with the five-link controller; the heel-toe file is
+    run by the sequence law, and the command line's payload reads its result unchanged."""
+    from gaitforge.cli.execute import payload
+    from gaitforge.control.sequence_trial import run_sequence, sequence_gait_file, torque_limits
+
+    assert sequence_gait_file(DATA / "gait12.json") is None
+    assert sequence_gait_file(DATA / "gait_compass12.json") is None
+    gait = sequence_gait_file(DATA / "gait_seven12.json")
+    assert gait is not None and gait.sequence.name == "heel-toe"
+    model = seven[0]
+    assert torque_limits(model, "src/gaitforge/examples/seven_link.toml") == seven[1]
+    res, meas, lam = run_sequence(gait, model, steps=1, with_multipliers=False, torque_limit=seven[1])
+    d = payload(res, meas, lam, 1)
+    assert d["steps_completed"] == 1 and d["max_abs_multiplier"] is None and not d["fell"]
+    assert d["step_length_measured"] == pytest.approx(gait.step_length, rel=1e-3)

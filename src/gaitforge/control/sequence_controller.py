@@ -36,18 +36,17 @@ class SequenceLawOptions:
     (:data:`.design.DEFAULT_DOUBLE_OMEGA`). ``omega_pivot``: of the under-actuated phases with
     a geometric phase variable (toe or heel pivot): 40, the five-link's single-support value
     (:data:`.design.DEFAULT_SINGLE_OMEGA`). ``regularisation`` ε: weight of ``|u - u_opt|``
-    against the output-acceleration error; small enough (D's singular values are 0.01–1 per
-    kg m² on the seven-link) to leave an invertible D's exact solution within 1e-6 relative,
-    large enough to fix the null direction of an over-actuated phase. ``blend``: the share of a
+    against the output-acceleration error (N·m against rad/s²): 0.03, the value of the sweep in
+    docs/feet_execution.md that walked the seven-link optimum at the smallest extra cost (it
+    fixes the null direction of an over-actuated phase and damps the near-null one). ``blend``: the share of a
     phase over which the transient correction of the post-impact output error fades (0: none,
     a plain PD transient)."""
 
     omega_time: float = 20.0
     omega_pivot: float = 40.0
     linearisation: str = "exact"
-    """``"exact"`` (the drift cancelled in every phase), ``"feedforward"`` (in none) or ``"auto"``:
-    exact where the decoupling matrix is square and invertible (under- or fully actuated), the
-    feed-forward law in over-actuated phases (:mod:`.sequence_law`)."""
+    """``"exact"`` (the drift cancelled in every phase, the default), ``"feedforward"`` (in none)
+    or ``"auto"``: exact unless the phase is over-actuated (:mod:`.sequence_law`)."""
     regularisation: float = 0.03
     blend: float = 0.5
     cone_guard: float = 0.95

@@ -32,16 +32,16 @@ the least-squares solution of ``ÿ = -kp y - kd ẏ`` regularised towards the op
 (up to ε) when D is invertible (fully actuated, or under-actuated by one with one output per
 actuator), and in an over-actuated phase (D rank deficient: the outputs are kinematically
 coupled through the closed chain) the torque closest to the optimum's among those that do best.
-That *exact* law is used in the under-actuated (geometric) phases. In the time-indexed phases the
-*feed-forward* law ``u = u_opt(s) + (Dᵀ D + ε² I)⁻¹ Dᵀ (-kp y - kd ẏ)`` is used by default (the
-five-link controller's choice in double support, :mod:`.law`): cancelling ``b`` there makes the
-law follow the interpolant's accelerations, the least accurate part of a Hermite–Simpson
-trajectory (on the seven-link 12 m/min optimum up to 200 rad/s² from the dynamics at the knots),
-along directions that cost a great deal of torque (D's smallest singular values, 0.007–0.015 per
-kg m²: moving the whole body about the feet), 115 N·m off the optimum's torque at zero error in the
-heel-strike phase; at zero error the feed-forward law gives the optimum's torque exactly.
-Either law is then saturated at the torque bounds; accelerations and forces are the saturated
-torque's.
+The reference ``h_d`` is a composite *quintic* through the knots with the optimum's rates and the
+accelerations the model's held dynamics give the optimum's torques there (:func:`phase_curves`,
+:func:`knot_accelerations`), not the collocation's own accelerations (the least accurate part of
+a Hermite–Simpson trajectory): at zero error the law then returns the optimum's torque at every
+knot, whatever ε. ε is not negligible: the smallest singular values of D (moving the whole body
+about its feet) are of the order of ε, so the least squares trades a little acceleration there
+for torque near the optimum's; docs/feet_execution.md gives the values and what ε = 0.01–0.1 did.
+The *feed-forward* variant ``u = u_opt(s) + (Dᵀ D + ε² I)⁻¹ Dᵀ (-kp y - kd ẏ)`` (``cancel`` = 0,
+the five-link controller's choice in double support, :mod:`.law`) is kept as an option. Either
+law is then saturated at the torque bounds; accelerations and forces are the saturated torque's.
 """
 
 from __future__ import annotations

@@ -15,6 +15,7 @@ Grizzle, Chevallereau, Choi & Morris, *Feedback Control of Dynamic Bipedal Robot
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -30,7 +31,7 @@ from .sequence_execution import execute_sequence_gait
 class HeldSection:
     """Section coordinates of ``model`` with ``contacts`` held at ``anchors`` (2 k,)."""
 
-    model: object
+    model: Any
     contacts: tuple[str, ...]
     anchors: np.ndarray
 

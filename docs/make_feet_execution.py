@@ -1,0 +1,269 @@
+"""Regenerate docs/feet_execution.md (run from the repo root: ``PYTHONPATH=src python
+docs/make_feet_execution.py``; about ten minutes on two loaded cores). Every number on the page
+comes from this script; the prose around them is fixed here."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.interpolate import CubicHermiteSpline
+
+from gaitforge import multibody as mb
+from gaitforge.control import reference
+from gaitforge.control.design import design_controller
+from gaitforge.control.execution import ExecutionOptions, execute, reference_start
+from gaitforge.control.loop import ClosedLoop
+from gaitforge.control.measures import measure
+from gaitforge.control.sequence_controller import SequenceController, SequenceLawOptions
+from gaitforge.control.sequence_execution import execute_sequence_gait
+from gaitforge.control.sequence_gait import sequence_gait_from_dict, sequence_gait_from_reference
+from gaitforge.control.sequence_law import knot_accelerations
+from gaitforge.control.sequence_measures import section_of, sequence_multipliers
+from gaitforge.io import write_text
+from gaitforge.modelfile.load import load_model
+from gaitforge.models import five_link
+from gaitforge.walking.biped import mobility
+
+ROOT = Path(__file__).resolve().parent
+DATA = ROOT.parent / "tests" / "control" / "data"
+MODEL = ROOT.parent / "src" / "gaitforge" / "examples" / "seven_link.toml"
+
+
+def g(x, p="{:.4g}") -> str:
+    return "-" if x is None else p.format(x)
+
+
+def seven():
+    desc = load_model(str(MODEL))
+    limit = tuple(float(desc.bounds.torque[n]) for n in desc.model.actuated_names)
+    gait = sequence_gait_from_dict(json.loads((DATA / "gait_seven12.json").read_text()))
+    return desc.model, limit, gait
+
+
+def anchors_of(model, ph):
+    pts = np.asarray(mb.contact_points(model, ph.q[0]), float)
+    return np.concatenate([pts[model.contact_names.index(c)] for c in ph.contacts])
+
+
+def phase_table(model, gait, ctrl) -> list[str]:
+    """Per phase: contacts, freedom, law, and the two knot checks."""
+    rows = [
+        "| phase | held points | free DoF / actuators | phase variable | planned s | law | max \\|u − u_opt\\| "
+        "at knots "
+        "(N·m) | max \\|q̈_a collocation − q̈_a dynamics\\| at knots (rad/s²) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for i, (ph, law) in enumerate(zip(gait.phases, ctrl.laws)):
+        loop = ctrl.phase_loop(i, anchors_of(model, ph))
+        du = max(np.max(np.abs(loop.output(ph.t[k], ph.q[k], ph.v[k])["u"] - ph.u[k])) for k in range(len(ph.t)))
+        acc = knot_accelerations(model, ph.contacts, ph.q, ph.v, ph.u, anchors_of(model, ph))
+        ia = [model.coordinate_index(c) for c in model.actuated_names]
+        coll = CubicHermiteSpline(ph.t, ph.q, ph.v, axis=0).derivative(2)(ph.t)
+        gap = np.max(np.abs(coll[:, ia] - acc[:, ia]))
+        kind = "hip x" if law.kind == "hip_x" else "time"
+        lin = "exact" if ctrl.cancels(i) else "feed-forward"
+        rows.append(
+            f"| {ph.name} | {' + '.join(ph.contacts)} | {mobility(model, ph.contacts)} / {model.nu} | {kind} | "
+            f"{ph.duration:.4g} | {lin}{' (over-actuated)' if law.over_actuated else ''} | {du:.2g} | {gap:.3g} |"
+        )
+    return rows
+
+
+def walk_rows(model, limit, gait, steps: int) -> tuple[list[str], object]:
+    t0 = time.perf_counter()
+    res = execute_sequence_gait(gait, model, steps, torque_limit=limit)
+    wall = time.perf_counter() - t0
+    m = measure(res, gait.planned)
+    st = res.steps
+    rel = None if m.cost_per_m_measured is None else 100 * (m.cost_per_m_measured / m.cost_per_m_planned - 1)
+    rows = [
+        "| measure | closed loop | planned |",
+        "|---|---|---|",
+        f"| steps completed | {m.steps_completed} of {steps}{' (fell: ' + m.fall_reason + ')' if m.fell else ''} | - |",
+        f"| cost per metre (N² m s), steady half | {g(m.cost_per_m_measured)} ({g(rel, '{:+.2f}')} %) | "
+        f"{g(m.cost_per_m_planned)} |",
+        f"| ∫uᵀu per step (N² m² s) | {g(m.integral_u2_measured)} | {g(m.integral_u2_planned)} |",
+        f"| speed (m/min) | {g(m.speed_measured, '{:.5g}')} | {g(m.speed_planned)} |",
+        f"| step length (m) | {g(m.step_length_measured, '{:.5g}')} | {g(m.step_length_planned, '{:.5g}')} |",
+        f"| step time (s) | {g(float(np.mean([s.duration for s in st])), '{:.5g}')} | "
+        f"{g(gait.step_time, '{:.5g}')} |",
+        f"| max tracking error \\|y\\| (rad) | {g(m.max_tracking_error, '{:.2g}')} | 0 |",
+        f"| torque saturated (share of samples) | {g(m.saturated_fraction, '{:.1%}')} | - |",
+        f"| early releases (steps) | {sum(s.early_liftoff for s in st)} | 0 |",
+        f"| lowest touchdown-point clearance before its touchdown (m) | {g(m.min_clearance, '{:.2g}')} | - |",
+        f"| smallest normal impulse on a held point at an impact (N s) | "
+        f"{g(min(s.rear_impulse for s in st), '{:.3g}')} | - |",
+        f"| wall time (s, two cores shared with other jobs) | {wall:.0f} | - |",
+    ]
+    return rows, res
+
+
+def multiplier_lines(ctrl) -> list[str]:
+    out = []
+    for label, kw in (
+        ("DOP853, rtol 1e-10, δ = 1e-4 (the default)", {}),
+        ("RK45, rtol 1e-7, δ = 1e-5", dict(delta=1e-5, options=ExecutionOptions(rtol=1e-7, atol=1e-8))),
+    ):
+        t0 = time.perf_counter()
+        got = sequence_multipliers(ctrl, **kw)
+        wall = time.perf_counter() - t0
+        if got is None:
+            out.append(f"- {label}: a run fell ({wall:.0f} s)")
+            continue
+        lam, _, resid = got
+        out.append(
+            f"- {label}: max |λ| = {np.max(np.abs(lam)):.3g}, the next two {np.abs(lam[1]):.2g} and "
+            f"{np.abs(lam[2]):.2g}; fixed-point residual |P(x*) − x*| = {resid:.2g} ({wall:.0f} s)"
+        )
+    return out
+
+
+def sweep_rows(model, limit, gait) -> list[str]:
+    rows = ["| law variant | steps of 3 | ∫uᵀu per step | fall |", "|---|---|---|---|"]
+    variants = [("default (exact, ε = 0.03)", SequenceLawOptions())]
+    variants += [(f"ε = {e}", SequenceLawOptions(regularisation=e)) for e in (0.01, 0.02, 0.1)]
+    variants += [
+        ("feed-forward in every phase", SequenceLawOptions(linearisation="feedforward")),
+        ("exact, no pivot friction guard", SequenceLawOptions(cone_guard=0.0)),
+    ]
+    for name, opts in variants:
+        res = execute_sequence_gait(gait, model, 3, torque_limit=limit, law=opts, record=False)
+        u2 = g(float(np.mean([s.integral_u2 for s in res.steps])) if res.steps else None)
+        rows.append(f"| {name} | {res.steps_completed} | {u2} | {res.fall_reason or '-'} |")
+    return rows
+
+
+def perturbation_rows(model, limit, gait) -> list[str]:
+    ctrl = SequenceController(gait, model, torque_limit=limit)
+    section = section_of(ctrl)
+    x_opt = section.coordinates(gait.phases[0].q[0], gait.phases[0].v[0])
+    rows = ["| start: every joint rate off by (rad/s) | steps of 3 | distance to the optimum's start, step 1 → 2 → 3 "
+            "→ end | fall |", "|---|---|---|---|"]
+    for dv in (0.03, 0.1):
+        x0 = x_opt + np.r_[np.zeros(6), dv * np.ones(6)]
+        res = execute_sequence_gait(gait, model, 3, *section.state(x0), controller=ctrl, record=False)
+        xs = [section.coordinates(s.start_q, s.start_v) for s in res.steps]
+        if not res.fell:
+            xs.append(section.coordinates(res.final_q, res.final_v))
+        dist = " → ".join(f"{np.linalg.norm(x - x_opt):.2g}" for x in xs)
+        rows.append(f"| {dv} | {res.steps_completed} | {dist} | {res.fall_reason or '-'} |")
+    return rows
+
+
+def five_link_rows() -> list[str]:
+    model = five_link()
+    rows = ["| five-link optimum | generic law: steps of 20, cost per metre | five-link controller: steps, cost per "
+            "metre | planned |", "|---|---|---|---|"]
+    for name in ("gait12", "gait50"):
+        ref = reference.load(DATA / f"{name}.json")
+        gait = sequence_gait_from_reference(ref, model)
+        a = measure(execute_sequence_gait(gait, model, 20, record=False), gait.planned)
+        loop = ClosedLoop(design_controller(ref, model), model)
+        b = measure(execute(loop, *reference_start(ref), steps=20, record=False), loop.design.planned)
+        fa = f" (fell: {a.fall_reason})" if a.fell else ""
+        rows.append(
+            f"| {g(ref.speed)} m/min | {a.steps_completed}{fa}, {g(a.cost_per_m_measured)} | {b.steps_completed}, "
+            f"{g(b.cost_per_m_measured)} | {g(ref.cost_per_m)} |"
+        )
+    return rows
+
+
+INTRO = """# Closed-loop execution of a gait with any contact sequence (feet)
+
+*Generated by `docs/make_feet_execution.py`: every number below is computed there.*
+
+`gaitforge.control.sequence_execution.execute_sequence_gait` walks an optimal gait of the general
+walking problem, whatever its contact sequence, in closed loop on the hybrid kernel
+(`gaitforge.hybrid.simulate.simulate_phase`), and returns the five-link controller's
+`ExecutionResult`, so `gaitforge.control.measures.measure` and the command line read it
+unchanged. Shown here on the seven-link biped with heel–toe feet
+(`src/gaitforge/examples/seven_link.toml`) at 12 m/min
+(`gaitforge walk --model src/gaitforge/examples/seven_link.toml --speed 12 --json --save`, the
+file `tests/control/data/gait_seven12.json`): flat foot (heel1 + toe1) → toe pivot (toe1) →
+heel strike (toe1 + heel2) → heel pivot (heel2) → toe2 comes down, legs relabelled.
+
+## The law (one per phase)
+
+Outputs y = q_a − h_d(s) on the six actuated joints (Westervelt, Grizzle, Chevallereau, Choi &
+Morris, *Feedback Control of Dynamic Bipedal Robot Locomotion*, 2007, ch. 5–6), h_d the
+optimum's actuated trajectory in the phase, and a transient correction that starts the outputs
+at zero after each impact and fades over half the phase (Morris & Grizzle, 2009). The torque
+comes from the constrained dynamics of the phase's held points (Hardt et al., *Obtaining Minimum
+Energy Biped Walking Gaits with Symbolic Models and Numerical Optimal Control*, eq. 7–10, on the
+independent rows: a flat foot is held in three rows, x and y of the heel and y of the toe):
+M q̈ + h = S u + Jᵀλ, J q̈ + J̇v = 0 give ÿ = D u + b, and
+
+    u = u_opt(s) + (DᵀD + ε² I)⁻¹ Dᵀ (−kp y − kd ẏ − b − D u_opt(s)),
+
+the least-squares torque for ÿ = −kp y − kd ẏ + ḧ_d regularised towards the optimum's torque
+(exact when D is invertible: the flat foot, fully actuated, and the pivots, under-actuated by
+one; in the over-actuated heel-strike phase, D of rank 5 for six outputs, the torque nearest
+the optimum's among the best ones), saturated at the torque bounds (ankles 100 N·m, the others
+200 N·m). Choices, each a parameter of `SequenceLawOptions`:
+
+* **Phase variable.** Under-actuated phases (more free degrees of freedom than actuators: a toe
+  or heel pivot) use the hip's horizontal position relative to the phase's first held point,
+  normalised over the optimum's range (monotonic on these gaits; the zero dynamics is the
+  pivot's rotation, as in hybrid zero dynamics). Phases with at most as many degrees of freedom
+  as actuators use the phase's normalised time: a geometric variable would be a function of the
+  actuated joints themselves, the outputs would vanish along the whole path and the progress
+  along it would be left unregulated. If the hip does not advance monotonically over a pivot
+  phase's knots, that phase falls back to time.
+* **Reference accelerations.** h_d is a composite quintic through the knots with the optimum's
+  rates and with the accelerations the model's held dynamics give the optimum's torques (not the
+  collocation's own accelerations, the least accurate part of a Hermite–Simpson solution; the
+  last column below shows how far they are). At zero error the law then gives the optimum's
+  torque at every knot (the column before it; tested in `tests/control/test_sequence_execution.py`).
+* **Gains.** Critically damped, ω = 20 rad/s in the time-indexed phases and 40 rad/s in the
+  pivots (the five-link controller's double- and single-support values).
+* **ε = 0.03** (N·m per rad/s²): the smallest singular values of D (moving the whole body about
+  its feet) are of that order, and the sweep below shows what smaller and larger values did.
+* **Friction.** A pivot keeps its point inside |f_t| ≤ 0.95 f_n by the five-link controller's
+  cone projection (the optimum itself reaches its problem's 0.8 at the end of the heel pivot);
+  the over-actuated phase moves its torque along the null space of the held dynamics (internal
+  force between the feet) when a point would leave |f_t| ≤ 0.76 f_n. The floor's coefficient is
+  1.0 (`ExecutionOptions`).
+* **Events.** A phase that brings points down ends when the first touches the ground (armed at
+  0.85 of its planned lead, as the five-link controller); the inelastic impact map with the next
+  phase's points held follows. A phase that only releases points ends at its planned duration or
+  when the released point unloads (an early release). A point the next phase holds that unloads
+  in the last 2 % of a time-ended phase ends it as planned: the optimum unloads the toe exactly
+  at the end of the flat foot (the torques jump there and the toe phase loads it again).
+
+"""
+
+
+def main() -> None:
+    model, limit, gait = seven()
+    ctrl = SequenceController(gait, model, torque_limit=limit)
+    walk, _ = walk_rows(model, limit, gait, 20)
+    lines = [INTRO, "## The phases of the seven-link 12 m/min optimum", "", *phase_table(model, gait, ctrl), ""]
+    lines += ["## Twenty steps", "", *walk, ""]
+    lines += [
+        "## Closed-loop stride map", "",
+        "Section: the start of the flat foot (heel1 and toe1 at rest on the ground; twelve coordinates, "
+        "the six joints and their rates; `gaitforge.control.sequence_measures`), fixed point reached by "
+        "three steps, Jacobian by central differences (Westervelt et al., 2007, ch. 4):", "",
+        *multiplier_lines(ctrl), "",
+        "The time-indexed flat foot returns the state to the plan, so the map is nearly constant and its "
+        "multipliers near zero; loose tolerances with a small δ measure the integrator's noise instead.", "",
+    ]
+    lines += ["## Law variants (three steps from the optimum's start)", "", *sweep_rows(model, limit, gait), ""]
+    lines += ["## Perturbed starts", "", *perturbation_rows(model, limit, gait), ""]
+    lines += [
+        "## The same law on the five-link optimum (cross-check)", "",
+        "The five-link paper sequence (single support → heel strike → double support → liftoff) run by the "
+        "generic law, against the five-link controller of docs/closed_loop.md (twenty steps each):", "",
+        *five_link_rows(), "",
+        "The five-link controller's extra machinery (a rear foot that leaves at the heel strike, base "
+        "tracking and re-planning in double support, landing extensions; docs/closed_loop.md) is what the "
+        "generic law lacks there.", "",
+    ]
+    write_text(ROOT / "feet_execution.md", "\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
