@@ -185,9 +185,9 @@ def test_trial_dispatches_only_other_sequences_and_reports_like_the_cli(seven):
     """The five-link and compass files stay with the five-link controller; the heel-toe file is
     run by the sequence law, and the command line's payload reads its result unchanged."""
     from gaitforge.cli.execute import payload
-    from gaitforge.control.sequence_trial import run_sequence, sequence_gait_file, torque_limits
+    from gaitforge.control.sequence_trial import execute_sequence_file, run_sequence, sequence_gait_file, torque_limits
 
-    assert sequence_gait_file(DATA / "gait12.json") is None
+    assert sequence_gait_file(DATA / "gait12.json") is None and execute_sequence_file(DATA / "gait12.json") is None
     assert sequence_gait_file(DATA / "gait_compass12.json") is None
     gait = sequence_gait_file(DATA / "gait_seven12.json")
     assert gait is not None and gait.sequence.name == "heel-toe"

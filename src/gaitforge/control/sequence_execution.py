@@ -6,11 +6,10 @@ of :class:`.sequence_controller.PhaseLoop`). A phase whose transition brings new
 (:meth:`gaitforge.contact_sequence.ContactSequence.transition`) ends when the first of them
 touches the ground (a located event, armed once it is ``arm_share`` = 0.85 of its planned lead
 ahead of the held points: the five-link controller's ``touchdown_min_phase``, as a graze of the
-floor earlier in the swing is a scuff, measured but ignored); the inelastic impact map with the next
-phase's points held follows (Hardt et al.,
-*Obtaining Minimum Energy Biped Walking Gaits with Symbolic Models and Numerical Optimal
-Control*, eq. 11, on the independent rows of a flat foot:
-:func:`gaitforge.walking.formulation_general.held_impact`). A phase that only releases points
+floor earlier in the swing is a scuff, measured but ignored); the inelastic impact map with the
+next phase's points held follows (Hardt et al., *Obtaining Minimum Energy Biped Walking Gaits
+with Symbolic Models and Numerical Optimal Control*, eq. 11, on the independent rows of a flat
+foot: :func:`gaitforge.walking.formulation_general.held_impact`). A phase that only releases points
 ends at its planned duration, or earlier when a released point's normal force reaches zero (an
 early release); the liftoff impulse along the released leg follows when the phase has one (the
 five-link's p2, section 3.4). After the last phase the legs are relabelled as the gait's sequence

@@ -113,11 +113,10 @@ def sequence_multipliers(
 ):
     """Multipliers of the closed-loop stride map at its fixed point, reached by ``settle`` steps
     from the optimum's start. The tolerances are tight because the map is nearly constant (the
-    time-indexed flat foot returns the state to the plan): at RK45 1e-7 and ``delta`` = 1e-5 the
-    integration noise alone (1e-4 rad/s in the swing ankle's rate) made a spurious |λ| of 33,
-    at DOP853 1e-10 the same columns are below 0.02 for ``delta`` = 1e-4 and 1e-3. Returns
-    ``(lambdas by decreasing modulus, fixed point x*, residual
-    |P(x*) - x*|)``, or None when a run falls."""
+    time-indexed flat foot returns the state to the plan), so that the integrator's noise over
+    ``delta`` would dominate it at looser ones (docs/feet_execution.md compares both). Returns
+    ``(lambdas by decreasing modulus, fixed point x*, residual |P(x*) - x*|)``, or None when a run
+    falls."""
     section = section_of(ctrl)
     ph = ctrl.gait.phases[0]
     res = execute_sequence_gait(ctrl.gait, ctrl.model, settle, ph.q[0], ph.v[0], options=options, record=False,

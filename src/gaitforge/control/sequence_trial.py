@@ -67,3 +67,18 @@ def run_sequence(
         got = sequence_multipliers(ctrl)
         lam = None if got is None else got[0]
     return res, measure(res, gait.planned), lam
+
+
+def execute_sequence_file(path, model_arg: str | None = None, steps: int = 20, with_multipliers: bool = True):
+    """``(result, measures, multipliers)`` of the gait file ``path`` when its contact sequence is
+    one the five-link controller has no laws for (:func:`sequence_gait_file`), else None. The
+    model is ``model_arg`` (a built-in name or a model file, whose torque bounds are used) or the
+    gait's own ``"model"``."""
+    gait = sequence_gait_file(path)
+    if gait is None:
+        return None
+    from .trial import model_named
+
+    name = model_arg or str(json.loads(Path(path).read_text()).get("model", "seven_link"))
+    model = model_named(name)
+    return run_sequence(gait, model, steps, with_multipliers, torque_limits(model, model_arg))
