@@ -104,7 +104,7 @@ def walk_rows(model, limit, gait, steps: int) -> tuple[list[str], object]:
 def multiplier_lines(ctrl) -> list[str]:
     out = []
     for label, kw in (
-        ("DOP853, rtol 1e-10, δ = 1e-4 (the default)", {}),
+        ("RK45, rtol 1e-9, δ = 1e-4", dict(options=ExecutionOptions(rtol=1e-9, atol=1e-10))),
         ("RK45, rtol 1e-7, δ = 1e-5", dict(delta=1e-5, options=ExecutionOptions(rtol=1e-7, atol=1e-8))),
     ):
         t0 = time.perf_counter()
@@ -237,22 +237,17 @@ the optimum's among the best ones), saturated at the torque bounds (ankles 100 N
 
 
 def main() -> None:
+    """Write the page section by section (a long run leaves what it has measured so far)."""
     model, limit, gait = seven()
     ctrl = SequenceController(gait, model, torque_limit=limit)
+    page = ROOT / "feet_execution.md"
     walk, _ = walk_rows(model, limit, gait, 20)
     lines = [INTRO, "## The phases of the seven-link 12 m/min optimum", "", *phase_table(model, gait, ctrl), ""]
     lines += ["## Twenty steps", "", *walk, ""]
-    lines += [
-        "## Closed-loop stride map", "",
-        "Section: the start of the flat foot (heel1 and toe1 at rest on the ground; twelve coordinates, "
-        "the six joints and their rates; `gaitforge.control.sequence_measures`), fixed point reached by "
-        "three steps, Jacobian by central differences (Westervelt et al., 2007, ch. 4):", "",
-        *multiplier_lines(ctrl), "",
-        "The time-indexed flat foot returns the state to the plan, so the map is nearly constant and its "
-        "multipliers near zero; loose tolerances with a small δ measure the integrator's noise instead.", "",
-    ]
+    write_text(page, "\n".join(lines))
     lines += ["## Law variants (three steps from the optimum's start)", "", *sweep_rows(model, limit, gait), ""]
     lines += ["## Perturbed starts", "", *perturbation_rows(model, limit, gait), ""]
+    write_text(page, "\n".join(lines))
     lines += [
         "## The same law on the five-link optimum (cross-check)", "",
         "The five-link paper sequence (single support → heel strike → double support → liftoff) run by the "
@@ -262,7 +257,17 @@ def main() -> None:
         "tracking and re-planning in double support, landing extensions; docs/closed_loop.md) is what the "
         "generic law lacks there.", "",
     ]
-    write_text(ROOT / "feet_execution.md", "\n".join(lines))
+    write_text(page, "\n".join(lines))
+    lines += [
+        "## Closed-loop stride map", "",
+        "Section: the start of the flat foot (heel1 and toe1 at rest on the ground; twelve coordinates, "
+        "the six joints and their rates; `gaitforge.control.sequence_measures`), fixed point reached by "
+        "three steps, Jacobian by central differences (Westervelt et al., 2007, ch. 4):", "",
+        *multiplier_lines(ctrl), "",
+        "The time-indexed flat foot returns the state to the plan, so the map is nearly constant and its "
+        "multipliers near zero; loose tolerances with a small δ measure the integrator's noise instead.", "",
+    ]
+    write_text(page, "\n".join(lines))
 
 
 if __name__ == "__main__":

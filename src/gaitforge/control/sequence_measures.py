@@ -109,7 +109,7 @@ def sequence_multipliers(
     ctrl: SequenceController,
     settle: int = 3,
     delta: float = 1e-4,
-    options: ExecutionOptions = ExecutionOptions(rtol=1e-10, atol=1e-11, method="DOP853"),
+    options: ExecutionOptions = ExecutionOptions(rtol=1e-9, atol=1e-10),
 ):
     """Multipliers of the closed-loop stride map at its fixed point, reached by ``settle`` steps
     from the optimum's start. The tolerances are tight because the map is nearly constant (the
