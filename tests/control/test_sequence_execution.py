@@ -58,7 +58,8 @@ def test_law_gives_the_optimum_torques_at_its_knots(ctrl7, gait7, seven):
     reference's accelerations are the model's held dynamics under the optimum's torques, so the
     regularised least squares is solved by u_opt itself (independent of ε; the flat foot's three
     held rows and the over-actuated toe-heel phase included). A law built on the collocation's
-    own accelerations was up to 115 N·m off (docs/feet_execution.md)."""
+    own accelerations differs from the dynamics by the last column of docs/feet_execution.md's
+    phase table."""
     model = seven[0]
     for i, ph in enumerate(gait7.phases):
         loop = ctrl7.phase_loop(i, _anchors(model, ph))
@@ -149,8 +150,7 @@ def test_seven_link_walks_its_optimum(walk7, gait7):
 def test_feedback_pulls_a_perturbed_start_back(ctrl7, gait7, seven):
     """From a start 0.03 rad/s off the optimum in every joint rate (on the section: the flat foot
     at rest), the distance to the optimum's start shrinks step by step and the third step starts
-    within a fifth of it (0.1 rad/s unloads the heel 0.18 s into the flat foot:
-    docs/feet_execution.md)."""
+    within a fifth of it (0.1 rad/s falls: docs/feet_execution.md, "Perturbed starts")."""
     from gaitforge.control.sequence_execution import execute_sequence_gait
     from gaitforge.control.sequence_measures import section_of
 
