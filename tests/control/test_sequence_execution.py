@@ -197,3 +197,16 @@ def test_trial_dispatches_only_other_sequences_and_reports_like_the_cli(seven):
     d = payload(res, meas, lam, 1)
     assert d["steps_completed"] == 1 and d["max_abs_multiplier"] is None and not d["fell"]
     assert d["step_length_measured"] == pytest.approx(gait.step_length, rel=1e-3)
+
+
+def test_generated_page_reports_this_gait(gait7, walk7):
+    """docs/feet_execution.md (written by docs/make_feet_execution.py) states the saved gait's
+    planned numbers and a measured cost within 2 % of the two steps run here."""
+    import re
+
+    page = (Path(__file__).parents[2] / "docs" / "feet_execution.md").read_text()
+    row = re.search(r"\| cost per metre \(N² m s\), steady half \| ([0-9.]+) \(([-+0-9.]+) %\) \| ([0-9.]+) \|", page)
+    assert row is not None and "| steps completed | 20 of 20 |" in page
+    assert float(row.group(3)) == pytest.approx(gait7.cost_per_m, rel=1e-3)
+    here = sum(s.integral_u2 for s in walk7.steps) / sum(s.step_length for s in walk7.steps)
+    assert float(row.group(1)) == pytest.approx(here, rel=0.02)
