@@ -108,6 +108,9 @@ class ControllerDesign:
     load_guard: float = 0.0
     """Single support: keep the stance foot's normal force at least this many newtons by the
     least-squares projection of :func:`.law.load_projection` (0: off)."""
+    double_min_load: float = 0.0
+    """Double support: the normal load (N) each held foot keeps in the torque distribution
+    (:func:`.law.load_distribution`, used when the null-space shift cannot; 0: the shift alone)."""
     double_entry: bool = False
     """Re-plan the double-support reference from the post-impact state to the optimum's
     liftoff state relative to the front foot (:func:`.law.double_support_function`)."""
@@ -132,13 +135,23 @@ class ControllerDesign:
                 raise InputError("controller: gains must be finite and non-negative")
         if len(self.torque_limit) != nu or min(self.torque_limit) <= 0:
             raise InputError(f"controller: torque_limit needs {nu} positive values")
+        if not (np.isfinite(self.double_min_load) and self.double_min_load >= 0):
+            raise InputError(f"controller: double_min_load must be a non-negative force, got {self.double_min_load}")
 
     def with_gains(self, single: Gains | None = None, double: Gains | None = None) -> "ControllerDesign":
         return replace(self, gains_single=single or self.gains_single, gains_double=double or self.gains_double)
 
 
-DEFAULT_BLEND_PHASE = 0.6
-"""Default width (in s) of the transient correction at the start of single support."""
+DEFAULT_BLEND_PHASE = 0.9
+"""Default width (in s) of the transient correction at the start of single support. 0.9 rather
+than the 0.6 of earlier rounds: after an early or late touchdown the next single support starts
+with output-rate errors of several rad/s, and the wider blend asks for smaller accelerations to
+remove them (docs/closed_loop.md, the remedy lines: with it the 50 m/min gait walks over a 2 mm
+step up and the 12 m/min one down a 1 mm step); on flat ground it costs about 0.1 % at
+50 m/min and 1 % on the coarse 12 m/min optimum (the same lines)."""
+DEFAULT_DOUBLE_MIN_LOAD = 20.0
+"""Default normal load (N, 5 % of the five-link's weight, the release load of the execution)
+each foot keeps in the double-support torque distribution (:func:`.law.load_distribution`)."""
 
 
 def root_indices(model) -> tuple[int, int, int]:
@@ -220,6 +233,7 @@ def design_controller(
     double_prefix: bool = False,
     landing_fade: float = 0.0,
     load_guard: float = 0.0,
+    double_min_load: float = DEFAULT_DOUBLE_MIN_LOAD,
 ) -> ControllerDesign:
     """Fit the virtual constraints and feed-forward torques to the optimum ``ref`` on ``model``.
 
@@ -272,6 +286,11 @@ def design_controller(
         extension). Off by default (same reason).
     load_guard : keep the stance foot's normal force at least this (N) in single support
         (:func:`.law.load_projection`; 0: off).
+    double_min_load : in double support, when no null-space shift keeps both feet inside the
+        friction cone with this normal load (N) each, the torque is the distribution of
+        :func:`.law.load_distribution` (0: the shift alone). After a late heel strike the law
+        would pull the rear foot of the 12 m/min optimum (its legs are almost straight, so the
+        closed chain is near-singular); keeping it loaded walks a 2 % lighter plant.
     """
     representation = _checked_choices(ref, phase_variable, representation)
     nu = model.nu
@@ -307,6 +326,7 @@ def design_controller(
         double_entry=double_entry,
         cone_guard=cone_guard,
         load_guard=load_guard,
+        double_min_load=double_min_load,
         planned=planned_measures(ref),
     )
 

@@ -191,6 +191,7 @@ def controller_from_dict(d: dict) -> tuple[ControllerDesign, np.ndarray | None, 
             double_entry=bool(d.get("double_entry", False)),
             cone_guard=float(d.get("cone_guard", 0.0)),
             load_guard=float(d.get("load_guard", 0.0)),
+            double_min_load=float(d.get("double_min_load", 0.0)),
             friction=float(d["friction"]),
             planned=dict(d["planned"]),
         )

@@ -266,6 +266,57 @@ def friction_shift(f_base, f_null, mu: float) -> float:
     return float(max(cands or [0.0], key=lambda z: float(np.min(a + b * z))))
 
 
+def forces_admissible(f, mu: float, f_min: float, tol: float = 1e-9) -> bool:
+    """Whether every held foot's force of ``f`` (x, y per foot) is inside its cone
+    ``|f_t| <= mu f_n`` and carries at least ``f_min`` (N) of normal load."""
+    f = np.asarray(f, float)
+    return bool(np.all(np.abs(f[0::2]) <= mu * f[1::2] + tol) and np.all(f[1::2] >= f_min - tol))
+
+
+def _contact_rows(f0, F, mu: float, f_min: float):
+    """``(A, b)`` with ``A u >= b`` the cone sides and the load floor of every held foot for the
+    forces ``f0 + F u`` (F: (2 k, nu))."""
+    rows, rhs = [], []
+    for i in range(0, len(f0), 2):
+        for sgn in (1.0, -1.0):
+            rows.append(mu * F[i + 1] - sgn * F[i])
+            rhs.append(sgn * f0[i] - mu * f0[i + 1])
+        rows.append(F[i + 1])
+        rhs.append(f_min - f0[i + 1])
+    return np.array(rows), np.array(rhs)
+
+
+def load_distribution(u_ls, u_start, CB, f0, F, mu: float, f_min: float, limit) -> np.ndarray:
+    """Double support as a torque distribution (a small quadratic program): the torque ``u``
+    (nu,) closest to the law's ``u_ls`` in the base-acceleration metric,
+    ``min |C B (u - u_ls)|² + 1e-6 |u - u_ls|²``, with every held foot inside its cone
+    ``|f_t| <= mu f_n`` and loaded by at least ``f_min`` (N), ``f = f0 + F u``, and
+    ``|u| <= limit``: the least squares of the base tracking under the contact constraints
+    (the over-actuated double support of the five-link, Hardt et al. eq. 9–10 for the
+    forces). Used when no multiple of the null-space torque (:func:`friction_shift`) keeps the
+    rear foot loaded — after a heel strike that would pull it, the base tracking gives way
+    instead of the foot. SciPy's SLSQP from ``u_start``; if it fails, ``u_start``.
+
+    Shapes: ``u_ls, u_start`` (nu,), ``CB`` (3, nu), ``f0`` (2 k,), ``F`` (2 k, nu).
+    """
+    from scipy.optimize import minimize
+
+    u_ls, u_start = np.asarray(u_ls, float), np.asarray(u_start, float)
+    H = CB.T @ CB + 1e-6 * np.eye(len(u_ls))
+    A, b = _contact_rows(np.asarray(f0, float), np.asarray(F, float), mu, f_min)
+    lim = np.broadcast_to(np.asarray(limit, float), u_ls.shape)
+    res = minimize(
+        lambda u: (0.5 * (u - u_ls) @ H @ (u - u_ls), H @ (u - u_ls)),
+        np.clip(u_start, -lim, lim),
+        jac=True,
+        method="SLSQP",
+        bounds=list(zip(-lim, lim)),
+        constraints=[dict(type="ineq", fun=lambda u: A @ u - b, jac=lambda u: A)],
+        options=dict(maxiter=100, ftol=1e-10),
+    )
+    return np.asarray(res.x, float) if res.success else u_start
+
+
 def plant_function(model, contacts: tuple[str, ...], memo: Memo | None = None) -> ca.Function:
     """``(q, v, u, anchors) -> (qdd, f, points)``: the plant's constrained dynamics with the
     actuator torques ``u`` (nu,) and the held ``contacts`` stabilised on ``anchors`` (2 k,).

@@ -18,8 +18,15 @@ import numpy as np
 from ..errors import InputError
 from ..hybrid.simulate import BufferedFunction, phase_functions
 from ..memo import Memo
-from .design import ControllerDesign
-from .law import double_support_function, friction_shift, plant_function, single_support_function
+from .design import ControllerDesign, root_indices
+from .law import (
+    double_support_function,
+    forces_admissible,
+    friction_shift,
+    load_distribution,
+    plant_function,
+    single_support_function,
+)
 
 
 @dataclass(frozen=True)
@@ -183,8 +190,6 @@ class ClosedLoop:
         if not self.design.blend_phase > 0:
             return None
         out = self.single(q, v, anchor)
-        from .design import root_indices
-
         _, ix, iy = root_indices(self.model)
         dx, dy, vx, vy = q[ix] - anchor[0], q[iy] - anchor[1], v[ix], v[iy]
         rate = vx if self.design.phase_variable == "hip_x" else (vx * dy - dx * vy) / (dx * dx + dy * dy)
@@ -231,14 +236,20 @@ class ClosedLoop:
 
     def double(self, sigma, q, v, anchors, entry=None) -> LawOutput:
         """Double support: least-squares torques, shifted along the null space of the base rows
-        so that both feet stay inside the friction cone (with ``friction_margin``)."""
+        so that both feet stay inside the friction cone (with ``friction_margin``); if no shift
+        keeps both feet inside it with ``design.double_min_load`` of normal load each, the
+        torque distribution of :func:`.law.load_distribution` (base tracking given up in the
+        least-squares sense, the contacts kept)."""
         n, nu = self.model.nq, self.model.nu
         out = self._double_law(np.concatenate([[sigma], q, v, anchors, np.zeros(9) if entry is None else entry]))
         a0, B, f0, F, u_ls, null, y, yd, pts = np.split(out, np.cumsum([n, n * nu, 4, 4 * nu, nu, nu, 3, 3]))
         B, F = B.reshape(nu, n).T, F.reshape(nu, 4).T  # ca.vec is column-major
-        z = friction_shift(f0 + F @ u_ls, F @ null, self.design.friction * self.friction_margin)
-        u_raw = u_ls + z * null
-        lim = np.asarray(self.design.torque_limit, float)
+        mu, lim = self.design.friction * self.friction_margin, np.asarray(self.design.torque_limit, float)
+        u_raw = u_ls + friction_shift(f0 + F @ u_ls, F @ null, mu) * null
+        f_min = self.design.double_min_load
+        if f_min > 0 and not forces_admissible(f0 + F @ u_raw, mu, f_min):
+            CB = B[list(root_indices(self.model))]
+            u_raw = load_distribution(u_ls, u_raw, CB, f0, F, mu, f_min, lim)
         u = np.clip(u_raw, -lim, lim)
         qdd, f = a0 + B @ u, f0 + F @ u
         if not self._same:
