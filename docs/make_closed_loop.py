@@ -112,6 +112,7 @@ def design_facts(model) -> list[str]:
     out += compass_landing_fact()
     out += lighter_plant_fact(model)
     out += margin_option_facts(model)
+    out += remedy_facts(model)
     out += touchdown_facts(model)
     out += landing_facts(model)
     for speed in (50,):
@@ -289,6 +290,91 @@ def margin_option_facts(model) -> list[str]:
             parts.append(f"{how}: {cost}; " + ", ".join(f"{k} {'survived' if v else 'fell'}" for k, v in ok.items()))
         out.append(f"* {key} m/min, options against a step down and a lighter plant — " + "; ".join(parts))
     return out
+
+
+REMEDIES = (
+    ("the previous defaults (blend 0.6, null-space shift only)", dict(blend_phase=0.6, double_min_load=0.0)),
+    ("the load distribution alone (blend 0.6)", dict(blend_phase=0.6)),
+    ("blend 0.9 alone (null-space shift only)", dict(double_min_load=0.0)),
+    ("default (blend 0.9 + load distribution 20 N)", {}),
+    ("default + double_entry", dict(double_entry=True)),
+    ("default + double_prefix", dict(double_prefix=True)),
+    ("default + landing_fade 0.05", dict(landing_fade=0.05)),
+)
+"""This round's controller-side remedies against early and late touchdowns (:func:`remedy_facts`)."""
+REMEDY_PROBES = (("1 mm down", "ground", -0.001), ("2 mm up", "ground", 0.002), ("2 % lighter", "mass", -0.02),
+                 ("forward push 0.3 N·s in double support", "double", 0.3))
+
+
+def remedy_facts(model) -> list[str]:
+    """Each remedy of :data:`REMEDIES` at both speeds: cost on flat ground (20 steps) and whether
+    the probes of :data:`REMEDY_PROBES` are walked (10 recovery steps)."""
+    from gaitforge.control.robustness import ground_step_survived, mass_error_survived, push_survived
+
+    def probe(loop, q0, v0, kind, x):
+        if kind == "ground":
+            return ground_step_survived(loop, q0, v0, x)
+        if kind == "mass":
+            return mass_error_survived(loop, q0, v0, x)
+        return push_survived(loop, q0, v0, x, support="double")
+
+    out = []
+    for key in (50, 12):
+        r = reference.load(DATA / f"gait{key}.json")
+        q0, v0 = reference_start(r)
+        parts = []
+        for how, kw in REMEDIES:
+            loop = ClosedLoop(ds.design_controller(r, model, **kw), model)
+            res = execute(loop, q0, v0, steps=20, record=False)
+            c = measure(res, loop.design.planned).cost_per_m_measured
+            cost = f"fell in step {res.steps_completed + 1}" if res.fell or c is None else (
+                f"cost {100 * (c / loop.design.planned['cost_per_m'] - 1):+.2f} %")
+            ok = [f"{name} {'walked' if probe(loop, q0, v0, kind, x) else 'fell'}" for name, kind, x in REMEDY_PROBES]
+            parts.append(f"{how}: {cost}; " + ", ".join(ok))
+        out.append(f"* {key} m/min, remedies against early and late touchdowns — " + "; ".join(parts))
+    return out + [slip_fact(model), trip_fact(model)]
+
+
+def slip_fact(model) -> str:
+    """Why the 50 m/min step down still falls with the C² extension (tracking within 1e-4 rad):
+    the stance foot's |f_t| / f_n at the planned touchdown and where the walk slips."""
+    from gaitforge.hybrid.simulate import Ground
+
+    r = reference.load(DATA / "gait50.json")
+    q0, v0 = reference_start(r)
+    loop = ClosedLoop(ds.design_controller(r, model, landing_fade=0.05), model)
+    flat = execute(loop, q0, v0, steps=2, record=False)
+    edge = float(flat.final_anchor[0]) + 0.25 * loop.design.planned["step_length"]
+    res = execute(loop, q0, v0, steps=4, ground=Ground(steps=((edge, -0.001),)))
+    seg = [g for g in res.segments if g.phase == "single" and g.step == 2][-1]
+    anchor = np.asarray(mb.contact_points(model, seg.q[0]), float)[0]
+    outs = [loop.single(q, v, anchor) for q, v in zip(seg.q, seg.v)]
+    at1 = min(outs, key=lambda o: abs(o.s - 1.0))
+    err = max(np.max(np.abs(o.y)) for o in outs if o.s > 1.0)
+    ratio = lambda o: abs(o.f[0]) / o.f[1]  # noqa: E731
+    return (
+        f"* 50 m/min, 1 mm step down, landing_fade 0.05 (C² extension): the stance foot's |f_t|/f_n is "
+        f"{ratio(at1):.3g} at s = {at1.s:.3g} and {ratio(outs[-1]):.3g} at s = {outs[-1].s:.4g}, where the walk ends "
+        f"({res.fall_reason}; largest output error past s = 1 {err:.2g} rad, floor friction 1.0)"
+    )
+
+
+def trip_fact(model) -> str:
+    """The 12 m/min swing foot's height at the ground edge (0.25 step ahead of the stance foot)
+    and at mid-stride on flat ground: a step up higher than that is a trip."""
+    r = reference.load(DATA / "gait12.json")
+    loop = ClosedLoop(ds.design_controller(r, model), model)
+    res = execute(loop, *reference_start(r), steps=3)
+    seg = [g for g in res.segments if g.phase == "single" and g.step == 2][-1]
+    pts = np.array([np.asarray(mb.contact_points(model, q), float) for q in seg.q])
+    ahead = (pts[:, 1, 0] - pts[:, 0, 0]) / loop.design.planned["step_length"]
+    h = 1000 * (pts[:, 1, 1] - pts[:, 0, 1])
+    at = {a: h[np.argmin(np.abs(ahead - a))] for a in (0.25, 0.5, 0.75)}
+    return (
+        "* 12 m/min swing foot on flat ground (step 3): "
+        + ", ".join(f"{v:.2g} mm high {a:g} step ahead of the stance foot" for a, v in at.items())
+        + f"; lowest past the stance foot {h[ahead > 0].min():.2g} mm"
+    )
 
 
 def decoupling_fact(model, r) -> str:
