@@ -349,12 +349,15 @@ def slip_fact(model) -> str:
     seg = [g for g in res.segments if g.phase == "single" and g.step == 2][-1]
     anchor = np.asarray(mb.contact_points(model, seg.q[0]), float)[0]
     outs = [loop.single(q, v, anchor) for q, v in zip(seg.q, seg.v)]
-    at1 = min(outs, key=lambda o: abs(o.s - 1.0))
-    err = max(np.max(np.abs(o.y)) for o in outs if o.s > 1.0)
+    before = [o for o in outs if o.s <= 1.0][-1]
+    after = [o for o in outs if o.s > 1.0]
+    err = max(np.max(np.abs(o.y)) for o in after)
     ratio = lambda o: abs(o.f[0]) / o.f[1]  # noqa: E731
     return (
-        f"* 50 m/min, 1 mm step down, landing_fade 0.05 (C² extension): the stance foot's |f_t|/f_n is "
-        f"{ratio(at1):.3g} at s = {at1.s:.3g} and {ratio(outs[-1]):.3g} at s = {outs[-1].s:.4g}, where the walk ends "
+        f"* 50 m/min, 1 mm step down, landing_fade 0.05 (C² extension): at s = {before.s:.4g} the stance foot's "
+        f"|f_t|/f_n is {ratio(before):.2g} under |u| ≤ {np.max(np.abs(before.u_raw)):.3g} N·m; at s = "
+        f"{after[0].s:.4g} the law asks |u| ≤ {np.max(np.abs(after[0].u_raw)):.3g} N·m, by s = {after[-1].s:.4g} "
+        f"{np.max(np.abs(after[-1].u_raw)):.3g} N·m and |f_t|/f_n = {ratio(after[-1]):.2g}, where the walk ends "
         f"({res.fall_reason}; largest output error past s = 1 {err:.2g} rad, floor friction 1.0)"
     )
 
