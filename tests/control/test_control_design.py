@@ -196,7 +196,7 @@ def test_transient_correction_zeroes_the_start_error(loop50, ref50, model):
     assert np.max(np.abs(out.y)) < 1e-12 and np.max(np.abs(out.ydot)) < 1e-10
     plain = loop50.single(q, v, np.zeros(2))
     assert np.max(np.abs(plain.y)) == pytest.approx(0.02, rel=1e-6)
-    qm = ref50.single.q[len(ref50.single.q) - 1]  # s = 1, past the blend width 0.6 from s0 = 0
+    qm = ref50.single.q[len(ref50.single.q) - 1]  # s = 1, past the default blend width (0.9) from s0 = 0
     a = loop50.single(qm, ref50.single.v[-1], np.zeros(2), corr).y
     b = loop50.single(qm, ref50.single.v[-1], np.zeros(2)).y
     assert np.allclose(a, b, atol=1e-12)
