@@ -470,13 +470,18 @@ def touchdown_facts(model) -> list[str]:
 
 def compass_landing_fact() -> list[str]:
     """The compass gait's step-down margin (bisection, 10 recovery steps) with its default
-    landing extension and without one."""
+    landing extension, without one, and with the five-link's wider transient blend."""
     from gaitforge.control.robustness import bisect, ground_step_survived
 
     r, model = reference.load(DATA / "gait_compass12.json"), compass_gait()
     q0, v0 = reference_start(r)
     parts = []
-    for label, kw in (("default extension", {}), ("no extension", dict(landing_descent=0.0))):
+    variants = (
+        ("default extension (blend 0.6)", {}),
+        ("no extension", dict(landing_descent=0.0)),
+        ("blend 0.9 (the five-link's default)", dict(blend_phase=0.9)),
+    )
+    for label, kw in variants:
         loop = ClosedLoop(ds.design_controller(r, model, **kw), model)
         h = bisect(lambda x, lp=loop: ground_step_survived(lp, q0, v0, -x), 0.01, 0.001)
         parts.append(f"{label} {1000 * h:.3g} mm")

@@ -143,12 +143,24 @@ class ControllerDesign:
 
 
 DEFAULT_BLEND_PHASE = 0.9
-"""Default width (in s) of the transient correction at the start of single support. 0.9 rather
-than the 0.6 of earlier rounds: after an early or late touchdown the next single support starts
-with output-rate errors of several rad/s, and the wider blend asks for smaller accelerations to
-remove them (docs/closed_loop.md, the remedy lines: with it the 50 m/min gait walks over a 2 mm
-step up and the 12 m/min one down a 1 mm step); on flat ground it costs about 0.1 % at
-50 m/min and 1 % on the coarse 12 m/min optimum (the same lines)."""
+"""Default width (in s) of the transient correction at the start of single support of a gait
+with double support (:func:`default_blend_phase`). 0.9 rather than the 0.6 of earlier rounds:
+after an early or late touchdown the next single support starts with output-rate errors of
+several rad/s, and the wider blend asks for smaller accelerations to remove them
+(docs/closed_loop.md, the remedy lines: with the double-support load distribution it walks the
+50 m/min gait over a 2 mm step up and the 12 m/min one down a 1 mm step); on flat ground it
+costs about 0.1 % at 50 m/min and 1 % on the coarse 12 m/min optimum (the same lines)."""
+TRANSFER_BLEND_PHASE = 0.6
+"""Default blend width without double support (the compass gait's instantaneous transfer): with
+0.9 its step-down margin shrinks (docs/closed_loop.md, the compass step-down line)."""
+
+
+def default_blend_phase(ref: GaitReference) -> float:
+    """:data:`DEFAULT_BLEND_PHASE` for a gait with double support, :data:`TRANSFER_BLEND_PHASE`
+    without."""
+    return DEFAULT_BLEND_PHASE if ref.double is not None else TRANSFER_BLEND_PHASE
+
+
 DEFAULT_DOUBLE_MIN_LOAD = 20.0
 """Default normal load (N, 5 % of the five-link's weight, the release load of the execution)
 each foot keeps in the double-support torque distribution (:func:`.law.load_distribution`)."""
@@ -227,7 +239,7 @@ def design_controller(
     landing_descent: float | None = None,
     landing_speed: float = 0.0,
     landing_start: float = 0.8,
-    blend_phase: float = DEFAULT_BLEND_PHASE,
+    blend_phase: float | None = None,
     double_entry: bool = False,
     cone_guard: float = 0.0,
     double_prefix: bool = False,
@@ -275,7 +287,8 @@ def design_controller(
         optimum's; only the landing velocity (so the heel-strike impulse and the cost) changes.
     landing_start : phase where the landing shaping begins (snapped down to a knot).
     blend_phase : width in s over which the error left at the start of single support is
-        blended out (:func:`.law.transient_correction`; 0: the PD answers it at once).
+        blended out (:func:`.law.transient_correction`; 0: the PD answers it at once; None:
+        :func:`default_blend_phase`).
     double_prefix : continue the constraints before ``s = 0`` through the optimum's double
         support seen from the front foot (:func:`_double_support_prefix`; composite curves of a
         gait with double support). Off by default: it does not widen the margins
@@ -296,6 +309,7 @@ def design_controller(
     nu = model.nu
     _check_ankles(ref, nu)
     landing_descent = default_landing_descent(ref) if landing_descent is None else landing_descent
+    blend_phase = default_blend_phase(ref) if blend_phase is None else blend_phase
     if representation != "bezier":
         th0, th1, alpha, ff, alpha_d, ff_d = _fit_composite(
             ref, model, phase_variable, landing_descent, landing_speed, landing_start, representation == "quintic",
