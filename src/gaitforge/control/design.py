@@ -187,10 +187,12 @@ def _samples(phase, n: int):
     return t, q, u
 
 
-def _check_ankles(ref: GaitReference, nu: int):
+def _check_ankles(ref: GaitReference, nu: int) -> int:
+    """Refuse a gait that uses torques beyond the model's ``nu`` actuators; returns ``nu``."""
     for ph in (ref.single, ref.double):
         if ph is not None and ph.u.shape[1] > nu and np.max(np.abs(ph.u[:, nu:])) > 1e-6:
             raise InputError("the gait uses ankle torques: the controller supports hip and knee actuators only")
+    return nu
 
 
 def default_landing_descent(ref: GaitReference) -> float:
@@ -306,10 +308,8 @@ def design_controller(
         closed chain is near-singular); keeping it loaded walks a 2 % lighter plant.
     """
     representation = _checked_choices(ref, phase_variable, representation)
-    nu = model.nu
-    _check_ankles(ref, nu)
+    nu = _check_ankles(ref, model.nu)
     landing_descent = default_landing_descent(ref) if landing_descent is None else landing_descent
-    blend_phase = default_blend_phase(ref) if blend_phase is None else blend_phase
     if representation != "bezier":
         th0, th1, alpha, ff, alpha_d, ff_d = _fit_composite(
             ref, model, phase_variable, landing_descent, landing_speed, landing_start, representation == "quintic",
@@ -336,11 +336,8 @@ def design_controller(
         linearisation=linearisation,
         representation=representation,
         touchdown_min_phase=touchdown_min_phase,
-        blend_phase=blend_phase,
-        double_entry=double_entry,
-        cone_guard=cone_guard,
-        load_guard=load_guard,
-        double_min_load=double_min_load,
+        blend_phase=default_blend_phase(ref) if blend_phase is None else blend_phase,
+        double_entry=double_entry, cone_guard=cone_guard, load_guard=load_guard, double_min_load=double_min_load,
         planned=planned_measures(ref),
     )
 
