@@ -108,6 +108,9 @@ class ControllerDesign:
     load_guard: float = 0.0
     """Single support: keep the stance foot's normal force at least this many newtons by the
     least-squares projection of :func:`.law.load_projection` (0: off)."""
+    double_min_load: float = 0.0
+    """Double support: the normal load (N) each held foot keeps in the torque distribution
+    (:func:`.law.load_distribution`, used when the null-space shift cannot; 0: the shift alone)."""
     double_entry: bool = False
     """Re-plan the double-support reference from the post-impact state to the optimum's
     liftoff state relative to the front foot (:func:`.law.double_support_function`)."""
@@ -132,13 +135,35 @@ class ControllerDesign:
                 raise InputError("controller: gains must be finite and non-negative")
         if len(self.torque_limit) != nu or min(self.torque_limit) <= 0:
             raise InputError(f"controller: torque_limit needs {nu} positive values")
+        if not (np.isfinite(self.double_min_load) and self.double_min_load >= 0):
+            raise InputError(f"controller: double_min_load must be a non-negative force, got {self.double_min_load}")
 
     def with_gains(self, single: Gains | None = None, double: Gains | None = None) -> "ControllerDesign":
         return replace(self, gains_single=single or self.gains_single, gains_double=double or self.gains_double)
 
 
-DEFAULT_BLEND_PHASE = 0.6
-"""Default width (in s) of the transient correction at the start of single support."""
+DEFAULT_BLEND_PHASE = 0.9
+"""Default width (in s) of the transient correction at the start of single support of a gait
+with double support (:func:`default_blend_phase`). 0.9 rather than the 0.6 of earlier rounds:
+after an early or late touchdown the next single support starts with output-rate errors of
+several rad/s, and the wider blend asks for smaller accelerations to remove them
+(docs/closed_loop.md, the remedy lines: with the double-support load distribution it walks the
+50 m/min gait over a 2 mm step up and the 12 m/min one down a 1 mm step); on flat ground it
+costs about 0.1 % at 50 m/min and 1 % on the coarse 12 m/min optimum (the same lines)."""
+TRANSFER_BLEND_PHASE = 0.6
+"""Default blend width without double support (the compass gait's instantaneous transfer): with
+0.9 its step-down margin shrinks (docs/closed_loop.md, the compass step-down line)."""
+
+
+def default_blend_phase(ref: GaitReference) -> float:
+    """:data:`DEFAULT_BLEND_PHASE` for a gait with double support, :data:`TRANSFER_BLEND_PHASE`
+    without."""
+    return DEFAULT_BLEND_PHASE if ref.double is not None else TRANSFER_BLEND_PHASE
+
+
+DEFAULT_DOUBLE_MIN_LOAD = 20.0
+"""Default normal load (N, 5 % of the five-link's weight, the release load of the execution)
+each foot keeps in the double-support torque distribution (:func:`.law.load_distribution`)."""
 
 
 def root_indices(model) -> tuple[int, int, int]:
@@ -162,10 +187,12 @@ def _samples(phase, n: int):
     return t, q, u
 
 
-def _check_ankles(ref: GaitReference, nu: int):
+def _check_ankles(ref: GaitReference, nu: int) -> int:
+    """Refuse a gait that uses torques beyond the model's ``nu`` actuators; returns ``nu``."""
     for ph in (ref.single, ref.double):
         if ph is not None and ph.u.shape[1] > nu and np.max(np.abs(ph.u[:, nu:])) > 1e-6:
             raise InputError("the gait uses ankle torques: the controller supports hip and knee actuators only")
+    return nu
 
 
 def default_landing_descent(ref: GaitReference) -> float:
@@ -214,12 +241,13 @@ def design_controller(
     landing_descent: float | None = None,
     landing_speed: float = 0.0,
     landing_start: float = 0.8,
-    blend_phase: float = DEFAULT_BLEND_PHASE,
+    blend_phase: float | None = None,
     double_entry: bool = False,
     cone_guard: float = 0.0,
     double_prefix: bool = False,
     landing_fade: float = 0.0,
     load_guard: float = 0.0,
+    double_min_load: float = DEFAULT_DOUBLE_MIN_LOAD,
 ) -> ControllerDesign:
     """Fit the virtual constraints and feed-forward torques to the optimum ``ref`` on ``model``.
 
@@ -261,7 +289,8 @@ def design_controller(
         optimum's; only the landing velocity (so the heel-strike impulse and the cost) changes.
     landing_start : phase where the landing shaping begins (snapped down to a knot).
     blend_phase : width in s over which the error left at the start of single support is
-        blended out (:func:`.law.transient_correction`; 0: the PD answers it at once).
+        blended out (:func:`.law.transient_correction`; 0: the PD answers it at once; None:
+        :func:`default_blend_phase`).
     double_prefix : continue the constraints before ``s = 0`` through the optimum's double
         support seen from the front foot (:func:`_double_support_prefix`; composite curves of a
         gait with double support). Off by default: it does not widen the margins
@@ -272,10 +301,14 @@ def design_controller(
         extension). Off by default (same reason).
     load_guard : keep the stance foot's normal force at least this (N) in single support
         (:func:`.law.load_projection`; 0: off).
+    double_min_load : in double support, when no null-space shift keeps both feet inside the
+        friction cone with this normal load (N) each, the torque is the distribution of
+        :func:`.law.load_distribution` (0: the shift alone). After a late heel strike the law
+        would pull the rear foot of the 12 m/min optimum (its legs are almost straight, so the
+        closed chain is near-singular); keeping it loaded walks a 2 % lighter plant.
     """
     representation = _checked_choices(ref, phase_variable, representation)
-    nu = model.nu
-    _check_ankles(ref, nu)
+    nu = _check_ankles(ref, model.nu)
     landing_descent = default_landing_descent(ref) if landing_descent is None else landing_descent
     if representation != "bezier":
         th0, th1, alpha, ff, alpha_d, ff_d = _fit_composite(
@@ -303,10 +336,8 @@ def design_controller(
         linearisation=linearisation,
         representation=representation,
         touchdown_min_phase=touchdown_min_phase,
-        blend_phase=blend_phase,
-        double_entry=double_entry,
-        cone_guard=cone_guard,
-        load_guard=load_guard,
+        blend_phase=default_blend_phase(ref) if blend_phase is None else blend_phase,
+        double_entry=double_entry, cone_guard=cone_guard, load_guard=load_guard, double_min_load=double_min_load,
         planned=planned_measures(ref),
     )
 
