@@ -97,24 +97,25 @@ def test_stability_reports_open_and_closed_loop_multipliers(capsys):
     assert max(abs(complex(*z)) for z in c["eigenvalues"]) == pytest.approx(c["max_abs_eigenvalue"])
 
 
-def test_the_compass_gait_executes_and_the_seven_link_is_refused_in_one_line(capsys, tmp_path):
-    # the compass gait (general walking problem, instantaneous transfer) walks; the seven-link
-    # biped's heel-toe sequence (gaitforge walk --model src/gaitforge/examples/seven_link.toml
-    # --speed 30 --save) is not a sequence the controller has a law for: exit 2, one line
+def test_the_compass_gait_and_the_seven_link_heel_toe_gait_execute(capsys, tmp_path):
+    # the compass gait (general walking problem, instantaneous transfer) walks on the five-link
+    # controller's laws; the seven-link biped's heel-toe gait (gaitforge walk --model
+    # src/gaitforge/examples/seven_link.toml --speed 12 --save) on the per-phase law of
+    # control.sequence_execution, reported the same way; its perturbations are refused in one line
     out = tmp_path / "c.json"
     argv = ["execute", str(DATA / "gait_compass12.json"), "--steps", "3", "--no-multipliers", "--save", str(out)]
     assert main(argv) == 0
     d = json.loads(out.read_text())
     assert d["steps_completed"] == 3 and not d["fell"]
+    argv = ["execute", str(DATA / "gait_seven12.json"), "--steps", "3", "--no-multipliers", "--save", str(out)]
+    assert main(argv) == 0
+    d = json.loads(out.read_text())
+    assert d["steps_completed"] == 3 and not d["fell"]
+    assert abs(d["step_length_measured"] / d["step_length_planned"] - 1) < 0.01
     capsys.readouterr()
-    assert main(["execute", str(DATA / "gait_seven30.json"), "--steps", "3"]) == 2
+    assert main(["execute", str(DATA / "gait_seven12.json"), "--steps", "3", "--push", "1@2"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "contact sequence" in err[0]
-    # the 12 m/min optimum as walk --save now writes it (knots with their contacts under
-    # "phases"): the same refusal, naming the sequence and what is missing
-    assert main(["execute", str(DATA / "gait_seven12.json"), "--steps", "3"]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "heel1+toe1 -> toe1 -> toe1+heel2 -> heel2" in err[0] and "not implemented" in err[0]
+    assert len(err) == 1 and "--push" in err[0] and "not implemented" in err[0]
 
 
 def test_a_gait_the_gains_do_not_stabilise_exits_1_with_its_multipliers(monkeypatch, capsys, tmp_path):

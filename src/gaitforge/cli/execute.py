@@ -70,6 +70,10 @@ def cmd_execute(args) -> int:
         raise InputError(f"--steps must be at least 1, got {args.steps}")
     push = parse_push(args.push) if args.push else None
     ground = parse_at(args.ground_step, "--ground-step") if args.ground_step else None
+    from ..control.sequence_trial import sequence_gait_file
+
+    if sequence_gait_file(args.gait) is not None:
+        return _execute_other_sequence(args, push, ground)
     loaded = load_any(args.gait, model_named(args.model) if args.model else None, args.constraints)
     if args.export_table:
         if loaded.reference is None:
@@ -90,6 +94,27 @@ def cmd_execute(args) -> int:
         from ..plotting.execution import write_execution_gif
 
         write_execution_gif(res, loaded.model, args.animation)
+    return _report(args, d, res, lam)
+
+
+def _execute_other_sequence(args, push, ground) -> int:
+    """A gait whose contact sequence has no five-link laws (the seven-link's heel-toe gait):
+    executed phase by phase with the per-phase law of :mod:`gaitforge.control.sequence_execution`."""
+    from ..control.sequence_trial import execute_sequence_file
+
+    wanted = {"--push": push, "--ground-step": ground, "--mass-error": args.mass_error,
+              "--robustness": args.robustness, "--animation": args.animation,
+              "--export-table": args.export_table, "--export-controller": args.export_controller}
+    asked = [flag for flag, value in wanted.items() if value]
+    if asked:
+        raise InputError(f"{args.gait}: this gait's contact sequence is executed without perturbations or "
+                         f"exports (not implemented for it: {', '.join(asked)})")
+    res, meas, lam = execute_sequence_file(args.gait, args.model, args.steps, not args.no_multipliers)
+    return _report(args, payload(res, meas, lam, args.steps), res, lam)
+
+
+def _report(args, d: dict, res, lam) -> int:
+    """Save and print an execution's result; exit 1 on a fall or an unstable stride map."""
     if args.save:
         write_json(args.save, d)
     emit(d, args.json, _render)
