@@ -105,10 +105,10 @@ def cmd_walk_general(args) -> int:
     doc = recall_report(store, parts) if getattr(args, "execute", None) is None else None
     if doc is not None:
         return _report_remembered(args, doc)
-    sol, build_s = _solve_timed(problem, mesh_tol)
+    sol, build_s, start = _solve_timed(problem, mesh_tol)
     # the saved gait's "phases" are the summary's phase entries with their knots: the layout
     # of the five-link path's saved gait, which `gaitforge stability` and `execute` read
-    code = report_gait(args, sol, render, "phases", extra={"build_time_s": build_s, "start": "search"},
+    code = report_gait(args, sol, render, "phases", extra={"build_time_s": build_s, "start": start},
                        remember=(store, parts))
     if code or getattr(args, "execute", None) is None:
         return code
@@ -118,13 +118,18 @@ def cmd_walk_general(args) -> int:
 
 
 def _solve_timed(problem, mesh_tol):
-    """The general path's solve and the seconds it spent building transcriptions."""
+    """The general path's solve (from the shipped stored starts where they fit,
+    :mod:`gaitforge.walking.general_starts`), the seconds it spent building transcriptions,
+    and where it started (``"stored start"`` or ``"search"``)."""
     from ..memo import Memo
-    from ..walking.general_gait import MEMO_SIZE, build_seconds, solve_general_gait
+    from ..walking.collocate import single_threaded_blas
+    from ..walking.general_gait import MEMO_SIZE, build_seconds
+    from ..walking.general_starts import solve_with_stored_starts
 
+    single_threaded_blas()    # as the five-link path's walk, before CasADi loads IPOPT
     memo = Memo(MEMO_SIZE)
-    sol = solve_general_gait(problem, mesh_tol=mesh_tol, memo=memo)
-    return sol, build_seconds(memo)
+    sol, start = solve_with_stored_starts(problem, mesh_tol=mesh_tol, memo=memo)
+    return sol, build_seconds(memo), start
 
 
 def _report_remembered(args, doc: dict) -> int:
@@ -163,10 +168,14 @@ def _render_sweep(d) -> str:
 
 
 def cmd_sweep_general(args, speeds) -> int:
-    """A speed sweep of a model file on the general path (:func:`~gaitforge.walking.general_gait.speed_sweep`)."""
+    """A speed sweep of a model file on the general path: from the shipped stored starts where
+    they fit (:func:`~gaitforge.walking.general_starts.sweep_with_stored_starts`), with
+    ``--search`` by the full search (:func:`~gaitforge.walking.general_gait.speed_sweep`)."""
     import time
 
+    from ..walking.collocate import single_threaded_blas
     from ..walking.general_gait import speed_sweep
+    from ..walking.general_starts import sweep_with_stored_starts
 
     _refuse_formulation(args)
     if args.save:
@@ -182,8 +191,12 @@ def cmd_sweep_general(args, speeds) -> int:
             cost = f"{g.cost_per_m:.1f}" if g.success else f"FAILED ({g.status})"
             print(f"[{k}/{n}] {g.problem.speed:g} m/min: {cost}", file=sys.stderr, flush=True)
 
+    single_threaded_blas()
     t = time.perf_counter()
-    gaits = speed_sweep(problem, speeds, progress=progress)
+    if getattr(args, "search", False):
+        gaits = speed_sweep(problem, speeds, progress=progress)
+    else:
+        gaits = sweep_with_stored_starts(problem, speeds, progress=progress)
     payload = {"model": problem.model.name, "objective": problem.objective, "rows": [g.summary() for g in gaits],
                "total_time_s": time.perf_counter() - t}
     if args.save:

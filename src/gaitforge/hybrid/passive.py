@@ -4,8 +4,10 @@
 M = 1000, m = 1; ``garcia_limit``: its m/M -> 0 limit equations; ``goswami_compass``) or a
 multibody model file into a :class:`PassiveWalker`: a stride-map factory ``slope -> map``, and
 a way to a first guess. A model file must have the hip as floating base with contact points
-``foot1`` and ``foot2`` (see ``examples/simplest_walker.toml``); its leg swap pairs the
-coordinates on the chains from the base to each foot.
+``foot1`` and ``foot2`` (see ``examples/simplest_walker.toml``; its leg swap pairs the
+coordinates on the chains from the base to each foot), or be a compass gait with leg 1 as the
+base (``examples/compass_gait.toml``), from whose bodies the hip-based walker is derived
+(:func:`~gaitforge.hybrid.walkers.compass_from_model`).
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from gaitforge.hybrid.periodic import NoGaitFound, PeriodicGait, find_periodic_g
 from gaitforge.hybrid.section import SectionChart, StrideMap
 from gaitforge.hybrid.simplest import LimitWalker
 from gaitforge.hybrid.simulate import Ground
-from gaitforge.hybrid.walkers import WALKERS
+from gaitforge.hybrid.walkers import WALKERS, base_group, compass_from_model
 from gaitforge.multibody.model import Model
 
 # Fixed points found once by this code (tests/hybrid checks them), used as continuation starts.
@@ -65,17 +67,27 @@ def leg_swap_pairs(model: Model, foot1: str = "foot1", foot2: str = "foot2") -> 
 
 
 def multibody_walker(model: Model, name: str | None = None, reference=None) -> PassiveWalker:
-    """A passive walker from a hip-based multibody model with feet ``foot1``, ``foot2``."""
+    """A passive walker from a hip-based multibody model with feet ``foot1``, ``foot2``, or
+    from a compass gait with leg 1 as the base (a contact point on the base's rigid group:
+    :func:`~gaitforge.hybrid.walkers.compass_from_model` derives the hip-based walker)."""
+    if any(model.body_index(c.body) in base_group(model) for c in model.contacts):
+        model = compass_from_model(model)
     for c in ("foot1", "foot2"):
         if c not in model.contact_names:
             raise InputError(f"model {model.name!r} needs contact points foot1 and foot2 (has "
                              f"{', '.join(model.contact_names) or 'none'})")
     if model.bodies[0].joint.type != "floating":
         raise InputError(f"model {model.name!r}: the root body must have a floating joint")
-    seq = instantaneous_transfer("foot1", "foot2", leg_swap_pairs(model))
+    pairs = leg_swap_pairs(model)
+    seq = instantaneous_transfer("foot1", "foot2", pairs)
     root = model.bodies[0]
     # a base whose centre of mass is its joint is a decoupled rotor when no torque acts
     frozen = ((root.joint.coordinates[0], 0.0),) if tuple(root.com) == (0.0, 0.0) else ()
+    if len(pairs) != 1 or not frozen:
+        # the section's state and the first guesses are those of two leg angles
+        raise InputError(f"model {model.name!r} is not a compass gait: the passive walker needs one joint per "
+                         "leg and a base whose centre of mass is the hip (legs "
+                         f"{', '.join('/'.join(p) for p in pairs)}; base centre of mass {tuple(root.com)})")
     chart = SectionChart(model, "foot1", frozen)
     foot = np.asarray(model.contact("foot1").position)
     return PassiveWalker(name or model.name, lambda s: StrideMap(chart, seq, Ground(-s)), reference,

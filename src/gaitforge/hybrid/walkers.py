@@ -28,6 +28,8 @@ from __future__ import annotations
 import math
 from typing import Callable
 
+import numpy as np
+
 from gaitforge.contact_sequence import ContactSequence, instantaneous_transfer
 from gaitforge.errors import InputError
 from gaitforge.multibody.model import Model, ModelBuilder
@@ -94,3 +96,111 @@ def walker_sequence() -> ContactSequence:
 
 
 WALKERS: dict[str, Callable[[], Model]] = {"simplest_walker": simplest_walker, "goswami_compass": goswami_compass}
+
+
+# ---------------------------------------------------------------------------- compass gaits of other layouts
+def _rot(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, -s], [s, c]])
+
+
+def _rigid_group(model: Model, root: int) -> list[tuple[int, np.ndarray, float]]:
+    """The bodies welded to body ``root`` (fixed joints), each with its frame's origin and
+    angle in ``root``'s frame: ``[(index, origin (2,), angle), ...]``."""
+    out = [(root, np.zeros(2), 0.0)]
+    for i, origin, angle in out:
+        for j, b in enumerate(model.bodies):
+            if model.parent_index[j] == i and b.joint.type == "fixed":
+                out.append((j, origin + _rot(angle) @ np.asarray(b.joint.position, float), angle + b.joint.angle))
+    return out
+
+
+def base_group(model: Model) -> set[int]:
+    """Indices of the root body and the bodies welded to it."""
+    return {i for i, _, _ in _rigid_group(model, 0)}
+
+
+def _mass_properties(model: Model, group) -> tuple[float, np.ndarray, float]:
+    """Mass, centre of mass (2,) and inertia about the frame origin of a rigid group."""
+    mass = sum(model.bodies[i].mass for i, _, _ in group)
+    first = sum(model.bodies[i].mass * (o + _rot(a) @ np.asarray(model.bodies[i].com, float)) for i, o, a in group)
+    com = np.asarray(first, float) / mass
+    inertia = sum(model.bodies[i].inertia + model.bodies[i].mass * float(np.sum(
+        (o + _rot(a) @ np.asarray(model.bodies[i].com, float)) ** 2)) for i, o, a in group)
+    return mass, com, float(inertia)
+
+
+def _not_compass(model: Model, why: str) -> InputError:
+    return InputError(f"model {model.name!r} is not a compass gait: {why}")
+
+
+def compass_from_model(model: Model, tol: float = 1e-9) -> Model:
+    """The hip-based compass walker (:func:`point_mass_walker`'s layout, legs ``a1``, ``a2``
+    with their own mass, centre of mass and inertia) of a compass gait written with leg 1 as
+    the floating base (``examples/compass_gait.toml``): a base carrying one contact point and
+    a hip mass welded at the hip, one revolute joint at the hip to a second, identical leg with
+    the other contact point.
+
+    The base's rigid group (the base and the bodies welded to it) must be a copy of leg 2
+    (turned so that its foot is the base's contact point) plus a mass whose centre is at the
+    hip. That mass becomes the walker's hip body; its own rotational inertia (in the file it
+    turns with leg 1) goes with the hip body, a decoupled rotor in the walker (no torque at the
+    hip joints), where it does not act: the two legs are mirror images, as a period-one gait
+    with swapped legs needs. Anything else raises :class:`InputError` naming what differs.
+    """
+    if model.bodies[0].joint.type != "floating":
+        raise _not_compass(model, "the root body has no floating joint")
+    joints = [(j, b) for j, b in enumerate(model.bodies) if j and b.joint.type != "fixed"]
+    if len(joints) != 1 or joints[0][1].joint.type != "revolute":
+        raise _not_compass(model, f"it needs exactly one revolute joint between the legs, has "
+                                  f"{', '.join(f'{b.name} ({b.joint.type})' for _, b in joints) or 'none'}")
+    j2, leg2 = joints[0]
+    base, swing = _rigid_group(model, 0), _rigid_group(model, j2)
+    if model.parent_index[j2] not in {i for i, _, _ in base}:
+        raise _not_compass(model, f"the hip joint of {leg2.name!r} is not on the base's rigid group")
+    on = lambda group: [c for c in model.contacts if model.body_index(c.body) in {i for i, _, _ in group}]  # noqa: E731
+    if len(on(base)) != 1 or len(on(swing)) != 1 or len(model.contacts) != 2:
+        raise _not_compass(model, "it needs one contact point on each leg and no others")
+    return _compass_walker_model(model, base, swing, on(base)[0], on(swing)[0], j2, tol)
+
+
+def _frame_point(model: Model, group, contact) -> np.ndarray:
+    for i, o, a in group:
+        if model.bodies[i].name == contact.body:
+            return o + _rot(a) @ np.asarray(contact.position, float)
+    raise _not_compass(model, f"contact point {contact.name!r} is not on its leg")
+
+
+def _compass_walker_model(model, base, swing, foot1, foot2, j2, tol) -> Model:
+    """:func:`compass_from_model` once the two legs and their feet are found."""
+    leg2 = model.bodies[j2]
+    p_origin = dict((i, (o, a)) for i, o, a in base)[model.parent_index[j2]]
+    hip = p_origin[0] + _rot(p_origin[1]) @ np.asarray(leg2.joint.position, float)
+    m, c2, i2_origin = _mass_properties(model, swing)
+    f2 = _frame_point(model, swing, foot2)
+    f1 = _frame_point(model, base, foot1) - hip
+    length = float(np.hypot(*f2))
+    if abs(float(np.hypot(*f1)) - length) > tol * max(1.0, length):
+        raise _not_compass(model, f"the legs differ in length (hip to {foot1.name} {np.hypot(*f1):.6g} m, "
+                                  f"to {foot2.name} {length:.6g} m)")
+    # leg 1 as a copy of leg 2 turned so that its foot is the base's contact point
+    copy = _rot(math.atan2(f1[1], f1[0]) - math.atan2(f2[1], f2[0]))
+    mass_b, com_b, i_b = _mass_properties(model, base)
+    hip_mass = mass_b - m
+    i_leg = i2_origin - m * float(c2 @ c2)    # about leg 2's centre of mass
+    rest = (mass_b * com_b - m * (hip + copy @ c2)) / hip_mass if hip_mass > tol else None
+    if rest is None or float(np.hypot(*(rest - hip))) > tol * max(1.0, length):
+        raise _not_compass(model, "the base is not a copy of the other leg plus a mass at the hip")
+    r_leg = hip + copy @ c2
+    i_hip = i_b - i_leg - m * float(r_leg @ r_leg) - hip_mass * float(hip @ hip)
+    if i_hip < -tol:
+        raise _not_compass(model, "the base is not a copy of the other leg plus a mass at the hip (its inertia)")
+    down = _rot(-math.pi / 2 - math.atan2(f2[1], f2[0]))   # leg frame with the foot straight down
+    com = down @ c2
+    b = ModelBuilder(model.name, gravity=model.gravity)
+    b.floating_base("hip", mass=hip_mass, inertia=max(i_hip, 1e-9 * hip_mass * length**2))
+    for k in (1, 2):
+        b.body(f"leg{k}", "hip", "revolute", f"a{k}", mass=m, com=(float(com[0]), float(com[1])),
+               inertia=max(i_leg, 1e-9 * m * length**2))
+        b.contact(f"foot{k}", f"leg{k}", (0.0, -length))
+    return b.build()

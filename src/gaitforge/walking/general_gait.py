@@ -213,10 +213,11 @@ class GeneralNLP:
 
     def solve(
         self, problem: GeneralProblem, w0, warm: GeneralGait | None = None, impulse: float | None = None,
-        verify: bool = True,
+        verify: bool = True, duals=None,
     ) -> GeneralGait:
         """Solve from the scaled guess ``w0``; with ``warm`` (a solution of this transcription)
-        primal-dual from its multipliers (to follow its branch); with ``impulse`` (N s) the
+        primal-dual from its multipliers (to follow its branch), or from ``duals`` = ``(lam_g,
+        lam_x, scale)`` (a stored gait's, :mod:`.general_starts`); with ``impulse`` (N s) the
         release impulse held at that value. Without ``verify`` the re-simulation is left to
         :meth:`verify` (its error NaN until then): a search verifies only the gaits it keeps."""
         v = problem.speed_si
@@ -230,8 +231,10 @@ class GeneralNLP:
             lbw[1] = ubw[1] = impulse / self.tr.p_scale[1]
         lam = (None, None)
         if warm is not None and warm.lam_g is not None:
+            duals = (warm.lam_g, warm.lam_x, warm.static[1])
+        if duals is not None:
             # IPOPT minimises J / s[1]: the multipliers scale with 1 / s[1]
-            lam = (warm.lam_g * warm.static[1] / s[1], warm.lam_x * warm.static[1] / s[1])
+            lam = (np.asarray(duals[0]) * duals[2] / s[1], np.asarray(duals[1]) * duals[2] / s[1])
         # the bounds of this solve only: the shared transcription is never modified
         res = self.tr.solve(w0, s, *lam, lbw=lbw, ubw=ubw)
         sol = self._finish(problem, res, s)
@@ -248,9 +251,11 @@ class GeneralNLP:
         err = resimulate(numeric_rhs(self.form, p, self.dynamics), times, xs, [ph.u for ph in sol.phases]).max_error
         return dataclasses.replace(sol, resim_error=err)
 
-    def guess(self, problem: GeneralProblem, step_length: float, clearance=None, impulse=0.0) -> np.ndarray:
-        """The scaled inverse-kinematics guess (:func:`.guess_ik.ik_guess`) at the problem's speed."""
-        p, xs, us = ik_guess(self.form, step_length, clearance, speed_si=problem.speed_si)
+    def guess(self, problem: GeneralProblem, step_length: float, clearance=None, impulse=0.0,
+              shares=None) -> np.ndarray:
+        """The scaled inverse-kinematics guess (:func:`.guess_ik.ik_guess`) at the problem's
+        speed (``shares``: the phases' shares of the step time, default the guess's own)."""
+        p, xs, us = ik_guess(self.form, step_length, clearance, speed_si=problem.speed_si, shares=shares)
         p[1] = impulse if impulse_free(problem) else 0.0
         # no torques yet: accelerations of the knots' own motion, not of the passive dynamics
         return self.pack_knots(p, xs, us, problem.speed_si, kinematic=True)
@@ -722,11 +727,12 @@ def solve_general_gait(
             sol = _better(sol, overshoot_continuation(problem, memo=memo, start=easy))
     if not sol.success or mesh_tol is None:
         return sol
-    return _refine(problem, sol, mesh_tol, max_levels, memo)
+    return refine(problem, sol, mesh_tol, max_levels, memo)
 
 
-def _refine(problem, sol, mesh_tol, max_levels, memo: Memo | None = None):
-    """x1.5 mesh refinement until the objective changes by less than ``mesh_tol``."""
+def refine(problem, sol, mesh_tol, max_levels, memo: Memo | None = None):
+    """``sol`` refined (x1.5 intervals, each level from the previous one's gait) until the
+    objective changes by less than ``mesh_tol`` (at most ``max_levels`` meshes), verified."""
     history = [(*sol.nodes, sol.objective)]
     converged = False
     for _ in range(max_levels - 1):
@@ -790,7 +796,7 @@ def speed_sweep(problem: GeneralProblem, speeds, mesh_tol: float | None = None, 
         best[-1] = _better(best[-1], impulse_branch(prs[-1], *impulse_start(prs[-1]), memo=memo))
     _downward(prs, best, memo)
     if mesh_tol is not None:
-        best = [_refine(pr, g, mesh_tol, 3, memo) if g.success else g for pr, g in zip(prs, best)]
+        best = [refine(pr, g, mesh_tol, 3, memo) if g.success else g for pr, g in zip(prs, best)]
     out: list = [None] * len(prs)
     for k, pr, g in zip(order, prs, best):
         out[k] = nlp_for(pr, g.nodes, memo).verify(g) if g.success else g

@@ -18,7 +18,6 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
-from scipy.optimize import least_squares
 
 from .. import multibody as mb
 from .biped import feet
@@ -119,18 +118,25 @@ def solve_pose(model, P, Jf, targets, root, q_start, q_nom, lo, hi):
         Jr[0, rx] = Jr[1, ry] = 1.0
         return np.vstack([Jc, Jr, REGULARISATION * np.eye(model.nq)])
 
+    # imported on first use: a walk from stored starts builds no inverse-kinematics guess, and
+    # scipy.optimize is slow to import (benchmarks/bench_general.py)
+    from scipy.optimize import least_squares
+
     x0 = np.clip(q_start, lo + 1e-9, hi - 1e-9)
     return least_squares(res, x0, jac=jac, bounds=(lo, hi), xtol=1e-12, ftol=1e-12, gtol=1e-12).x
 
 
-def ik_guess(form, step_length: float, clearance: float | None = None, speed_si: float | None = None):
+def ik_guess(form, step_length: float, clearance: float | None = None, speed_si: float | None = None,
+             shares=None):
     """Knot guesses ``(p, xs, us)`` for :class:`~.formulation_general.GeneralFormulation`,
-    timed for the average speed ``speed_si`` (m/s; default the formulation's problem's)."""
+    timed for the average speed ``speed_si`` (m/s; default the formulation's problem's), the
+    phases sharing the step time as ``shares`` (one per phase, summing to 1; default
+    :func:`share_guesses`)."""
     pr, model, seq = form.problem, form.model, form.seq
     v = pr.speed_si if speed_si is None else float(speed_si)
     D = float(step_length)
     T = D / v
-    shares = share_guesses(seq)
+    shares = share_guesses(seq) if shares is None else [float(x) for x in shares]
     bounds = tuple(np.concatenate([[0.0], np.cumsum(shares) * T]))
     h = (0.02 + 0.08 * D) if clearance is None else clearance
     tg = LegTargets(model, seq, StepTiming(bounds, D), h)

@@ -1,0 +1,405 @@
+"""Stored starts for the general walking path: solved gaits by speed, shipped for the examples.
+
+The general path's search (:func:`~.general_gait.solve_general_gait`: a multistart over
+inverse-kinematics guesses, the impulse-branch start, continuations in speed) is what a new
+speed costs. As the five-link path's stored starts (:mod:`gaitforge.walking.library`), a table
+of solved decision vectors by speed, one per problem *structure* (:func:`structure_digest`:
+the model's content, the contact sequence, the mesh, the bounds, the objective, the slope, the
+formulation; all but the speed and a fixed step length), lets a walk start IPOPT at the
+optima of the nearest stored speeds below and above (primal, free to change branch) and a
+sweep confirm its stored points (primal-dual from their own optimum). Where no stored start
+converges, the search runs as without them.
+
+The table shipped with the package (``walking/data/general_starts.npz``) is written by
+:func:`main` (``python -m gaitforge.walking.general_starts``) from speed sweeps of the
+example files (:data:`SHIPPED_STRUCTURES`): every point searched, then restarted from its
+neighbours' optima in both directions until none improves, then checked on the finer mesh,
+whose optimum is stored too (its multipliers dual-start a walk's mesh check). It records the
+code fingerprint it was built with (:func:`~.library.code_fingerprint`, for information) and,
+for each stored gait, its objective and constraint violation on the transcription that solved
+it. A stored gait is a start only if today's transcription has the same layout and still
+accepts it as the same solution (:func:`is_current`: its objective and constraint violation
+unchanged): a table left behind by a change of the transcription is ignored, never a wrong
+start.
+
+The stored starts are a heuristic: the test suite checks on the sweep's speeds, each started
+from its neighbours' stored optima only, that they never give a dearer optimum than the
+search beyond the solver's tolerance (``tests/walking/test_general_starts.py``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import io
+import json
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..memo import Memo
+from .formulation_general import GeneralProblem
+from .general_gait import GeneralGait, GeneralNLP, nlp_for, search_memo
+from .library import StartTable
+
+SHIPPED_STARTS = "general_starts.npz"
+"""The shipped table (package data of :mod:`gaitforge.walking`, folder ``data``)."""
+RADIUS = 10.0
+"""m/min: the largest distance from a stored speed to the speed it starts (the seven-link's
+stored speeds are 10 m/min apart above 20 m/min)."""
+SAME_SPEED = 1e-2
+"""m/min: a stored gait within this of the speed is that speed's own optimum."""
+OBJECTIVE_RTOL = 1e-8
+"""Relative change of a stored gait's objective on today's transcription that makes it stale."""
+VIOLATION_SLACK = 1e-6
+"""Constraint violation a stored gait may gain on today's transcription before it is stale."""
+MESH_TOL = 0.01
+"""Relative cost change of the mesh check a stored gait must pass (as the walk's default)."""
+
+
+# ---------------------------------------------------------------------------- structure
+def structure_parts(problem: GeneralProblem, nodes) -> dict:
+    """What a stored start shares with the problem it starts: every field of the problem but
+    the speed and a fixed step length (the model by its content), the mesh, the formulation."""
+    parts = {f.name: getattr(problem, f.name) for f in dataclasses.fields(problem)
+             if f.name not in ("speed", "step_length", "nodes")}
+    parts["nodes"] = [int(n) for n in nodes]
+    parts["formulation"] = "general"
+    return parts
+
+
+def structure_digest(problem: GeneralProblem, nodes) -> str:
+    """SHA-256 of :func:`structure_parts` (canonical JSON, :func:`gaitforge.cache.canonical_json`)."""
+    from ..cache import canonical_json
+
+    return hashlib.sha256(canonical_json(structure_parts(problem, nodes)).encode()).hexdigest()
+
+
+# ---------------------------------------------------------------------------- stored tables
+@dataclasses.dataclass(frozen=True)
+class StoredStarts:
+    """A :class:`~.library.StartTable` of one structure with what a start must be checked
+    against: ``objective (k,)`` and ``violation (k,)`` of each stored gait on the transcription
+    that solved it, and that transcription's ``n_g`` constraints.
+
+    (An adapter: :class:`~.library.StartTable` has no place for these; with optional
+    ``objective``/``violation`` arrays there, this class would reduce to the table.)"""
+
+    table: StartTable
+    objective: np.ndarray
+    violation: np.ndarray
+    n_g: int
+
+    def rows_near(self, speed: float, radius: float = RADIUS) -> list[int]:
+        """Rows of the nearest stored speeds below (or at) and above ``speed``, nearest first."""
+        speeds = self.table.speeds
+        rows = []
+        for side in (speeds <= speed, speeds > speed):
+            idx = np.flatnonzero(side & (np.abs(speeds - speed) <= radius))
+            if idx.size:
+                rows.append(int(idx[np.argmin(np.abs(speeds[idx] - speed))]))
+        return sorted(rows, key=lambda i: abs(speeds[i] - speed))
+
+
+def _stored_gait_arrays(gaits: list[GeneralGait], nlp: GeneralNLP) -> dict[str, np.ndarray]:
+    table = StartTable.empty(nlp.tr.n_w)
+    objective, violation = {}, {}
+    for g in gaits:
+        lam = None if g.lam_g is None or g.lam_x is None else (g.lam_g, g.lam_x, float(g.static[1]))
+        table = table.with_gait(g.problem.speed, g.cost_per_m, g.w, lam)
+        objective[g.problem.speed], violation[g.problem.speed] = g.objective, _violation(nlp, g.problem, g.w)
+    arrays = dict(table.arrays())
+    arrays["objective"] = np.array([objective[v] for v in table.speeds])
+    arrays["violation"] = np.array([violation[v] for v in table.speeds])
+    arrays["layout"] = np.array([nlp.tr.n_w, nlp.tr.n_g])
+    return arrays
+
+
+def _violation(nlp: GeneralNLP, problem: GeneralProblem, w) -> float:
+    lbw, ubw = nlp.bounds_for(problem)
+    return float(nlp.tr.violation(w, np.array([problem.speed_si, 1.0]), lbw, ubw))
+
+
+def load_starts(data: bytes, digest: str) -> StoredStarts | None:
+    """The stored starts of the structure ``digest`` in a table file's bytes, or None."""
+    with np.load(io.BytesIO(data), allow_pickle=False) as z:
+        if f"{digest}_speeds" not in z.files:
+            return None
+        get = lambda name: z[f"{digest}_{name}"] if f"{digest}_{name}" in z.files else None  # noqa: E731
+        table = StartTable.from_arrays(get)
+        objective, violation, layout = (np.array(get(n), float) for n in ("objective", "violation", "layout"))
+    if not (len(objective) == len(violation) == len(table.speeds)):
+        raise ValueError("a general start table's checks disagree with its gaits")
+    return StoredStarts(table, objective, violation, int(layout[1]))
+
+
+def shipped_data() -> bytes | None:
+    """The shipped table file's bytes, or None when the package has none."""
+    try:
+        return resources.files("gaitforge.walking").joinpath("data", SHIPPED_STARTS).read_bytes()
+    except (FileNotFoundError, OSError):
+        return None
+
+
+def shipped_starts(problem: GeneralProblem, nodes, data: bytes | None = None) -> StoredStarts | None:
+    """The shipped stored starts of the problem's structure on ``nodes`` (``data``: a table
+    file's bytes instead of the shipped one), or None."""
+    data = shipped_data() if data is None else data
+    if data is None:
+        return None
+    try:
+        return load_starts(data, structure_digest(problem, nodes))
+    except (ValueError, KeyError, OSError):
+        return None
+
+
+def is_current(starts: StoredStarts, i: int, nlp: GeneralNLP, problem: GeneralProblem) -> bool:
+    """Whether row ``i`` is, on today's transcription ``nlp``, the solution it was stored as:
+    the same layout, the same objective (to :data:`OBJECTIVE_RTOL`) and no larger constraint
+    violation (beyond :data:`VIOLATION_SLACK`) at its own speed. One evaluation of the
+    objective and the constraints."""
+    if starts.table.w.shape[1] != nlp.tr.n_w or starts.n_g != nlp.tr.n_g:
+        return False
+    pr = problem.with_(speed=float(starts.table.speeds[i]), step_length=None)
+    w = starts.table.w[i]
+    obj = float(nlp.tr.cost(w, np.array([pr.speed_si, 1.0])))
+    stored = float(starts.objective[i])
+    if not abs(obj - stored) <= OBJECTIVE_RTOL * max(abs(stored), 1e-12):
+        return False
+    return _violation(nlp, pr, w) <= float(starts.violation[i]) + VIOLATION_SLACK
+
+
+# ---------------------------------------------------------------------------- using them
+def stored_gait(problem: GeneralProblem, starts: StoredStarts | None, memo: Memo | None = None,
+                nodes=None, same_speed_dual: bool = False) -> GeneralGait | None:
+    """The better verified solve from the nearest current stored starts below and above the
+    speed (primal: free to change branch; with ``same_speed_dual`` a stored gait of this very
+    speed starts primal-dual from its multipliers, a confirmation), or None (none within
+    :data:`RADIUS`, none current, or every solve failed)."""
+    if starts is None:
+        return None
+    nlp = nlp_for(problem, nodes, search_memo(memo))
+    best: GeneralGait | None = None
+    for i in starts.rows_near(problem.speed):
+        if not is_current(starts, i, nlp, problem):
+            continue
+        same = abs(float(starts.table.speeds[i]) - problem.speed) <= SAME_SPEED
+        duals = starts.table.duals(i) if same and same_speed_dual else None
+        sol = nlp.solve(problem, starts.table.w[i], verify=False, duals=duals)
+        if sol.success and (best is None or sol.objective < best.objective):
+            best = sol
+        if same and same_speed_dual and sol.success:
+            break
+    return None if best is None else nlp.verify(best)
+
+
+def solve_with_stored_starts(problem: GeneralProblem, mesh_tol: float | None = 0.01, max_levels: int = 3,
+                             memo: Memo | None = None, data: bytes | None = None) -> tuple[GeneralGait, str]:
+    """:func:`~.general_gait.solve_general_gait`, started from the shipped stored starts of
+    the problem's structure when it has some near its speed (the search where none converges);
+    ``data`` a table file's bytes instead of the shipped one. Returns the gait and where it
+    started: ``"stored start"`` or ``"search"``."""
+    from .general_gait import refine, solve_general_gait
+
+    memo = search_memo(memo)
+    sol = None
+    if problem.step_length is None:
+        sol = stored_gait(problem, shipped_starts(problem, problem.phase_nodes, data), memo)
+    if sol is None:
+        return solve_general_gait(problem, mesh_tol, max_levels, memo=memo), "search"
+    return (sol if mesh_tol is None else refine(problem, sol, mesh_tol, max_levels, memo)), "stored start"
+
+
+def sweep_with_stored_starts(problem: GeneralProblem, speeds, mesh_tol: float | None = None, progress=None,
+                             memo: Memo | None = None, data: bytes | None = None) -> list[GeneralGait]:
+    """:func:`~.general_gait.speed_sweep` from stored starts: every point primal-dual from its
+    own stored optimum, or primal from the nearest stored ones (:func:`stored_gait`); the points
+    where none converges by the sweep's own search; then, with ``mesh_tol``, every point refined."""
+    from .general_gait import refine, speed_sweep
+
+    memo = search_memo(memo)
+    starts = shipped_starts(problem, problem.phase_nodes, data)
+    out: list = [None] * len(speeds)
+    for k, v in enumerate(speeds):
+        pr = problem.with_(speed=float(v))
+        out[k] = stored_gait(pr, starts, memo, same_speed_dual=True) if problem.step_length is None else None
+        if out[k] is not None and progress is not None:
+            progress(k + 1, len(speeds), out[k])
+    rest = [k for k, g in enumerate(out) if g is None]
+    if rest:
+        for k, g in zip(rest, speed_sweep(problem, [float(speeds[k]) for k in rest], memo=memo)):
+            out[k] = g
+    if mesh_tol is not None:
+        out = [refine(g.problem, g, mesh_tol, 3, memo) if g.success else g for g in out]
+    return out
+
+
+# ---------------------------------------------------------------------------- the shipped table
+def mesh_check(g: GeneralGait, memo: Memo, mesh_tol: float = MESH_TOL) -> tuple[GeneralGait, bool]:
+    """The solve of ``g`` on the 1.5x finer mesh (from ``g`` resampled) and whether its
+    objective moved by less than ``mesh_tol`` (relative)."""
+    from .mesh import finer
+
+    nlp = nlp_for(g.problem, finer(g.nodes, 1.5), memo)
+    h = nlp.solve(g.problem, nlp.remesh(g), verify=False)
+    return h, bool(h.success and abs(h.objective - g.objective) < mesh_tol * abs(h.objective))
+
+
+def improve_by_neighbours(gaits: list, memo: Memo, rounds: int = 4, fresh=(), log=print) -> list:
+    """Restart every point of a sweep (``gaits`` by speed, replaced in place) from its
+    neighbours' optima in both directions (primal: free to change branch) and, in the first
+    round, from the inverse-kinematics guesses ``fresh`` (``(step length factor, phase
+    shares)`` pairs, the factor applied to :func:`~.general_gait.default_step_length`), keeping
+    a cheaper gait that passes the mesh check, until no point changes (at most ``rounds``
+    times). Returns ``(speed, old, new objective)`` of each change."""
+    from .general_gait import default_step_length
+
+    changes = []
+    for r in range(rounds):
+        changed = False
+        for i, g in enumerate(gaits):
+            nlp = nlp_for(g.problem, g.nodes, memo)
+            tries = [gaits[j].w for j in (i - 1, i + 1) if 0 <= j < len(gaits) and gaits[j].success]
+            if r == 0:
+                tries += [nlp.guess(g.problem, f * default_step_length(g.problem), shares=sh) for f, sh in fresh]
+            cands = [nlp.solve(g.problem, w, verify=False) for w in tries]
+            for sol in sorted((c for c in cands if c.success), key=lambda c: c.objective):
+                if gaits[i].success and sol.objective >= gaits[i].objective * (1 - 1e-6):
+                    break
+                if mesh_check(sol, memo)[1]:
+                    log(f"  {g.problem.speed:g} m/min: {gaits[i].objective:.2f} -> {sol.objective:.2f}")
+                    changes.append((g.problem.speed, gaits[i].objective, sol.objective))
+                    gaits[i], changed = nlp.verify(sol), True
+                    break
+        if not changed:
+            break
+    return changes
+
+
+def _examples() -> Path:
+    return Path(__file__).resolve().parents[1] / "examples"
+
+
+SEVEN_LINK_SHARES = (0.28, 0.05, 0.25, 0.42)
+"""Heel-toe phase shares (flat foot, toe, heel strike, heel) of an extra start of the seven-link's
+stored sweep: the shares of the cheapest 50 m/min gait an earlier search found, rounded (its
+flat-foot phase is short); from the default shares every start at 50 m/min falls onto dearer
+branches (docs/own_biped.md, "With feet")."""
+
+SHIPPED_STRUCTURES: tuple = (
+    ("five_link.toml", ("five_link",), ((True, False), (True, True), (False, False), (False, True)),
+     (6.0, 9.857142857142858, 13.714285714285714, 17.571428571428573, 21.42857142857143, 25.285714285714285,
+      29.142857142857142, 33.0, 36.857142857142854, 40.714285714285715, 44.57142857142857, 48.42857142857143,
+      52.285714285714285, 56.142857142857146, 60.0), ()),
+    ("seven_link.toml", (), ((True, False),),
+     (4.0, 6.0, 8.0, 10.0, 12.0, 15.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0), ((1.5, SEVEN_LINK_SHARES),)),
+)
+"""``(example file, other model names of the same model, (liftoff, foot torque) cases, speeds,
+extra fresh starts of :func:`improve_by_neighbours`)`` of the shipped table: the five-link's
+four cases on the speeds of Hardt et al.'s section 6 sweep
+(:data:`gaitforge.walking.sweep.DEFAULT_SPEEDS`), also under the built-in model's digest; the
+seven-link's default problem on the speeds of docs/scripts/own_biped_sweep.py."""
+
+
+def structure_gaits(problem: GeneralProblem, speeds, memo: Memo, fresh=(), log=print) -> list[GeneralGait]:
+    """The stored gaits of one structure: the sweep (:func:`~.general_gait.speed_sweep`) on the
+    base mesh improved by :func:`improve_by_neighbours`, and the mesh check's fine-mesh optimum
+    of every point that passes it (points that do not are left out)."""
+    from .general_gait import speed_sweep
+
+    gaits = speed_sweep(problem, speeds, memo=memo)
+    ok = [g for g in gaits if g.success]
+    improve_by_neighbours(ok, memo, fresh=fresh, log=log)
+    out = []
+    for g in ok:
+        h, converged = mesh_check(g, memo)
+        if not converged:
+            log(f"  {g.problem.speed:g} m/min: not mesh-converged ({g.objective:.2f} -> {h.objective:.2f}), not stored")
+            continue
+        out += [g, h]
+    return out
+
+
+def write_table(structures: dict[str, tuple[list[GeneralGait], GeneralNLP]], path, code: str,
+                kept: dict[str, np.ndarray] | None = None) -> int:
+    """Write ``{digest: (gaits, their transcription)}`` (and the arrays ``kept`` of an earlier
+    table) to ``path`` (compressed ``.npz``, no pickle) with ``meta`` (the code fingerprint of
+    each structure, the digests); returns the number of gaits written now."""
+    from ..io import write_bytes
+
+    arrays: dict[str, Any] = dict(kept or {})
+    for digest, (gaits, nlp) in structures.items():
+        arrays.update({f"{digest}_{k}": a for k, a in _stored_gait_arrays(gaits, nlp).items()})
+        arrays[f"{digest}_code"] = np.frombuffer(code.encode(), np.uint8)
+    meta = {"code": code, "digests": sorted({k.split("_", 1)[0] for k in arrays})}
+    buf = io.BytesIO()
+    np.savez_compressed(buf, meta=np.frombuffer(json.dumps(meta).encode(), np.uint8), **arrays)
+    write_bytes(path, buf.getvalue())
+    return sum(len(g) for g, _ in structures.values())
+
+
+def table_meta(data: bytes) -> dict:
+    """The ``meta`` record of a table file (``code``: the fingerprint it was built with)."""
+    with np.load(io.BytesIO(data), allow_pickle=False) as z:
+        return json.loads(z["meta"].tobytes().decode())
+
+
+def structure_tables(name: str, aliases, cases, speeds, fresh=(),
+                     log=print) -> dict[str, tuple[list[GeneralGait], GeneralNLP]]:
+    """``{digest: (stored gaits, transcription)}`` of one entry of :data:`SHIPPED_STRUCTURES`."""
+    from ..modelfile import resolve_multibody_model
+    from .from_model import problem_from_description
+    from .general_gait import MEMO_SIZE
+
+    out: dict[str, tuple[list[GeneralGait], GeneralNLP]] = {}
+    for liftoff, torque in cases:
+        memo = Memo(MEMO_SIZE)
+        base = problem_from_description(resolve_multibody_model(str(_examples() / name)), {},
+                                        liftoff=liftoff, foot_torque=torque)
+        log(f"{name} liftoff={liftoff} foot_torque={torque}")
+        gaits = structure_gaits(base, speeds, memo, fresh, log=log)
+        for desc in [str(_examples() / name), *aliases]:
+            pr = problem_from_description(resolve_multibody_model(desc), {}, liftoff=liftoff, foot_torque=torque)
+            for mesh in sorted({g.nodes for g in gaits}):
+                out[structure_digest(pr, mesh)] = ([g for g in gaits if g.nodes == mesh], nlp_for(pr, mesh, memo))
+    return out
+
+
+def main(argv=None) -> int:
+    """``python -m gaitforge.walking.general_starts [--only FILE.toml] [PATH]``: rewrite the
+    shipped table from :data:`SHIPPED_STRUCTURES` (with ``--only``, that entry's structures
+    only, the others kept from the table at PATH)."""
+    import sys
+
+    from .collocate import single_threaded_blas
+    from .library import code_fingerprint
+
+    args = sys.argv[1:] if argv is None else list(argv)
+    only = None
+    if "--only" in args:
+        k = args.index("--only")
+        only, args = args[k + 1], args[:k] + args[k + 2:]
+    target = Path(args[0]) if args else Path(__file__).with_name("data") / SHIPPED_STARTS
+    single_threaded_blas()
+    structures: dict[str, tuple[list[GeneralGait], GeneralNLP]] = {}
+    for name, aliases, cases, speeds, fresh in SHIPPED_STRUCTURES:
+        if only is None or only == name:
+            structures.update(structure_tables(name, aliases, cases, speeds, fresh, log=lambda m: print(m, flush=True)))
+    kept = _kept_arrays(target, set(structures)) if only is not None else {}
+    n = write_table(structures, target, code_fingerprint(), kept)
+    print(f"{n} stored gaits of {len(structures)} structures written to {target}")
+    return 0
+
+
+def _kept_arrays(path: Path, replaced: set[str]) -> dict[str, np.ndarray]:
+    """The arrays of ``path``'s structures other than ``replaced`` (none if it does not exist)."""
+    if not path.exists():
+        return {}
+    with np.load(path, allow_pickle=False) as z:
+        return {k: np.array(z[k]) for k in z.files if k != "meta" and k.split("_", 1)[0] not in replaced}
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
