@@ -1,7 +1,9 @@
 """Generate the numbers and figure of docs/own_biped.md: seven-link (feet, heel-toe) and
-five-link speed sweeps on the general walking path, every point mesh-refined (x1.5 until the
-cost per metre changes by less than MESH_TOL; the seven-link's base-mesh gaits below 40 m/min
-re-simulate poorly, docs/own_biped.md and docs/scripts/seven_link_resim.py).
+five-link speed sweeps on the general walking path, as ``gaitforge sweep --model FILE`` runs
+them (from the shipped stored starts, :func:`gaitforge.walking.general_starts.sweep_with_stored_starts`;
+the search where none fits), every point mesh-refined (x1.5 until the cost per metre changes
+by less than MESH_TOL; the seven-link's base-mesh gaits below 40 m/min re-simulate poorly,
+docs/own_biped.md and docs/scripts/seven_link_resim.py).
 
 Run from the repository root:  PYTHONPATH=src python docs/scripts/own_biped_sweep.py
 Writes docs/img/own_biped_speed_sweep.png and docs/own_biped_sweep.json.
@@ -16,7 +18,8 @@ from gaitforge.io import check_output_path, save_figure, write_json
 from gaitforge.modelfile import resolve_multibody_model
 from gaitforge.plotting.general import figure_speed_sweep
 from gaitforge.walking.from_model import problem_from_description
-from gaitforge.walking.general_gait import speed_sweep
+from gaitforge.walking.collocate import single_threaded_blas
+from gaitforge.walking.general_starts import sweep_with_stored_starts
 from gaitforge.walking.optimum_speed import HUMAN_OPTIMUM, least_cost_speed
 
 MESH_TOL = 0.01
@@ -94,6 +97,7 @@ def _unconverged(out) -> str:
 def main():
     check_output_path("docs/img/own_biped_speed_sweep.png")
     check_output_path("docs/own_biped_sweep.json")
+    single_threaded_blas()
     out, series = {}, {}
     for label, spec in (
         ("seven-link (feet, heel-toe)", "src/gaitforge/examples/seven_link.toml"),
@@ -101,7 +105,7 @@ def main():
     ):
         t = time.time()
         pr = problem_from_description(resolve_multibody_model(spec), {})
-        gaits = speed_sweep(
+        gaits = sweep_with_stored_starts(
             pr,
             SPEEDS[label],
             mesh_tol=MESH_TOL,

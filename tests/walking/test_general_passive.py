@@ -70,3 +70,55 @@ def test_the_optimum_on_the_passive_slope_is_the_passive_gait(passive_and_optima
     legs = np.array([phi + q0[3], phi + q0[4]]) - SLOPE
     assert np.allclose(legs, passive.x[:2], atol=1e-4), (legs, passive.x[:2])
     assert np.allclose(v0[3:5], passive.x[2:], rtol=1e-4, atol=1e-5), (v0[3:5], passive.x[2:])
+
+
+# ---------------------------------------------------------------------------- compass_gait.toml
+COMPASS_FILE = "src/gaitforge/examples/compass_gait.toml"
+
+
+@pytest.fixture(scope="module")
+def compass_file_optima():
+    """The shipped compass gait (leg 1 as the base, its own hip motor) walking at the speed and
+    step of the passive gait of the walker derived from it
+    (:func:`gaitforge.hybrid.walkers.compass_from_model`), on slopes from level to that gait's."""
+    from gaitforge.modelfile import resolve_multibody_model
+    from gaitforge.walking.from_model import problem_from_description
+
+    passive = gait_at(resolve_walker(COMPASS_FILE), SLOPE)
+    speed = passive.step_length / passive.step_time * 60.0
+    desc = resolve_multibody_model(COMPASS_FILE)
+    optima = {}
+    for share in (0.0, 0.5, 0.9, 1.0):
+        pr = problem_from_description(desc, {}, speed=speed, step_length=passive.step_length, slope=-share * SLOPE)
+        optima[share] = solve_general_gait(pr, mesh_tol=0.01)
+    return passive, optima
+
+
+def test_the_compass_file_needs_ever_less_torque_towards_the_passive_slope(compass_file_optima):
+    """Independent routes: the passive gait is a fixed point of the derived walker's simulated
+    stride map; the optima are collocations of the file's own model (leg 1 as base, the hip
+    sphere's inertia turning with it). Least integral of u^2 falls monotonically with the
+    slope and at the passive slope is below 1e-5 of level ground's (measured 5e-7: the hip
+    sphere's 0.01 kg m^2, which the walker carries on a decoupled rotor, and IPOPT's tolerance)."""
+    _, optima = compass_file_optima
+    assert all(g.success for g in optima.values())
+    u2 = [optima[s].integral_u2 for s in (0.0, 0.5, 0.9, 1.0)]
+    assert u2[0] > 100.0
+    assert all(a > b for a, b in zip(u2, u2[1:])), u2
+    assert u2[-1] < 1e-5 * u2[0]
+
+
+def test_the_compass_file_optimum_on_the_passive_slope_is_the_derived_walkers_gait(compass_file_optima):
+    """Leg angles from the vertical and rates just after heel strike agree with the passive
+    fixed point (the file's stance leg is its base: absolute angle phi, swing leg phi + h):
+    angles to 1e-3 rad, rates to 0.01 rad/s. The file's gait is not exactly the walker's: its hip
+    sphere (0.01 kg m^2) turns with the stance leg and changes legs at the swap, an angular
+    momentum of order 0.01 x the legs' rate difference (0.5 rad/s), 0.004 rad/s on the swing
+    leg's 1.5 kg m^2 about the hip (measured: 0.008 rad/s on the swing leg, 5e-4 on the stance leg)."""
+    passive, optima = compass_file_optima
+    ph = optima[1.0].phases[0]
+    q0, v0 = np.asarray(ph.q)[0], np.asarray(ph.v)[0]
+    legs = np.array([q0[0], q0[0] + q0[3]]) - SLOPE
+    rates = np.array([v0[0], v0[0] + v0[3]])
+    assert np.allclose(legs, passive.x[:2], atol=1e-3), (legs, passive.x[:2])
+    assert np.allclose(rates, passive.x[2:], atol=1e-2), (rates, passive.x[2:])
