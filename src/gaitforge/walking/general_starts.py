@@ -123,8 +123,11 @@ def _violation(nlp: GeneralNLP, problem: GeneralProblem, w) -> float:
 
 
 def load_starts(data: bytes, digest: str) -> StoredStarts | None:
-    """The stored starts of the structure ``digest`` in a table file's bytes, or None."""
+    """The stored starts of the structure ``digest`` in a table file's bytes (its own, or those
+    of the structure it is an alias of, :func:`deduplicated`), or None."""
     with np.load(io.BytesIO(data), allow_pickle=False) as z:
+        if f"{digest}_speeds" not in z.files and "meta" in z.files:
+            digest = json.loads(z["meta"].tobytes().decode()).get("aliases", {}).get(digest, digest)
         if f"{digest}_speeds" not in z.files:
             return None
         get = lambda name: z[f"{digest}_{name}"] if f"{digest}_{name}" in z.files else None  # noqa: E731
@@ -294,13 +297,14 @@ SHIPPED_STRUCTURES: tuple = (
       29.142857142857142, 33.0, 36.857142857142854, 40.714285714285715, 44.57142857142857, 48.42857142857143,
       52.285714285714285, 56.142857142857146, 60.0), ()),
     ("seven_link.toml", (), ((True, False),),
-     (4.0, 6.0, 8.0, 10.0, 12.0, 15.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0), ((1.5, SEVEN_LINK_SHARES),)),
+     (15.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0), ((1.5, SEVEN_LINK_SHARES),)),
 )
 """``(example file, other model names of the same model, (liftoff, foot torque) cases, speeds,
 extra fresh starts of :func:`improve_by_neighbours`)`` of the shipped table: the five-link's
 four cases on the speeds of Hardt et al.'s section 6 sweep
 (:data:`gaitforge.walking.sweep.DEFAULT_SPEEDS`), also under the built-in model's digest; the
-seven-link's default problem on the speeds of docs/scripts/own_biped_sweep.py."""
+seven-link's default problem on the speeds of docs/scripts/own_biped_sweep.py from 15 m/min
+(below, its base mesh is not mesh-converged to 1 %, so no gait there would be stored)."""
 
 
 def structure_gaits(problem: GeneralProblem, speeds, memo: Memo, fresh=(), log=print) -> list[GeneralGait]:
@@ -323,7 +327,7 @@ def structure_gaits(problem: GeneralProblem, speeds, memo: Memo, fresh=(), log=p
 
 
 def write_table(structures: dict[str, tuple[list[GeneralGait], GeneralNLP]], path, code: str,
-                kept: dict[str, np.ndarray] | None = None) -> int:
+                kept: dict[str, np.ndarray] | None = None, kept_aliases: dict[str, str] | None = None) -> int:
     """Write ``{digest: (gaits, their transcription)}`` (and the arrays ``kept`` of an earlier
     table) to ``path`` (compressed ``.npz``, no pickle) with ``meta`` (the code fingerprint of
     each structure, the digests); returns the number of gaits written now."""
@@ -333,11 +337,40 @@ def write_table(structures: dict[str, tuple[list[GeneralGait], GeneralNLP]], pat
     for digest, (gaits, nlp) in structures.items():
         arrays.update({f"{digest}_{k}": a for k, a in _stored_gait_arrays(gaits, nlp).items()})
         arrays[f"{digest}_code"] = np.frombuffer(code.encode(), np.uint8)
-    meta = {"code": code, "digests": sorted({k.split("_", 1)[0] for k in arrays})}
+    write_bytes(path, table_bytes(arrays, code, kept_aliases))
+    return sum(len(g) for g, _ in structures.values())
+
+
+def table_bytes(arrays: dict[str, np.ndarray], code: str, aliases: dict[str, str] | None = None) -> bytes:
+    """A table file (compressed ``.npz``) of ``{digest_name: array}``, structures with equal
+    arrays stored once (:func:`deduplicated`), with ``meta``: the code fingerprint, the digests
+    and the aliases."""
+    arrays, found = deduplicated(arrays)
+    meta = {"code": code, "digests": sorted({k.split("_", 1)[0] for k in arrays}),
+            "aliases": {**(aliases or {}), **found}}
     buf = io.BytesIO()
     np.savez_compressed(buf, meta=np.frombuffer(json.dumps(meta).encode(), np.uint8), **arrays)
-    write_bytes(path, buf.getvalue())
-    return sum(len(g) for g, _ in structures.values())
+    return buf.getvalue()
+
+
+def deduplicated(arrays: dict[str, np.ndarray]) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+    """``arrays`` with every structure whose arrays equal an earlier one's left out, and
+    ``{left-out digest: the digest it equals}`` (the five-link's file and built-in model differ
+    only in how their torque limits are written: one transcription, one table)."""
+    by_digest: dict[str, dict[str, np.ndarray]] = {}
+    for k, a in arrays.items():
+        d, name = k.split("_", 1)
+        by_digest.setdefault(d, {})[name] = a
+    kept: dict[str, dict[str, np.ndarray]] = {}
+    aliases: dict[str, str] = {}
+    for d, named in sorted(by_digest.items()):
+        same = next((e for e, other in kept.items() if other.keys() == named.keys()
+                     and all(np.array_equal(other[n], named[n]) for n in named)), None)
+        if same is None:
+            kept[d] = named
+        else:
+            aliases[d] = same
+    return {f"{d}_{n}": a for d, named in kept.items() for n, a in named.items()}, aliases
 
 
 def table_meta(data: bytes) -> dict:
@@ -387,18 +420,21 @@ def main(argv=None) -> int:
     for name, aliases, cases, speeds, fresh in SHIPPED_STRUCTURES:
         if only is None or only == name:
             structures.update(structure_tables(name, aliases, cases, speeds, fresh, log=lambda m: print(m, flush=True)))
-    kept = _kept_arrays(target, set(structures)) if only is not None else {}
-    n = write_table(structures, target, code_fingerprint(), kept)
+    kept, aliases = _kept_arrays(target, set(structures)) if only is not None else ({}, {})
+    n = write_table(structures, target, code_fingerprint(), kept, aliases)
     print(f"{n} stored gaits of {len(structures)} structures written to {target}")
     return 0
 
 
-def _kept_arrays(path: Path, replaced: set[str]) -> dict[str, np.ndarray]:
-    """The arrays of ``path``'s structures other than ``replaced`` (none if it does not exist)."""
+def _kept_arrays(path: Path, replaced: set[str]) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+    """The arrays and aliases of ``path``'s structures other than ``replaced`` (none if it does
+    not exist)."""
     if not path.exists():
-        return {}
-    with np.load(path, allow_pickle=False) as z:
-        return {k: np.array(z[k]) for k in z.files if k != "meta" and k.split("_", 1)[0] not in replaced}
+        return {}, {}
+    data = path.read_bytes()
+    aliases = {a: d for a, d in table_meta(data).get("aliases", {}).items() if a not in replaced and d not in replaced}
+    with np.load(io.BytesIO(data), allow_pickle=False) as z:
+        return {k: np.array(z[k]) for k in z.files if k != "meta" and k.split("_", 1)[0] not in replaced}, aliases
 
 
 if __name__ == "__main__":
