@@ -730,14 +730,18 @@ def solve_general_gait(
     return refine(problem, sol, mesh_tol, max_levels, memo)
 
 
-def refine(problem, sol, mesh_tol, max_levels, memo: Memo | None = None):
+def refine(problem, sol, mesh_tol, max_levels, memo: Memo | None = None, first_duals=None):
     """``sol`` refined (x1.5 intervals, each level from the previous one's gait) until the
-    objective changes by less than ``mesh_tol`` (at most ``max_levels`` meshes), verified."""
+    objective changes by less than ``mesh_tol`` (at most ``max_levels`` meshes), verified.
+    ``first_duals(nlp)``: multipliers ``(lam_g, lam_x, scale)`` for the first finer level's
+    transcription (a stored gait's, :mod:`.general_starts`), or None; the primal start stays
+    ``sol`` resampled."""
     history = [(*sol.nodes, sol.objective)]
     converged = False
-    for _ in range(max_levels - 1):
+    for level in range(max_levels - 1):
         nlp = nlp_for(problem, finer(sol.nodes, 1.5), memo)
-        nxt = nlp.solve(problem, nlp.remesh(sol), verify=False)
+        duals = first_duals(nlp) if first_duals is not None and level == 0 else None
+        nxt = nlp.solve(problem, nlp.remesh(sol), verify=False, duals=duals)
         if not nxt.success:
             break
         history.append((*nxt.nodes, nxt.objective))

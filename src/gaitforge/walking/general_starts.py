@@ -176,18 +176,22 @@ def is_current(starts: StoredStarts, i: int, nlp: GeneralNLP, problem: GeneralPr
 
 # ---------------------------------------------------------------------------- using them
 def stored_gait(problem: GeneralProblem, starts: StoredStarts | None, memo: Memo | None = None,
-                nodes=None, same_speed_dual: bool = False) -> GeneralGait | None:
-    """The better verified solve from the nearest current stored starts below and above the
-    speed (primal: free to change branch; with ``same_speed_dual`` a stored gait of this very
-    speed starts primal-dual from its multipliers, a confirmation), or None (none within
-    :data:`RADIUS`, none current, or every solve failed)."""
+                nodes=None, same_speed_dual: bool = False, verify: bool = True) -> GeneralGait | None:
+    """The better solve from the nearest current stored starts below and above the speed
+    (primal: free to change branch), or None (none within :data:`RADIUS`, none current, or
+    every solve failed); verified unless ``verify`` is False (a walk verifies the refined gait).
+    The second start is solved only where the first fails or is dearer than the stored optima
+    of the two speeds, interpolated linearly, by more than :data:`SECOND_START`. With
+    ``same_speed_dual`` a stored gait of this very speed starts primal-dual from its multipliers
+    (a confirmation), and nothing else when it converges."""
     if starts is None:
         return None
     nlp = nlp_for(problem, nodes, search_memo(memo))
+    rows = [i for i in starts.rows_near(problem.speed) if is_current(starts, i, nlp, problem)]
     best: GeneralGait | None = None
-    for i in starts.rows_near(problem.speed):
-        if not is_current(starts, i, nlp, problem):
-            continue
+    for k, i in enumerate(rows):
+        if k and best is not None and best.objective <= _expected(starts, rows, problem.speed) * (1 + SECOND_START):
+            break
         same = abs(float(starts.table.speeds[i]) - problem.speed) <= SAME_SPEED
         duals = starts.table.duals(i) if same and same_speed_dual else None
         sol = nlp.solve(problem, starts.table.w[i], verify=False, duals=duals)
@@ -195,24 +199,65 @@ def stored_gait(problem: GeneralProblem, starts: StoredStarts | None, memo: Memo
             best = sol
         if same and same_speed_dual and sol.success:
             break
-    return None if best is None else nlp.verify(best)
+    if best is None:
+        return None
+    return nlp.verify(best) if verify else best
+
+
+SECOND_START = 1e-3
+"""Relative excess over the interpolated stored optima above which a walk also solves from the
+second-nearest stored start (the solver's tolerance on the cost, as the guard's)."""
+
+
+def _expected(starts: StoredStarts, rows: list[int], speed: float) -> float:
+    """The stored objectives at ``rows`` interpolated linearly to ``speed`` (the nearest one's
+    alone for one row)."""
+    v, f = starts.table.speeds[rows], starts.objective[rows]
+    if len(rows) < 2 or v[0] == v[1]:
+        return float(f[0])
+    order = np.argsort(v)
+    return float(np.interp(speed, v[order], f[order]))
+
+
+def fine_duals(problem: GeneralProblem, gait: GeneralGait, fine: StoredStarts | None, same_branch: float = 1.0):
+    """``nlp -> (lam_g, lam_x, scale)`` or None: the multipliers stored on the finer mesh for the
+    nearest current speed whose release impulse is within ``same_branch`` N s per 42 kg of
+    ``gait``'s (its branch), for :func:`~.general_gait.refine`'s first level (the five-link
+    path's mesh check does the same, :meth:`~.library.GaitLibrary.mesh_check_duals`)."""
+    def duals(nlp: GeneralNLP):
+        if fine is None:
+            return None
+        tol = same_branch * problem.model.total_mass / 42.0
+        for i in fine.rows_near(problem.speed):
+            impulse = float(fine.table.w[i][1] * nlp.tr.p_scale[1])
+            d = fine.table.duals(i)
+            if d is not None and abs(impulse - gait.impulse) < tol and is_current(fine, i, nlp, problem):
+                return d
+        return None
+
+    return duals
 
 
 def solve_with_stored_starts(problem: GeneralProblem, mesh_tol: float | None = 0.01, max_levels: int = 3,
                              memo: Memo | None = None, data: bytes | None = None) -> tuple[GeneralGait, str]:
     """:func:`~.general_gait.solve_general_gait`, started from the shipped stored starts of
     the problem's structure when it has some near its speed (the search where none converges);
-    ``data`` a table file's bytes instead of the shipped one. Returns the gait and where it
+    ``data`` a table file's bytes instead of the shipped one. The first finer mesh starts from
+    the stored multipliers of that mesh (:func:`fine_duals`). Returns the gait and where it
     started: ``"stored start"`` or ``"search"``."""
     from .general_gait import refine, solve_general_gait
+    from .mesh import finer
 
     memo = search_memo(memo)
     sol = None
     if problem.step_length is None:
-        sol = stored_gait(problem, shipped_starts(problem, problem.phase_nodes, data), memo)
+        sol = stored_gait(problem, shipped_starts(problem, problem.phase_nodes, data), memo, verify=mesh_tol is None)
     if sol is None:
         return solve_general_gait(problem, mesh_tol, max_levels, memo=memo), "search"
-    return (sol if mesh_tol is None else refine(problem, sol, mesh_tol, max_levels, memo)), "stored start"
+    if mesh_tol is None:
+        return sol, "stored start"
+    fine = shipped_starts(problem, finer(sol.nodes, 1.5), data)
+    return refine(problem, sol, mesh_tol, max_levels, memo, fine_duals(problem, sol, fine)), "stored start"
 
 
 def sweep_with_stored_starts(problem: GeneralProblem, speeds, mesh_tol: float | None = None, progress=None,
