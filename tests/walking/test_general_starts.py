@@ -172,3 +172,14 @@ def test_a_neighbours_start_is_never_dearer_than_the_search(name, liftoff, torqu
     rows = _leave_one_out(str(_examples() / name), liftoff, torque)
     worse = [r for r in rows if r[3] is not None and r[1] > r[3] * (1 + 1e-3)]
     assert not worse, worse
+
+
+def test_the_seven_link_walk_at_50_is_the_cheapest_branch_known():
+    """The seven-link (heel-toe) at 50 m/min, mesh-refined, from its stored starts: no dearer
+    than 558.7, the cheapest optimum any search of this code found there (the sweep of
+    docs/own_biped_sweep.json at commit c8f5148, its 50 m/min row), within 0.2 %; the search
+    from the default guesses keeps dearer branches there (docs/own_biped.md, "With feet")."""
+    pr = _problem(str(_examples() / "seven_link.toml"), speed=50.0)
+    sol, start = solve_with_stored_starts(pr)
+    assert start == "stored start" and sol.success and sol.mesh_converged
+    assert sol.cost_per_m <= 558.7 * 1.002
