@@ -17,8 +17,8 @@ import numpy as np
 from gaitforge.io import check_output_path, save_figure, write_json
 from gaitforge.modelfile import resolve_multibody_model
 from gaitforge.plotting.general import figure_speed_sweep
-from gaitforge.walking.from_model import problem_from_description
 from gaitforge.walking.collocate import single_threaded_blas
+from gaitforge.walking.from_model import problem_from_description
 from gaitforge.walking.general_starts import sweep_with_stored_starts
 from gaitforge.walking.optimum_speed import HUMAN_OPTIMUM, least_cost_speed
 
