@@ -390,11 +390,12 @@ def table_bytes(arrays: dict[str, np.ndarray], code: str, aliases: dict[str, str
     """A table file (compressed ``.npz``) of ``{digest_name: array}``, structures with equal
     arrays stored once (:func:`deduplicated`), with ``meta``: the code fingerprint, the digests
     and the aliases."""
-    arrays, found = deduplicated(arrays)
-    meta = {"code": code, "digests": sorted({k.split("_", 1)[0] for k in arrays}),
+    unique, found = deduplicated(arrays)
+    meta = {"code": code, "digests": sorted({k.split("_", 1)[0] for k in unique}),
             "aliases": {**(aliases or {}), **found}}
+    out: dict[str, Any] = {"meta": np.frombuffer(json.dumps(meta).encode(), np.uint8), **unique}
     buf = io.BytesIO()
-    np.savez_compressed(buf, meta=np.frombuffer(json.dumps(meta).encode(), np.uint8), **arrays)
+    np.savez_compressed(buf, **out)
     return buf.getvalue()
 
 
