@@ -270,14 +270,18 @@ def sweep_with_stored_starts(problem: GeneralProblem, speeds, mesh_tol: float | 
     memo = search_memo(memo)
     starts = shipped_starts(problem, problem.phase_nodes, data)
     out: list = [None] * len(speeds)
+    done = 0
     for k, v in enumerate(speeds):
         pr = problem.with_(speed=float(v))
         out[k] = stored_gait(pr, starts, memo, same_speed_dual=True) if problem.step_length is None else None
-        if out[k] is not None and progress is not None:
-            progress(k + 1, len(speeds), out[k])
+        if out[k] is not None:
+            done += 1
+            if progress is not None:
+                progress(done, len(speeds), out[k])
     rest = [k for k, g in enumerate(out) if g is None]
     if rest:
-        for k, g in zip(rest, speed_sweep(problem, [float(speeds[k]) for k in rest], memo=memo)):
+        told = None if progress is None else (lambda j, _n, g: progress(done + j, len(speeds), g))
+        for k, g in zip(rest, speed_sweep(problem, [float(speeds[k]) for k in rest], progress=told, memo=memo)):
             out[k] = g
     if mesh_tol is not None:
         out = [refine(g.problem, g, mesh_tol, 3, memo) if g.success else g for g in out]
