@@ -170,6 +170,10 @@ def doc_table(out: dict) -> str:
                  else f"{r['builtin_in_process_s']:.1f} / {r['general_in_process_s']:.1f}")
         lines.append(f"| {r['pair']} | {r['builtin_s']:.1f} | {r['general_s']:.1f} | {r['ratio']:.2f} | {inner} | "
                      f"{100 * r['largest_cost_difference']:.4f} % |")
+    fast = [r["pair"] for r in out["rows"] if r["ratio"] <= 1.0]
+    slow = [r["pair"] for r in out["rows"] if r["ratio"] > 1.0]
+    lines += ["", f"General / built-in at most 1.00: {', '.join(fast) or 'none'}; "
+                  f"above 1.00: {', '.join(slow) or 'none'}."]
     return "\n".join(lines + ["", END])
 
 

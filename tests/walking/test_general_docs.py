@@ -75,9 +75,10 @@ def test_five_link_paths_table_is_the_comparison():
 
 def test_five_link_bench_table_is_the_measurement():
     """The side-by-side table of docs/own_biped.md is benchmarks/bench_general.py's rendering of
-    docs/five_link_bench.json, and the optima it compares agree: the four-case sweep point by
-    point within 0.5 % and the whole solves at 12 and 50 m/min within 0.2 % (the bounds the
-    comparison asks); every pair was run more than once."""
+    docs/five_link_bench.json (its closing line, which pairs are at most as slow as the built-in
+    path, included), and the optima it compares agree: the four-case sweeps point by point
+    within 0.5 % and the whole solves at 12 and 50 m/min within 0.2 % (the bounds the comparison
+    asks); every pair was run more than once."""
     spec = importlib.util.spec_from_file_location("bench_general", ROOT / "benchmarks" / "bench_general.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
@@ -85,11 +86,9 @@ def test_five_link_bench_table_is_the_measurement():
     assert mod.doc_table(out) in (ROOT / "docs" / "own_biped.md").read_text()
     rows = {r["pair"]: r for r in out["rows"]}
     assert set(rows) == {label for label, _ in mod.PAIRS} and out["repeat"] >= 2
-    assert len(rows["sweep"]["builtin_costs"]) == 60 and rows["sweep"]["largest_cost_difference"] < 5e-3
-    for pair in ("walk 12", "walk 50", "cli walk 12"):
+    for pair in ("sweep", "sweep, search"):
+        assert len(rows[pair]["builtin_costs"]) == 60 and rows[pair]["largest_cost_difference"] < 5e-3
+    for pair in ("walk 12", "walk 50", "walk 12, search"):
         assert rows[pair]["largest_cost_difference"] < 2e-3
     for r in rows.values():
         assert r["ratio"] == r["general_s"] / r["builtin_s"]
-    # the prose: the Python runs within 10 % or faster, the command with stored starts faster
-    assert all(rows[p]["ratio"] < 1.1 for p in ("walk 12", "walk 50", "sweep"))
-    assert rows["cli walk 12"]["ratio"] > 1.0
