@@ -183,3 +183,21 @@ def test_the_seven_link_walk_at_50_is_the_cheapest_branch_known():
     sol, start = solve_with_stored_starts(pr)
     assert start == "stored start" and sol.success and sol.mesh_converged
     assert sol.cost_per_m <= 558.7 * 1.002
+
+
+def test_the_mesh_check_from_stored_multipliers_is_shorter():
+    """The walk's first finer mesh dual-started from the stored multipliers (fine_duals) reaches
+    the optimum of the plain primal start (to 1e-6) in fewer iterations."""
+    from gaitforge.walking.general_gait import refine
+    from gaitforge.walking.general_starts import fine_duals
+    from gaitforge.walking.mesh import finer
+
+    pr, memo = _problem(speed=12.0), Memo(64)
+    coarse = stored_gait(pr, shipped_starts(pr, pr.phase_nodes), memo)
+    assert coarse is not None
+    fine = shipped_starts(pr, finer(coarse.nodes, 1.5))
+    dual = refine(pr, coarse, 0.01, 2, memo, fine_duals(pr, coarse, fine))
+    plain = refine(pr, coarse, 0.01, 2, memo)
+    assert dual.nodes == plain.nodes == (15, 6)
+    assert dual.objective == pytest.approx(plain.objective, rel=1e-6)
+    assert dual.iterations < plain.iterations
