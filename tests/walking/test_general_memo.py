@@ -131,5 +131,5 @@ def test_walk_command_reports_what_its_memo_built():
     built (positive: the search built one transcription)."""
     from gaitforge.cli.walking_general import _solve_timed
 
-    sol, build_s = _solve_timed(five_link(nodes=NODES, liftoff=False, speed=12.0), None)
+    sol, build_s, _ = _solve_timed(five_link(nodes=NODES, liftoff=False, speed=12.0), None)
     assert sol.success and build_s > 0

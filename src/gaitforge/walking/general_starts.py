@@ -299,13 +299,14 @@ def mesh_check(g: GeneralGait, memo: Memo, mesh_tol: float = MESH_TOL) -> tuple[
     return h, bool(h.success and abs(h.objective - g.objective) < mesh_tol * abs(h.objective))
 
 
-def improve_by_neighbours(gaits: list, memo: Memo, rounds: int = 4, fresh=(), log=print) -> list:
+def improve_by_neighbours(gaits: list, memo: Memo, rounds: int = 4, fresh=(), seeds=None, log=print) -> list:
     """Restart every point of a sweep (``gaits`` by speed, replaced in place) from its
     neighbours' optima in both directions (primal: free to change branch) and, in the first
     round, from the inverse-kinematics guesses ``fresh`` (``(step length factor, phase
     shares)`` pairs, the factor applied to :func:`~.general_gait.default_step_length`), keeping
     a cheaper gait that passes the mesh check, until no point changes (at most ``rounds``
-    times). Returns ``(speed, old, new objective)`` of each change."""
+    times); ``seeds`` ``{speed: [w, ...]}`` are more first-round starts (another case's optima).
+    Returns ``(speed, old, new objective)`` of each change."""
     from .general_gait import default_step_length
 
     changes = []
@@ -316,6 +317,7 @@ def improve_by_neighbours(gaits: list, memo: Memo, rounds: int = 4, fresh=(), lo
             tries = [gaits[j].w for j in (i - 1, i + 1) if 0 <= j < len(gaits) and gaits[j].success]
             if r == 0:
                 tries += [nlp.guess(g.problem, f * default_step_length(g.problem), shares=sh) for f, sh in fresh]
+                tries += list((seeds or {}).get(g.problem.speed, ()))
             cands = [nlp.solve(g.problem, w, verify=False) for w in tries]
             for sol in sorted((c for c in cands if c.success), key=lambda c: c.objective):
                 if gaits[i].success and sol.objective >= gaits[i].objective * (1 - 1e-6):
@@ -356,7 +358,8 @@ seven-link's default problem on the speeds of docs/scripts/own_biped_sweep.py fr
 (below, its base mesh is not mesh-converged to 1 %, so no gait there would be stored)."""
 
 
-def structure_gaits(problem: GeneralProblem, speeds, memo: Memo, fresh=(), log=print) -> list[GeneralGait]:
+def structure_gaits(problem: GeneralProblem, speeds, memo: Memo, fresh=(), seeds=None,
+                    log=print) -> list[GeneralGait]:
     """The stored gaits of one structure: the sweep (:func:`~.general_gait.speed_sweep`) on the
     base mesh improved by :func:`improve_by_neighbours`, and the mesh check's fine-mesh optimum
     of every point that passes it (points that do not are left out)."""
@@ -364,7 +367,7 @@ def structure_gaits(problem: GeneralProblem, speeds, memo: Memo, fresh=(), log=p
 
     gaits = speed_sweep(problem, speeds, memo=memo)
     ok = [g for g in gaits if g.success]
-    improve_by_neighbours(ok, memo, fresh=fresh, log=log)
+    improve_by_neighbours(ok, memo, fresh=fresh, seeds=seeds, log=log)
     out = []
     for g in ok:
         h, converged = mesh_check(g, memo)
@@ -437,17 +440,33 @@ def structure_tables(name: str, aliases, cases, speeds, fresh=(),
     from .general_gait import MEMO_SIZE
 
     out: dict[str, tuple[list[GeneralGait], GeneralNLP]] = {}
+    done: dict[tuple[bool, bool], list[GeneralGait]] = {}
     for liftoff, torque in cases:
         memo = Memo(MEMO_SIZE)
         base = problem_from_description(resolve_multibody_model(str(_examples() / name)), {},
                                         liftoff=liftoff, foot_torque=torque)
         log(f"{name} liftoff={liftoff} foot_torque={torque}")
-        gaits = structure_gaits(base, speeds, memo, fresh, log=log)
+        gaits = structure_gaits(base, speeds, memo, fresh, _cross_seeds(done.get((True, torque)), liftoff), log=log)
+        done[(liftoff, torque)] = gaits
         for desc in [str(_examples() / name), *aliases]:
             pr = problem_from_description(resolve_multibody_model(desc), {}, liftoff=liftoff, foot_torque=torque)
             for mesh in sorted({g.nodes for g in gaits}):
                 out[structure_digest(pr, mesh)] = ([g for g in gaits if g.nodes == mesh], nlp_for(pr, mesh, memo))
     return out
+
+
+def _cross_seeds(liftoff_gaits, liftoff: bool) -> dict:
+    """Starts for a no-liftoff case from the liftoff case's base-mesh optima (same transcription,
+    the release impulse set to zero), as the five-link path's sweep seeds across cases."""
+    if liftoff or not liftoff_gaits:
+        return {}
+    seeds: dict = {}
+    for g in liftoff_gaits:
+        if g.nodes == g.problem.phase_nodes:
+            w = np.array(g.w, float)
+            w[1] = 0.0
+            seeds.setdefault(g.problem.speed, []).append(w)
+    return seeds
 
 
 def main(argv=None) -> int:
