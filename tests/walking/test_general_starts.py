@@ -67,7 +67,7 @@ def test_the_shipped_table_covers_the_examples_and_is_current():
     data = shipped_data()
     assert data is not None
     assert len(table_meta(data)["code"]) == 64
-    for name, aliases, cases, _speeds, _ in SHIPPED_STRUCTURES:
+    for name, aliases, cases, _speeds, _, _ in SHIPPED_STRUCTURES:
         for spec in [str(_examples() / name), *aliases]:
             for liftoff, torque in cases:
                 pr = _problem(spec, liftoff=liftoff, foot_torque=torque)
@@ -167,7 +167,7 @@ def test_a_neighbours_start_is_no_dearer_than_the_search_at_two_speeds():
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name, liftoff, torque",
-                         [(n, lift, t) for n, _, cases, _, _ in SHIPPED_STRUCTURES for lift, t in cases])
+                         [(n, lift, t) for n, _, cases, _, _, _ in SHIPPED_STRUCTURES for lift, t in cases])
 def test_a_neighbours_start_is_never_dearer_than_the_search(name, liftoff, torque):
     rows = _leave_one_out(str(_examples() / name), liftoff, torque)
     worse = [r for r in rows if r[3] is not None and r[1] > r[3] * (1 + 1e-3)]

@@ -346,12 +346,13 @@ SHIPPED_STRUCTURES: tuple = (
     ("five_link.toml", ("five_link",), ((True, False), (True, True), (False, False), (False, True)),
      (6.0, 9.857142857142858, 13.714285714285714, 17.571428571428573, 21.42857142857143, 25.285714285714285,
       29.142857142857142, 33.0, 36.857142857142854, 40.714285714285715, 44.57142857142857, 48.42857142857143,
-      52.285714285714285, 56.142857142857146, 60.0), ()),
+      52.285714285714285, 56.142857142857146, 60.0), (), True),
     ("seven_link.toml", (), ((True, False),),
-     (15.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0), ((1.5, SEVEN_LINK_SHARES),)),
+     (15.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0), ((1.5, SEVEN_LINK_SHARES),), False),
 )
 """``(example file, other model names of the same model, (liftoff, foot torque) cases, speeds,
-extra fresh starts of :func:`improve_by_neighbours`)`` of the shipped table: the five-link's
+extra fresh starts of :func:`improve_by_neighbours`, whether the five-link path's stored optima
+seed it too, :func:`builtin_seeds`)`` of the shipped table: the five-link's
 four cases on the speeds of Hardt et al.'s section 6 sweep
 (:data:`gaitforge.walking.sweep.DEFAULT_SPEEDS`), also under the built-in model's digest; the
 seven-link's default problem on the speeds of docs/scripts/own_biped_sweep.py from 15 m/min
@@ -432,7 +433,7 @@ def table_meta(data: bytes) -> dict:
         return json.loads(z["meta"].tobytes().decode())
 
 
-def structure_tables(name: str, aliases, cases, speeds, fresh=(),
+def structure_tables(name: str, aliases, cases, speeds, fresh=(), builtin: bool = False,
                      log=print) -> dict[str, tuple[list[GeneralGait], GeneralNLP]]:
     """``{digest: (stored gaits, transcription)}`` of one entry of :data:`SHIPPED_STRUCTURES`."""
     from ..modelfile import resolve_multibody_model
@@ -446,13 +447,50 @@ def structure_tables(name: str, aliases, cases, speeds, fresh=(),
         base = problem_from_description(resolve_multibody_model(str(_examples() / name)), {},
                                         liftoff=liftoff, foot_torque=torque)
         log(f"{name} liftoff={liftoff} foot_torque={torque}")
-        gaits = structure_gaits(base, speeds, memo, fresh, _cross_seeds(done.get((True, torque)), liftoff), log=log)
+        seeds = _cross_seeds(done.get((True, torque)), liftoff)
+        if builtin:
+            for v, ws in builtin_seeds(base, memo).items():
+                seeds.setdefault(v, []).extend(ws)
+        gaits = structure_gaits(base, speeds, memo, fresh, seeds, log=log)
         done[(liftoff, torque)] = gaits
         for desc in [str(_examples() / name), *aliases]:
             pr = problem_from_description(resolve_multibody_model(desc), {}, liftoff=liftoff, foot_torque=torque)
             for mesh in sorted({g.nodes for g in gaits}):
                 out[structure_digest(pr, mesh)] = ([g for g in gaits if g.nodes == mesh], nlp_for(pr, mesh, memo))
     return out
+
+
+def builtin_seeds(problem: GeneralProblem, memo: Memo) -> dict:
+    """Starts for the five-link's general structure from the five-link path's shipped stored
+    optima of the same case (:mod:`.library`): each solved once more on its own transcription
+    (from its stored optimum: a confirmation), its knots resampled onto the general one
+    (:meth:`~.general_gait.GeneralNLP.from_knots`). ``{speed: [w]}``."""
+    from .gait import SolverCache
+    from .gait import nlp_for as builtin_nlp
+    from .library import shipped_starts as builtin_table
+    from .library import structure_digest as builtin_digest
+    from .problem import GaitProblem
+
+    base = GaitProblem(liftoff=problem.liftoff, ankle=problem.foot_torque)
+    table = builtin_table(builtin_digest(base, base.nodes))
+    if table is None:
+        return {}
+    cache, nlp = SolverCache(), nlp_for(problem, None, memo)
+    seeds: dict[float, list[np.ndarray]] = {}
+    for v, w in zip(table.speeds, table.w):
+        pr = base.with_(speed=float(v))
+        sol = builtin_nlp(pr, pr.nodes, cache=cache).solve(pr, w0=w, verify=False)
+        if sol.success:
+            knots = [(ph.t, ph.q, ph.v, ph.u) for ph in sol.phases]
+            seeds.setdefault(_grid_speed(float(v)), []).append(nlp.from_knots(knots, sol.step_length, sol.impulse))
+    return seeds
+
+
+def _grid_speed(v: float) -> float:
+    """The speed of :data:`SHIPPED_STRUCTURES`' five-link grid nearest ``v`` (the five-link
+    path's table rounds its speeds to 1e-2 m/min)."""
+    grid = np.array(SHIPPED_STRUCTURES[0][3])
+    return float(grid[np.argmin(np.abs(grid - v))])
 
 
 def _cross_seeds(liftoff_gaits, liftoff: bool) -> dict:
@@ -486,9 +524,10 @@ def main(argv=None) -> int:
     target = Path(args[0]) if args else Path(__file__).with_name("data") / SHIPPED_STARTS
     single_threaded_blas()
     structures: dict[str, tuple[list[GeneralGait], GeneralNLP]] = {}
-    for name, aliases, cases, speeds, fresh in SHIPPED_STRUCTURES:
+    for name, aliases, cases, speeds, fresh, builtin in SHIPPED_STRUCTURES:
         if only is None or only == name:
-            structures.update(structure_tables(name, aliases, cases, speeds, fresh, log=lambda m: print(m, flush=True)))
+            structures.update(structure_tables(name, aliases, cases, speeds, fresh, builtin,
+                                               log=lambda m: print(m, flush=True)))
     kept, aliases = _kept_arrays(target, set(structures)) if only is not None else ({}, {})
     n = write_table(structures, target, code_fingerprint(), kept, aliases)
     print(f"{n} stored gaits of {len(structures)} structures written to {target}")
