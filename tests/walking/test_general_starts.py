@@ -140,9 +140,10 @@ def test_the_sweep_from_stored_starts_confirms_the_stored_points():
 
 
 def _leave_one_out(spec, liftoff, torque, speeds=None):
-    """``(speed, stored-start objective, stored objective, search objective or None)`` at every
-    stored speed (or ``speeds``), each from its neighbours' stored optima only; the search runs
-    where that start is dearer than the stored optimum by over 0.1 %."""
+    """``(speed, stored-start objective or None, stored objective, search objective or None)`` at
+    every stored speed (or ``speeds``), each from its neighbours' stored optima only; the search
+    runs where that start is dearer than the stored optimum by over 0.1 %, or where
+    :func:`stored_gait` gives none (the walk then searches)."""
     pr = _problem(spec, liftoff=liftoff, foot_torque=torque)
     starts = shipped_starts(pr, pr.phase_nodes)
     assert starts is not None
@@ -152,16 +153,18 @@ def _leave_one_out(spec, liftoff, torque, speeds=None):
             continue
         at = pr.with_(speed=float(v))
         sol = stored_gait(at, _without(starts, float(v)), memo)
-        cost = sol.objective if sol is not None else np.inf
-        searched = solve_general_gait(at, None, memo=memo).objective if cost > ref * 1.001 else None
-        rows.append((float(v), cost, float(ref), searched))
+        if sol is None:   # the walk then searches (no start near, or the guard refused it)
+            rows.append((float(v), None, float(ref), solve_general_gait(at, None, memo=memo).objective))
+            continue
+        searched = solve_general_gait(at, None, memo=memo).objective if sol.objective > ref * 1.001 else None
+        rows.append((float(v), sol.objective, float(ref), searched))
     return rows
 
 
 def test_a_neighbours_start_is_no_dearer_than_the_search_at_two_speeds():
     rows = _leave_one_out(FIVE, True, False, speeds=[13.714285714285714, 48.42857142857143])
     assert len(rows) == 2
-    worse = [r for r in rows if r[3] is not None and r[1] > r[3] * (1 + 1e-3)]
+    worse = [r for r in rows if r[1] is not None and r[3] is not None and r[1] > r[3] * (1 + 1e-3)]
     assert not worse, worse
 
 
@@ -170,7 +173,7 @@ def test_a_neighbours_start_is_no_dearer_than_the_search_at_two_speeds():
                          [(n, lift, t) for n, _, cases, _, _, _ in SHIPPED_STRUCTURES for lift, t in cases])
 def test_a_neighbours_start_is_never_dearer_than_the_search(name, liftoff, torque):
     rows = _leave_one_out(str(_examples() / name), liftoff, torque)
-    worse = [r for r in rows if r[3] is not None and r[1] > r[3] * (1 + 1e-3)]
+    worse = [r for r in rows if r[1] is not None and r[3] is not None and r[1] > r[3] * (1 + 1e-3)]
     assert not worse, worse
 
 

@@ -178,8 +178,9 @@ def is_current(starts: StoredStarts, i: int, nlp: GeneralNLP, problem: GeneralPr
 def stored_gait(problem: GeneralProblem, starts: StoredStarts | None, memo: Memo | None = None,
                 nodes=None, same_speed_dual: bool = False, verify: bool = True) -> GeneralGait | None:
     """The better solve from the nearest current stored starts below and above the speed
-    (primal: free to change branch), or None (none within :data:`RADIUS`, none current, or
-    every solve failed); verified unless ``verify`` is False (a walk verifies the refined gait).
+    (primal: free to change branch), or None (none within :data:`RADIUS`, none current, every
+    solve failed, or the gait dearer than the stored optima by more than :data:`SEARCH_GUARD`);
+    verified unless ``verify`` is False (a walk verifies the refined gait).
     The second start is solved only where the first fails or is dearer than the stored optima
     of the two speeds, interpolated linearly, by more than :data:`SECOND_START`. With
     ``same_speed_dual`` a stored gait of this very speed starts primal-dual from its multipliers
@@ -199,11 +200,18 @@ def stored_gait(problem: GeneralProblem, starts: StoredStarts | None, memo: Memo
             best = sol
         if same and same_speed_dual and sol.success:
             break
-    if best is None:
+    if best is None or (rows and best.objective > _expected(starts, rows, problem.speed) * (1 + SEARCH_GUARD)):
         return None
     return nlp.verify(best) if verify else best
 
 
+SEARCH_GUARD = 0.25
+"""Relative excess over the stored optima (interpolated to the speed, or the one nearest)
+beyond which a stored start's gait is taken for another branch and the search runs instead:
+the leave-one-out check found a neighbour's start 3.9 m/min away landing at twice the cost
+(the five-link with ankle torques at 6 m/min, ``tests/walking/test_general_starts.py``), while
+between neighbours of the stored grid the optimum moves by less (about 20 % over 4 m/min at
+the slowest speeds)."""
 SECOND_START = 1e-3
 """Relative excess over the interpolated stored optima above which a walk also solves from the
 second-nearest stored start (the solver's tolerance on the cost, as the guard's)."""
