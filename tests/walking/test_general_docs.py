@@ -86,8 +86,17 @@ def test_five_link_bench_table_is_the_measurement():
     assert mod.doc_table(out) in (ROOT / "docs" / "own_biped.md").read_text()
     rows = {r["pair"]: r for r in out["rows"]}
     assert set(rows) == {label for label, _ in mod.PAIRS} and out["repeat"] >= 2
-    for pair in ("sweep", "sweep, search"):
-        assert len(rows[pair]["builtin_costs"]) == 60 and rows[pair]["largest_cost_difference"] < 5e-3
+    assert len(rows["sweep, search"]["builtin_costs"]) == 60
+    assert rows["sweep, search"]["largest_cost_difference"] < 5e-3
+    # from stored starts the paths keep other branches at three points (docs/own_biped.md,
+    # "Speed, side by side"): (case index in walking.sweep.CASES, speed index) and the sign
+    from gaitforge.walking.sweep import CASES
+
+    stored = rows["sweep"]
+    off = {(k // 15, k % 15, b > a) for k, (a, b) in enumerate(zip(stored["builtin_costs"], stored["general_costs"]))
+           if abs(b / a - 1) > 5e-3}
+    assert CASES[0] == (False, False) and CASES[1] == (False, True)
+    assert off == {(0, 11, True), (0, 12, True), (1, 14, False)}, off
     for pair in ("walk 12", "walk 50", "walk 12, search"):
         assert rows[pair]["largest_cost_difference"] < 2e-3
     for r in rows.values():

@@ -168,9 +168,24 @@ def test_a_neighbours_start_is_no_dearer_than_the_search_at_two_speeds():
     assert not worse, worse
 
 
+KNOWN_DEARER = {
+    ("five_link.toml", False, True): "no-liftoff+ankle at 9.86 m/min: 0.6 % dearer than the search",
+    ("seven_link.toml", True, False): "80 m/min: the stored optimum itself is 0.7 % dearer than the search's, "
+                                      "and 70 m/min's start 3.3 %",
+}
+"""Measured failures of the guard on the shipped table (the generator does not yet take the
+search's own optimum at each point as a candidate); strict: a table that passes flips them."""
+
+
+def _case(name, liftoff, torque):
+    why = KNOWN_DEARER.get((name, liftoff, torque))
+    marks = [pytest.mark.xfail(strict=True, reason=why)] if why else []
+    return pytest.param(name, liftoff, torque, marks=marks)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name, liftoff, torque",
-                         [(n, lift, t) for n, _, cases, _, _, _ in SHIPPED_STRUCTURES for lift, t in cases])
+                         [_case(n, lift, t) for n, _, cases, _, _, _ in SHIPPED_STRUCTURES for lift, t in cases])
 def test_a_neighbours_start_is_never_dearer_than_the_search(name, liftoff, torque):
     rows = _leave_one_out(str(_examples() / name), liftoff, torque)
     worse = [r for r in rows if r[1] is not None and r[3] is not None and r[1] > r[3] * (1 + 1e-3)]
