@@ -130,8 +130,52 @@ def _run(ctx: Context) -> StageOutput:
                         remark="not in the paper: its open question")]
     raw = {"seven_link": [g.summary() for g in seven], "five_link": [g.summary() for g in five],
            "minimum": {"seven_link": dataclasses.asdict(m7), "five_link": dataclasses.asdict(m5)}, "grids": grids}
-    return StageOutput(figures={"beyond_feet_speed_sweep": figure_speed_sweep(series, "with and without feet")},
-                       tables=[table, minima], comparisons=comps, raw=raw, text=_text(m7, m5, grids))
+    walked = next(g for g in seven if g.success)
+    loop_table, loop_figure, raw["closed_loop"], loop_text = _closed_loop(walked, ctx.quick)
+    figures = {"beyond_feet_speed_sweep": figure_speed_sweep(series, "with and without feet"),
+               "beyond_feet_tracking": loop_figure}
+    return StageOutput(figures=figures, tables=[table, minima, loop_table], comparisons=comps, raw=raw,
+                       text=_text(m7, m5, grids) + "\n\n" + loop_text)
+
+
+CLOSED_LOOP_STEPS = (20, 3)
+"""Steps the seven-link optimum is walked in closed loop (full run, quick run)."""
+
+
+def _closed_loop(gait, quick: bool):
+    """The seven-link optimum walked in closed loop by the per-phase law of
+    :mod:`gaitforge.control.sequence_execution`: ``(table, figure, raw, text)``."""
+    from ..control.sequence_gait import sequence_gait_from_dict
+    from ..control.sequence_trial import run_sequence
+    from ..modelfile.load import load_model
+    from ..plotting.execution import figure_tracking_errors
+
+    desc = load_model(str(files("gaitforge") / "examples" / "seven_link.toml"))
+    limit = tuple(float(desc.bounds.torque[n]) for n in desc.model.actuated_names)
+    saved = {**gait.summary(), "phases": [dataclasses.asdict(p) for p in gait.phases]}
+    steps = CLOSED_LOOP_STEPS[1] if quick else CLOSED_LOOP_STEPS[0]
+    res, m, lam = run_sequence(sequence_gait_from_dict(saved), desc.model, steps, with_multipliers=not quick,
+                               torque_limit=limit)
+    top = None if lam is None else float(max(abs(complex(z)) for z in lam))
+    row = [gait.problem.speed, m.steps_completed, res.fell, m.cost_per_m_planned, m.cost_per_m_measured,
+           m.speed_measured, m.step_length_planned, m.step_length_measured, m.max_tracking_error, top]
+    table = Table("beyond_feet_closed_loop", "The seven-link optimum walked in closed loop",
+                  ["speed (m/min)", "steps", "fell", "cost/m planned", "cost/m measured", "speed measured (m/min)",
+                   "step planned (m)", "step measured (m)", "max tracking error (rad)", "max |λ| closed loop"], [row],
+                  note="Per-phase law on the held contact points' constrained dynamics (docs/feet_execution.md); "
+                       "measures over the second half of the steps.")
+    if res.fell:
+        text = (f"In closed loop the seven-link optimum at {gait.problem.speed:g} m/min falls after "
+                f"{m.steps_completed} of {steps} steps: {res.fall_reason}.")
+    else:
+        rel = m.cost_per_m_measured / m.cost_per_m_planned - 1
+        text = (f"In closed loop (per-phase law on the held contacts' constrained dynamics) the seven-link optimum at "
+                f"{gait.problem.speed:g} m/min walks all {steps} steps at {m.cost_per_m_measured:.4g} per metre "
+                f"against the optimum's {m.cost_per_m_planned:.4g} ({100 * rel:+.1f} %), step "
+                f"{m.step_length_measured:.3g} m (planned {m.step_length_planned:.3g})"
+                + ("" if top is None else f"; the stride map's largest multiplier is |λ| = {top:.2g}") + ".")
+    raw = {**m.as_dict(), "max_abs_multiplier": top}
+    return table, figure_tracking_errors(res), raw, text
 
 
 def stages() -> list[Stage]:
