@@ -38,9 +38,11 @@ readme: $(STAMP)
 	cp $(OUT)/hardt/hardt_gaits/hardt_walk_50-frame.png docs/img/hardt_walk-frame.png
 
 # Rewrite the stored starts shipped for the built-in five-link biped (gaitforge.walking.library)
-# from its four-case speed sweep; needed after a change to the walking transcription's layout.
+# and for the example model files on the general path (gaitforge.walking.general_starts)
+# from their speed sweeps; needed after a change to the walking transcription's layout.
 starts: $(STAMP)
 	$(PY) -m gaitforge.walking.library
+	$(PY) -m gaitforge.walking.general_starts
 
 bench: $(STAMP)
 	$(PY) benchmarks/run.py

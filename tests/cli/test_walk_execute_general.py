@@ -8,11 +8,25 @@ from gaitforge.cli import main
 def test_compass_walk_executes_straight_after_the_solve(capsys):
     code = main(["walk", "--model", "src/gaitforge/examples/compass_gait.toml", "--speed", "12",
                  "--execute", "3", "--no-mesh-refine", "--json", "--no-cache"])
-    out = capsys.readouterr().out
-    decoder = json.JSONDecoder()
-    walk, end = decoder.raw_decode(out)
-    run, _ = decoder.raw_decode(out[end:].lstrip())
+    # one JSON document: the gait's summary with the execution under "execution"
+    walk = json.loads(capsys.readouterr().out)
+    run = walk["execution"]
     assert code == 0 and walk["success"] and run["steps_completed"] == 3 and not run["fell"]
+    assert abs(run["cost_per_m_measured"] / run["cost_per_m_planned"] - 1) < 0.05
+
+
+def test_the_seven_link_walk_executes_its_heel_toe_gait(capsys, monkeypatch):
+    # gaitforge walk --model seven_link.toml --execute: the per-phase law, one JSON document; the
+    # stride map's multipliers (a minute and more; tests/control/test_sequence_execution.py
+    # checks them) are left out here
+    from gaitforge.control import sequence_trial
+
+    monkeypatch.setattr(sequence_trial, "sequence_multipliers", lambda *a, **k: None)
+    code = main(["walk", "--model", "src/gaitforge/examples/seven_link.toml", "--speed", "12",
+                 "--execute", "3", "--json", "--no-cache"])
+    walk = json.loads(capsys.readouterr().out)
+    run = walk["execution"]
+    assert code == 0 and walk["sequence"] == "heel-toe" and run["steps_completed"] == 3 and not run["fell"]
     assert abs(run["cost_per_m_measured"] / run["cost_per_m_planned"] - 1) < 0.05
 
 

@@ -118,7 +118,9 @@ def report_gait(args, sol, render: Callable[[dict[str, Any]], str], phases_key: 
         from ..walking.library import remember_report
 
         remember_report(remember[0], remember[1], {"summary": payload, "phases": phases})
-    emit(payload, args.json, render)
+    # with --execute and --json the execution prints one document holding both (run_after_walk)
+    if not (sol.success and args.json and getattr(args, "execute", None) is not None):
+        emit(payload, args.json, render)
     if not sol.success:
         print(f"gaitforge walk: error: no gait found (status: {sol.status})", file=sys.stderr)
         return 1

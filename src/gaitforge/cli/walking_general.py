@@ -108,13 +108,13 @@ def cmd_walk_general(args) -> int:
     sol, build_s, start = _solve_timed(problem, mesh_tol)
     # the saved gait's "phases" are the summary's phase entries with their knots: the layout
     # of the five-link path's saved gait, which `gaitforge stability` and `execute` read
-    code = report_gait(args, sol, render, "phases", extra={"build_time_s": build_s, "start": start},
-                       remember=(store, parts))
+    extra = {"build_time_s": build_s, "start": start}
+    code = report_gait(args, sol, render, "phases", extra=extra, remember=(store, parts))
     if code or getattr(args, "execute", None) is None:
         return code
     from .execute import run_after_walk
 
-    return run_after_walk(sol, args)
+    return run_after_walk(sol, args, {**sol.summary(), **extra})
 
 
 def _solve_timed(problem, mesh_tol):

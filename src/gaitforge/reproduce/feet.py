@@ -147,10 +147,10 @@ def _closed_loop(gait, quick: bool):
     :mod:`gaitforge.control.sequence_execution`: ``(table, figure, raw, text)``."""
     from ..control.sequence_gait import sequence_gait_from_dict
     from ..control.sequence_trial import run_sequence
-    from ..modelfile.load import load_model
+    from ..modelfile import resolve_multibody_model
     from ..plotting.execution import figure_tracking_errors
 
-    desc = load_model(str(files("gaitforge") / "examples" / "seven_link.toml"))
+    desc = resolve_multibody_model(str(files("gaitforge") / "examples" / "seven_link.toml"))
     limit = tuple(float(desc.bounds.torque[n]) for n in desc.model.actuated_names)
     saved = {**gait.summary(), "phases": [dataclasses.asdict(p) for p in gait.phases]}
     steps = CLOSED_LOOP_STEPS[1] if quick else CLOSED_LOOP_STEPS[0]
@@ -168,6 +168,7 @@ def _closed_loop(gait, quick: bool):
         text = (f"In closed loop the seven-link optimum at {gait.problem.speed:g} m/min falls after "
                 f"{m.steps_completed} of {steps} steps: {res.fall_reason}.")
     else:
+        assert m.cost_per_m_measured is not None and m.cost_per_m_planned is not None
         rel = m.cost_per_m_measured / m.cost_per_m_planned - 1
         text = (f"In closed loop (per-phase law on the held contacts' constrained dynamics) the seven-link optimum at "
                 f"{gait.problem.speed:g} m/min walks all {steps} steps at {m.cost_per_m_measured:.4g} per metre "
