@@ -5,7 +5,8 @@ Optimal Control", find their point-footed five-link biped cheapest near 11.2 m/m
 Figure 3), far below the human optimum near 80 m/min of their eq. (3) (E_m = 32/v + 0.005 v), and
 leave open whether feet would move it. The stage ``beyond_feet`` answers it on the seven-link
 biped with heel-toe feet shipped as ``gaitforge/examples/seven_link.toml`` (the general walking
-path, :func:`gaitforge.walking.general_gait.speed_sweep`, every point mesh-refined) against the
+path from its shipped stored optima,
+:func:`gaitforge.walking.general_starts.sweep_with_stored_starts`, every point mesh-refined) against the
 five-link (the built-in path, :func:`gaitforge.walking.continuation.solve_gait`) on the same
 objective, and locates each minimum by :func:`gaitforge.walking.optimum_speed.least_cost_speed`.
 
@@ -41,12 +42,15 @@ MESH_TOL = 0.01
 def _seven_link_sweep(speeds, ctx: Context, done: int, total: int) -> list:
     from ..modelfile import resolve_multibody_model
     from ..walking.from_model import problem_from_description
-    from ..walking.general_gait import speed_sweep
+    from ..walking.general_starts import sweep_with_stored_starts
 
     path = str(files("gaitforge") / "examples" / "seven_link.toml")
     problem = problem_from_description(resolve_multibody_model(path), {})
-    return speed_sweep(problem, speeds, mesh_tol=MESH_TOL,
-                       progress=lambda k, n, g: ctx.progress(done + k, total, f"seven-link {g.problem.speed:g} m/min"))
+    # from the shipped stored optima, as `gaitforge sweep --model` does (the five-link's gaits
+    # below start from its own shipped table): the cheapest branch each speed is known to have
+    return sweep_with_stored_starts(
+        problem, speeds, mesh_tol=MESH_TOL,
+        progress=lambda k, n, g: ctx.progress(done + k, total, f"seven-link {g.problem.speed:g} m/min"))
 
 
 def _five_link_gaits(speeds, ctx: Context, done: int, total: int) -> list:
