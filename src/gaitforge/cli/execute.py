@@ -191,7 +191,9 @@ def run_after_walk(sol, args, summary: dict | None = None) -> int:
     ``"execution"``."""
     if args.execute < 1:
         raise InputError(f"--execute must be at least 1 step, got {args.execute}")
-    res, meas, lam = _execute_solution(sol, args.execute)
+    from ..control.trial import execute_solution
+
+    res, meas, lam = execute_solution(sol, args.execute)
     d = payload(res, meas, lam, args.execute)
     if args.json:
         emit({**(summary if summary is not None else sol.summary()), "execution": d}, True, _render)
@@ -206,28 +208,3 @@ def run_after_walk(sol, args, summary: dict | None = None) -> int:
         )
         return 1
     return 0
-
-
-def _execute_solution(sol, steps: int):
-    """``(result, measures, multipliers)`` of a solved gait: the five-link controller's laws, or
-    the per-phase law for a contact sequence it has none for (the seven-link's heel-toe gait)."""
-    import dataclasses
-
-    from ..control import reference
-    from ..control.design import design_controller
-    from ..control.execution import reference_start
-    from ..control.sequence_trial import FIVE_LINK_SEQUENCES, run_sequence
-    from ..control.trial import Loaded, model_named, run
-
-    model = sol.problem.model if sol.problem.model is not None else model_named("five_link")
-    contacts = [tuple(p.contacts) for p in sol.phases if hasattr(p, "contacts")]
-    if contacts and contacts not in FIVE_LINK_SEQUENCES:
-        from ..control.sequence_gait import sequence_gait_from_dict
-
-        saved = {**sol.summary(), "phases": [dataclasses.asdict(p) for p in sol.phases]}
-        limits = getattr(sol.problem, "limits", None)
-        limit = () if limits is None else tuple(float(limits.torque_of(c)) for c in model.actuated_names)
-        return run_sequence(sequence_gait_from_dict(saved), model, steps, torque_limit=limit)
-    ref = reference.from_solution(sol)
-    loaded = Loaded(design_controller(ref, model), ref, *reference_start(ref), model)
-    return run(loaded, steps)

@@ -176,20 +176,24 @@ def _integral(res) -> float:
     return float(simpson(np.sum(res.u**2, axis=1), x=res.t))
 
 
-def _kernel_options(loop, opts, arm: float, t_max: float) -> SimulationOptions:
+def kernel_options(opts: ExecutionOptions, arm: float, t_max: float) -> SimulationOptions:
+    """The hybrid kernel's options for one phase of a closed-loop run."""
     return SimulationOptions(
         rtol=opts.rtol, atol=opts.atol, t_max=t_max, arm_distance=arm, mu=opts.friction, method=opts.method
     )
 
 
-def _failure(res, phase: str, index: int) -> str:
+def fall_reason(res, where: str, index: int,
+                timeout: str = "no touchdown: the swing foot never reached the ground (stalled or walked backwards)",
+                ) -> str:
+    """Why a kernel run ``res`` ended a walk, ``where`` (a phase's name) in step ``index + 1``."""
     what = {
         "fell": f"{res.point} went below the ground",
         "slipped": f"{res.point} slipped (friction cone left)",
         "lifted off": f"{res.point} unloaded (flight is not modelled)",
-        "timeout": "no touchdown: the swing foot never reached the ground (stalled or walked backwards)",
+        "timeout": timeout,
     }
-    return f"{what.get(res.status, f'{res.status} ({res.event}: {res.point})')} in {phase} of step {index + 1}"
+    return f"{what.get(res.status, f'{res.status} ({res.event}: {res.point})')} in {where} of step {index + 1}"
 
 
 def _segment(loop, res, law, index, phase, t0, ground, stats):
@@ -223,12 +227,12 @@ def _single_support(loop, q, v, anchor, ground, index, push, t0, opts, segs, fns
             control,
             ground,
             duration=push.phase * T_ss,
-            options=_kernel_options(loop, opts, arm, T_ss),
+            options=kernel_options(opts, arm, T_ss),
             functions=fns,
         )
         segs.append(_segment(loop, res, law, index, "single", t0, ground, stats))
         if res.status != "ok":
-            raise _Fall(_failure(res, "single support", index), t0 + res.t[-1])
+            raise _Fall(fall_reason(res, "single support", index), t0 + res.t[-1])
         q, elapsed = res.q[-1], res.duration
         v = push_velocity_jump(loop.plant, q, res.v[-1], push.impulse)
     res = simulate_phase(
@@ -239,12 +243,12 @@ def _single_support(loop, q, v, anchor, ground, index, push, t0, opts, segs, fns
         control,
         ground,
         touchdown=("foot2",),
-        options=_kernel_options(loop, opts, arm, opts.time_factor * T_ss),
+        options=kernel_options(opts, arm, opts.time_factor * T_ss),
         functions=fns,
     )
     segs.append(_segment(loop, res, law, index, "single", t0 + elapsed, ground, stats))
     if res.status != "ok" or res.event != "touchdown":
-        raise _Fall(_failure(res, "single support", index), t0 + elapsed + res.t[-1])
+        raise _Fall(fall_reason(res, "single support", index), t0 + elapsed + res.t[-1])
     return res.q[-1], res.v[-1], elapsed + res.duration, stats
 
 
@@ -305,7 +309,7 @@ def _double_piece(loop, q, v, anchors, ground, index, t0, opts, segs, fns, span,
     err = np.array([np.max(np.abs(o.y)) for o in outs[:end]])
     segs.append(Segment(index, "double", t0 + start + res.t[:end], res.q[:end], res.v[:end], res.u[:end], err))
     if res.status != "ok" and end == len(res.t):
-        raise _Fall(_failure(res, "double support", index), t0 + start + res.t[-1])
+        raise _Fall(fall_reason(res, "double support", index), t0 + start + res.t[-1])
     cut = replace(res, t=res.t[:end], q=res.q[:end], v=res.v[:end], u=res.u[:end])
     stats["error"] = max(stats["error"], float(err.max()))
     stats["w"] += _integral(cut)

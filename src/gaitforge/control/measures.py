@@ -119,14 +119,22 @@ def multipliers(
     if res.fell:
         return None
     x = chart.coordinates(*_relative(loop, res.final_q, res.final_v, res.final_anchor))
-    px = stride_map(loop, chart, x, options)
+    return map_multipliers(lambda y: stride_map(loop, chart, y, options), x, delta)
+
+
+def map_multipliers(step_map, x, delta: float):
+    """Eigenvalues of a stride map's Jacobian at ``x`` (n,) by central differences of step
+    ``delta`` in each coordinate: ``(lambdas by decreasing modulus, x, residual |P(x) - x|)``, or
+    None when ``step_map`` (x (n,) -> P(x) (n,), or None on a fall) falls at any of its 2n + 1
+    evaluations."""
+    px = step_map(x)
     if px is None:
         return None
     cols = []
     for k in range(len(x)):
         e = np.zeros(len(x))
         e[k] = delta
-        plus, minus = stride_map(loop, chart, x + e, options), stride_map(loop, chart, x - e, options)
+        plus, minus = step_map(x + e), step_map(x - e)
         if plus is None or minus is None:
             return None
         cols.append((plus - minus) / (2 * delta))

@@ -30,10 +30,10 @@ from scipy.integrate import simpson
 
 from .. import multibody as mb
 from ..errors import InputError
-from ..hybrid.simulate import Ground, SimulationOptions, simulate_phase
+from ..hybrid.simulate import Ground, simulate_phase
 from ..memo import Memo
 from ..walking.formulation_general import held_impact, held_rows
-from .execution import ExecutionOptions, ExecutionResult, Segment, StepRecord
+from .execution import ExecutionOptions, ExecutionResult, Segment, StepRecord, fall_reason, kernel_options
 from .sequence_controller import SequenceController, SequenceLawOptions
 from .sequence_gait import SequenceGait
 
@@ -77,19 +77,8 @@ def planned_lead(model, gait: SequenceGait, i: int) -> float:
     return min(p[c][0] - p[h][0] for c in tr.touchdown for h in ph.contacts)
 
 
-def _failure(res, name: str, index: int) -> str:
-    what = {
-        "fell": f"{res.point} went below the ground",
-        "slipped": f"{res.point} slipped (friction cone left)",
-        "lifted off": f"{res.point} unloaded (flight is not modelled)",
-        "timeout": "the next contact never touched down (stalled or walked backwards)",
-    }
-    return f"{what.get(res.status, f'{res.status} ({res.event}: {res.point})')} in the {name} phase of step {index + 1}"
-
-
-def _kernel_options(opts: ExecutionOptions, t_max: float, arm: float) -> SimulationOptions:
-    return SimulationOptions(rtol=opts.rtol, atol=opts.atol, t_max=t_max, arm_distance=arm, mu=opts.friction,
-                             method=opts.method)
+NO_TOUCHDOWN = "the next contact never touched down (stalled or walked backwards)"
+"""The fall reason of a phase whose planned touchdown never came."""
 
 
 def _simulate(ctrl: SequenceController, i, q, v, held, ground, opts, arm_share: float):
@@ -100,13 +89,13 @@ def _simulate(ctrl: SequenceController, i, q, v, held, ground, opts, arm_share: 
     anchors = np.concatenate([held[c] for c in ph.contacts])
     loop: Any = ctrl.phase_loop(i, anchors, ctrl.correction_at(i, q, v, anchors))  # the kernel's PhaseFunctions
     if tr.touchdown:
-        kernel = _kernel_options(opts, opts.time_factor * ph.duration, arm_share * planned_lead(model, gait, i))
+        kernel = kernel_options(opts, arm_share * planned_lead(model, gait, i), opts.time_factor * ph.duration)
         res = simulate_phase(model, q, v, ph.contacts, loop.control, ground, touchdown=tr.touchdown,
                              options=kernel, functions=loop)
     else:
         # every held point's unloading ends the phase: which one, and when, is judged by _ended
         res = simulate_phase(model, q, v, ph.contacts, loop.control, ground, release=ph.contacts,
-                             duration=ph.duration, options=_kernel_options(opts, ph.duration, 0.0), functions=loop)
+                             duration=ph.duration, options=kernel_options(opts, 0.0, ph.duration), functions=loop)
     return res, loop
 
 
@@ -192,7 +181,8 @@ def _step(ctrl, q, v, held, ground, opts, index: int, t0: float, segments: list,
         ended = _ended(gait, i, res, limits[1])
         if ended is None:
             failed = replace(res, status="lifted off") if res.event == "release" else res
-            raise SequenceFall(_failure(failed, ph.name, index), t + res.t[-1])
+            why = fall_reason(failed, f"the {ph.name} phase", index, NO_TOUCHDOWN)
+            raise SequenceFall(why, t + res.t[-1])
         step.early |= ended == "early"
         q, t = res.q[-1], t + res.duration
         v = _transition(ctrl, i, q, res.v[-1], held, step, opts, index, t)

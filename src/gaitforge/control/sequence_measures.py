@@ -23,6 +23,7 @@ from .. import multibody as mb
 from ..errors import SolverError
 from ..walking.formulation_general import held_rows
 from .execution import ExecutionOptions
+from .measures import map_multipliers
 from .sequence_controller import SequenceController
 from .sequence_execution import execute_sequence_gait
 
@@ -124,16 +125,4 @@ def sequence_multipliers(
     if res.fell:
         return None
     x = section.coordinates(*_moved(ctrl, res.final_q, res.final_v, res.final_anchor, section))
-    px = stride_map(ctrl, section, x, options)
-    if px is None:
-        return None
-    cols = []
-    for k in range(len(x)):
-        e = np.zeros(len(x))
-        e[k] = delta
-        plus, minus = stride_map(ctrl, section, x + e, options), stride_map(ctrl, section, x - e, options)
-        if plus is None or minus is None:
-            return None
-        cols.append((plus - minus) / (2 * delta))
-    lam = np.linalg.eigvals(np.column_stack(cols))
-    return lam[np.argsort(-np.abs(lam))], x, float(np.max(np.abs(px - x)))
+    return map_multipliers(lambda y: stride_map(ctrl, section, y, options), x, delta)

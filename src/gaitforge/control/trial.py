@@ -146,3 +146,24 @@ def closed_loop_multipliers(loaded: Loaded, plant=None, memo: Memo | None = None
         settle=3,
         options=ExecutionOptions(rtol=1e-8, atol=1e-9, method="DOP853"),
     )
+
+
+def execute_solution(sol, steps: int):
+    """``(result, measures, multipliers)`` of a solved gait: the five-link controller's laws, or
+    the per-phase law for a contact sequence it has none for (the seven-link's heel-toe gait)."""
+    import dataclasses
+
+    from .sequence_trial import FIVE_LINK_SEQUENCES, run_sequence
+
+    model = sol.problem.model if sol.problem.model is not None else model_named("five_link")
+    contacts = [tuple(p.contacts) for p in sol.phases if hasattr(p, "contacts")]
+    if contacts and contacts not in FIVE_LINK_SEQUENCES:
+        from .sequence_gait import sequence_gait_from_dict
+
+        saved = {**sol.summary(), "phases": [dataclasses.asdict(p) for p in sol.phases]}
+        limits = getattr(sol.problem, "limits", None)
+        limit = () if limits is None else tuple(float(limits.torque_of(c)) for c in model.actuated_names)
+        return run_sequence(sequence_gait_from_dict(saved), model, steps, torque_limit=limit)
+    ref = reference.from_solution(sol)
+    loaded = Loaded(design_controller(ref, model), ref, *reference_start(ref), model)
+    return run(loaded, steps)
