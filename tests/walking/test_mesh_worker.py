@@ -103,3 +103,12 @@ def test_the_forked_dual_started_mesh_check_equals_the_in_process_one(monkeypatc
     assert built == ["warm"] and serial.start == forked.start == "stored start"
     assert forked.mesh_history == serial.mesh_history and forked.mesh_converged
     np.testing.assert_array_equal(forked.w, serial.w)
+
+
+def test_the_idle_core_reading_is_instantaneous_and_falls_back_on_the_load_average():
+    cores, runnable, load = mesh_worker.core_readings()
+    assert cores >= 1
+    assert runnable is not None and runnable >= 1 and load is None   # /proc/loadavg on Linux: this thread runs
+    # a minute of earlier walks (load 1.9) does not refuse a core free now; another runnable thread does
+    assert mesh_worker.free_core(2, 1, 1.9) and not mesh_worker.free_core(2, 2, 0.0)
+    assert not mesh_worker.free_core(2, None, 1.9) and mesh_worker.free_core(2, None, 0.9)

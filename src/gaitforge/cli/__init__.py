@@ -166,11 +166,14 @@ def _redeliver_interrupt(unraisable) -> None:
 def entry_point() -> None:
     """The ``gaitforge`` program: :func:`main`, then exit with its code.
 
-    After an interrupt the process ends through ``os._exit(130)``: CPython remembers a
-    KeyboardInterrupt that arrived while an extension module ran Python code during its import
-    (``PyRun_String``) and, although :func:`main` handled it, would otherwise end the process by
-    re-sending itself SIGINT (exit status -2 instead of 130). Every file was already closed and
-    every temporary file removed while the interrupt unwound.
+    The process ends through ``os._exit`` once its output is flushed and the exit handlers have
+    run (:func:`_end`): the interpreter's own teardown would then only free what the run built
+    (CasADi's symbolic graphs, its plugins), a tenth of a second after the last output
+    (docs/walking.md, "Performance"). Every result file was already written, atomically
+    (:mod:`gaitforge.io`), before :func:`main` returned. After an interrupt this is also what
+    keeps the status 130: CPython remembers a KeyboardInterrupt that arrived while an extension
+    module ran Python code during its import (``PyRun_String``) and, although :func:`main`
+    handled it, would otherwise end the process by re-sending itself SIGINT (status -2).
     """
     code = 130
     sys.unraisablehook = _redeliver_interrupt
@@ -183,11 +186,36 @@ def entry_point() -> None:
     # into "killed by SIGINT"
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    if code == 130:
+    _end(code)
+
+
+def _end(code: int) -> None:
+    """Exit with ``code`` without the interpreter's teardown, where that loses nothing: the
+    streams flushed, no other non-daemon thread alive, the ``atexit`` handlers run (the
+    multiprocessing children joined, ``weakref.finalize`` clean-ups done). Otherwise (a stream
+    that cannot be flushed, such as a pipe closed by ``head``; a thread still working) the
+    ordinary ``sys.exit``, whose teardown reports or waits for it as before. An interrupted run
+    (130) ends through ``os._exit`` at once, its clean-ups done while the interrupt unwound."""
+    import atexit
+    import threading
+
+    ordinary = False
+    try:
         sys.stdout.flush()
         sys.stderr.flush()
+    except (OSError, ValueError):
+        ordinary = True
+    ordinary = ordinary or any(t.is_alive() and not t.daemon for t in threading.enumerate()
+                               if t is not threading.main_thread())
+    if code == 130:
         os._exit(130)
-    sys.exit(code)
+    if ordinary:
+        sys.exit(code)
+    atexit._run_exitfuncs()
+    with contextlib.suppress(OSError, ValueError):
+        sys.stdout.flush()
+        sys.stderr.flush()
+    os._exit(code)
 
 
 if __name__ == "__main__":  # pragma: no cover

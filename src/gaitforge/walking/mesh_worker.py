@@ -8,7 +8,7 @@ builds anything, builds the finer NLP there, waits for the coarse gait interpola
 mesh, solves and verifies exactly as :func:`~.continuation.refine_mesh` would here, and sends the
 solution back. IPOPT is deterministic, so the result is the in-process one, bit for bit (tested).
 
-Only where ``fork`` is the safe default (Linux) and a core is idle (:func:`idle_core`): a forked
+Only where ``fork`` is the safe default (Linux) and a core is idle now (:func:`idle_core`): a forked
 worker shares its parent's share of a busy machine, so there it only adds a process (measured in
 docs/walking.md, "Performance"). Elsewhere, or when the worker fails in any way, the caller
 solves in-process as before.
@@ -29,20 +29,52 @@ def available() -> bool:
     return sys.platform.startswith("linux") and hasattr(os, "fork")
 
 
-def idle_core(cores: int | None = None, load: float | None = None) -> bool:
-    """Whether a second core is free: at least two cores and a one-minute load average
-    (``os.getloadavg``) at most ``cores - 1``.
+def free_core(cores: int, runnable: int | None, load: float | None = None) -> bool:
+    """Whether a core is free for the worker, from the readings :func:`core_readings` takes.
 
-    >>> idle_core(2, 0.4), idle_core(2, 1.6), idle_core(1, 0.0)
+    ``cores`` is the number of cores this process may run on; ``runnable`` the number of
+    threads the kernel has running or ready to run at this instant, this process's own thread
+    included (the 4th field of ``/proc/loadavg``); ``load`` the one-minute load average, used
+    only when there is no instantaneous reading (``runnable`` None). A core is free when at
+    least two exist and the others' threads (``runnable - 1``) leave one of them unused. The
+    instantaneous count, not the one-minute average: a benchmark's (or a script's) own earlier
+    walks keep the average above 1 for a minute after they ended, and the worker would then be
+    refused on a machine that is idle (docs/walking.md, "Performance").
+
+    >>> free_core(2, 1), free_core(2, 2), free_core(1, 1), free_core(4, 3)
+    (True, False, False, True)
+    >>> free_core(2, None, 0.4), free_core(2, None, 1.6), free_core(2, None, None)
     (True, False, False)
     """
-    cores = (os.cpu_count() or 1) if cores is None else cores
-    if load is None:
-        try:
-            load = os.getloadavg()[0]
-        except OSError:
-            return False
-    return cores >= 2 and load <= cores - 1
+    if cores < 2:
+        return False
+    if runnable is not None:
+        return runnable - 1 <= cores - 2
+    return load is not None and load <= cores - 1
+
+
+def core_readings() -> tuple[int, int | None, float | None]:
+    """``(cores, runnable, load)`` for :func:`free_core`: the cores this process may use
+    (``os.sched_getaffinity``, else ``os.cpu_count``), the runnable threads now (``/proc/loadavg``,
+    None where it cannot be read) and, only then, the one-minute load average (None if unknown)."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cores = os.cpu_count() or 1
+    try:
+        with open("/proc/loadavg", encoding="ascii") as f:
+            return cores, int(f.read().split()[3].split("/")[0]), None
+    except (OSError, IndexError, ValueError):
+        pass
+    try:
+        return cores, None, os.getloadavg()[0]
+    except (AttributeError, OSError):
+        return cores, None, None
+
+
+def idle_core() -> bool:
+    """Whether a second core is free now (:func:`free_core` of :func:`core_readings`)."""
+    return free_core(*core_readings())
 
 
 def _serve(problem: GaitProblem, nodes: tuple[int, ...], solver: str, conn, prebuild: str = "cold") -> None:
