@@ -49,6 +49,16 @@ def install() -> None:
     _wrap(mesh_worker.MeshCheckWorker, "solve", lambda w: "coarse gait sent to the worker",
           lambda w, r: "worker's solve received")
     _wrap(library.GaitLibrary, "remember", after=lambda lib, _: "result remembered")
+    _wrap(mesh_worker.MeshCheckWorker, "__init__", after=lambda w, _: "mesh-check worker forked")
+    if hasattr(mesh_worker, "core_readings"):
+        reading = mesh_worker.idle_core
+
+        def logged() -> bool:
+            free = reading()
+            log(f"idle core: {free} (cores, runnable, load {mesh_worker.core_readings()})")
+            return free
+
+        mesh_worker.idle_core = logged
 
 
 if __name__ == "__main__":
@@ -59,4 +69,8 @@ if __name__ == "__main__":
 
     code = main(sys.argv[1:])
     log("main returned")
-    sys.exit(code)
+    try:
+        from gaitforge.cli import _end  # the console entry point's exit, where there is one
+    except ImportError:
+        sys.exit(code)
+    _end(code)

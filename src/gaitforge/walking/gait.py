@@ -225,12 +225,19 @@ class WalkingNLP:
         ``p`` and ``s`` as their parameters, and kept by this NLP for its next solutions."""
         if not hasattr(self.form, "rhs_functions"):
             return resimulate(self.form.numeric_rhs(p, s), times, xs, us)
-        if self._integrators is None:
-            self._integrators = tuple(interval_integrator(F, 4) for F in self.form.rhs_functions())
+        self.prepare_verification()
         theta = np.concatenate([np.asarray(p, float).ravel(), np.asarray(s, float).ravel()])
         return report([integrate_intervals(integ, np.asarray(t, float), np.asarray(x, float),
                                            np.asarray(u, float), theta)
                        for integ, t, x, u in zip(self._integrators, times, xs, us)])
+
+    def prepare_verification(self) -> None:
+        """Build now what verifying a solution needs (the interval integrators of
+        :meth:`resimulate`, the contact-points Function of the drift check), e.g. while this
+        NLP waits for its guess; otherwise the first verification builds them."""
+        self._contact_points()
+        if self._integrators is None and hasattr(self.form, "rhs_functions"):
+            self._integrators = tuple(interval_integrator(F, 4) for F in self.form.rhs_functions())
 
     def _contact_points(self):
         """``q (nq, K) -> contact points (2 n_contacts, K)`` as one CasADi Function of many

@@ -20,7 +20,7 @@ import os
 import sys
 from typing import NoReturn
 
-from .gait import GaitSolution, WalkingNLP
+from .gait import GaitSolution, SolverCache, nlp_for
 from .problem import GaitProblem
 
 
@@ -81,7 +81,10 @@ def _serve(problem: GaitProblem, nodes: tuple[int, ...], solver: str, conn, preb
     """The worker: build, wait for ``(guess, p)`` (or None: not needed), solve, send it back,
     and end at once (:func:`_leave`)."""
     try:
-        nlp = WalkingNLP(problem, nodes, solver, prebuild=prebuild)
+        # in a cache of its own, the NLP's formulation keeps the contact-dynamics Functions it
+        # built, which the guess's packing needs again (:meth:`~.formulation_full.FullFormulation.from_full`)
+        nlp = nlp_for(problem, nodes, solver, SolverCache(max_nlps=1), prebuild=prebuild)
+        nlp.prepare_verification()   # while the coarse solve runs, not after it
         message = conn.recv()
         if message is None:
             _leave(conn)
