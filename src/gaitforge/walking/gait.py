@@ -225,19 +225,25 @@ class WalkingNLP:
         ``p`` and ``s`` as their parameters, and kept by this NLP for its next solutions."""
         if not hasattr(self.form, "rhs_functions"):
             return resimulate(self.form.numeric_rhs(p, s), times, xs, us)
-        self.prepare_verification()
+        integrators = self._interval_integrators()
         theta = np.concatenate([np.asarray(p, float).ravel(), np.asarray(s, float).ravel()])
         return report([integrate_intervals(integ, np.asarray(t, float), np.asarray(x, float),
                                            np.asarray(u, float), theta)
-                       for integ, t, x, u in zip(self._integrators, times, xs, us)])
+                       for integ, t, x, u in zip(integrators, times, xs, us)])
 
     def prepare_verification(self) -> None:
         """Build now what verifying a solution needs (the interval integrators of
         :meth:`resimulate`, the contact-points Function of the drift check), e.g. while this
         NLP waits for its guess; otherwise the first verification builds them."""
         self._contact_points()
-        if self._integrators is None and hasattr(self.form, "rhs_functions"):
+        if hasattr(self.form, "rhs_functions"):
+            self._interval_integrators()
+
+    def _interval_integrators(self) -> tuple:
+        """The interval integrators of both phases (built once per NLP)."""
+        if self._integrators is None:
             self._integrators = tuple(interval_integrator(F, 4) for F in self.form.rhs_functions())
+        return self._integrators
 
     def _contact_points(self):
         """``q (nq, K) -> contact points (2 n_contacts, K)`` as one CasADi Function of many
