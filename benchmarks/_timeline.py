@@ -1,10 +1,11 @@
 """Where a whole ``gaitforge walk`` process spends its time: one run, with time stamps.
 
-``python benchmarks/_timeline.py walk --speed 30 --json`` runs the CLI in this interpreter with
+``python benchmarks/_timeline.py walk --speed 30 --json [--force-worker]`` runs the CLI in this interpreter with
 the transcription builds, the IPOPT solves and the mesh-check worker's hand-overs wrapped so
 that each prints ``[pid] seconds-since-start event`` on stderr (the forked worker inherits the
 wrappers, so its events appear under its own pid). Used by ``bench_startup.py`` (the
-"timeline" table); nothing in the package is changed.
+"timeline" table); nothing in the package is changed. ``--force-worker`` skips the idle-core
+test (the worker's critical path shown on a busy machine, where its times are inflated).
 """
 
 from __future__ import annotations
@@ -64,6 +65,11 @@ def install() -> None:
 if __name__ == "__main__":
     log("interpreter up")
     install()
+    if "--force-worker" in sys.argv:   # the worker's critical path on a busy machine too
+        sys.argv.remove("--force-worker")
+        from gaitforge.walking import mesh_worker
+
+        mesh_worker.idle_core = lambda: True
     log("imports done")
     from gaitforge.cli import main
 

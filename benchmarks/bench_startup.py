@@ -39,11 +39,36 @@ RUNS = (("first (empty cache), 12 m/min", 12, ()), ("remembered, 12 m/min", 12, 
 """(label, speed, extra flags) of the whole-process runs, in the order one cache folder sees them."""
 
 
-def _walk(src: str, cache_dir: str, speed: float, *extra: str) -> tuple[float, float, dict]:
+def _readings() -> tuple[int, float]:
+    """The threads runnable now (``/proc/loadavg``'s 4th field: the mesh-check worker's
+    idle-core test, ``walking.mesh_worker.free_core``) and the one-minute load average."""
+    try:
+        with open("/proc/loadavg", encoding="ascii") as f:
+            fields = f.read().split()
+        return int(fields[3].split("/")[0]), float(fields[0])
+    except (OSError, IndexError, ValueError):
+        return -1, os.getloadavg()[0]
+
+
+def compiled_bytecode(srcs) -> dict:
+    """The environment of runs that load compiled bytecode, as an installed package does: the
+    trees' sources compiled once into a scratch ``PYTHONPYCACHEPREFIX`` (the source trees are
+    left alone). Without it, under ``PYTHONDONTWRITEBYTECODE`` every run compiles the package
+    again (about 0.1 CPU s of a walk, docs/walking.md "Performance")."""
+    prefix = tempfile.mkdtemp(prefix="gaitforge-pycache-")
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    env["PYTHONPYCACHEPREFIX"] = prefix
+    for src in srcs:
+        subprocess.run([sys.executable, "-m", "compileall", "-q", os.path.abspath(src)], env=env,
+                       capture_output=True, check=True)
+    return env
+
+
+def _walk(src: str, cache_dir: str, speed: float, *extra: str, env: dict | None = None) -> tuple[float, float, dict]:
     """Wall seconds, CPU seconds (user + system, with the process's children) and the JSON."""
     import resource
 
-    env = dict(os.environ, GAITFORGE_CACHE_DIR=cache_dir, PYTHONPATH=src)
+    env = dict(env or os.environ, GAITFORGE_CACHE_DIR=cache_dir, PYTHONPATH=src)
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     out = subprocess.run([sys.executable, "-m", "gaitforge", "walk", "--speed", str(speed), "--json", *extra],
@@ -57,12 +82,17 @@ def _walk(src: str, cache_dir: str, speed: float, *extra: str) -> tuple[float, f
 def _whole_processes(repeats: int = 3) -> list[dict]:
     """Medians of ``repeats`` runs of each :data:`RUNS` entry, this tree and (with
     ``GAITFORGE_BENCH_BASELINE=/path/to/other/src``) the baseline interleaved run by run (each
-    tree in its own cache folder, seeing the runs in the same order), with the load average and
-    the CPU seconds of each run (less sensitive to the load than the wall time) and the ratio of
-    the medians to the baseline's."""
+    tree in its own cache folder, seeing the runs in the same order), with the CPU seconds of
+    each run (less sensitive to the load than the wall time), the ratio of the medians to the
+    baseline's, and before each run the threads runnable and the one-minute load average: a
+    run that found no other runnable thread on 2 cores had the mesh-check worker (``worker``
+    counts them; the walk reads again a few tenths of a second later, so this is the reading,
+    not a record)."""
     trees = {"this tree": SRC}
     if os.environ.get("GAITFORGE_BENCH_BASELINE"):
         trees["baseline"] = os.environ["GAITFORGE_BENCH_BASELINE"]
+    env = compiled_bytecode(trees.values())
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     times: dict = {}
     cpus: dict = {}
     loads: dict = {}
@@ -72,10 +102,11 @@ def _whole_processes(repeats: int = 3) -> list[dict]:
         try:
             for label, speed, extra in RUNS:
                 for tree, src in trees.items():
-                    t, cpu, doc = _walk(src, folders[tree].name, speed, *extra)
+                    reading = _readings()
+                    t, cpu, doc = _walk(src, folders[tree].name, speed, *extra, env=env)
                     times.setdefault((tree, label), []).append(t)
                     cpus.setdefault((tree, label), []).append(cpu)
-                    loads.setdefault((tree, label), []).append(os.getloadavg()[0])
+                    loads.setdefault((tree, label), []).append(reading)
                     last[(tree, label)] = doc
         finally:
             for folder in folders.values():
@@ -83,9 +114,13 @@ def _whole_processes(repeats: int = 3) -> list[dict]:
     rows = []
     for (tree, label), ts in times.items():
         doc = last[(tree, label)]
+        seen = loads[(tree, label)]
         row = {"tree": tree, "run": label, "median_s": f"{statistics.median(ts):.2f}",
-               "runs": ", ".join(f"{t:.2f}" for t in ts), "load": ", ".join(f"{x:.1f}" for x in loads[(tree, label)]),
+               "runs": ", ".join(f"{t:.2f}" for t in ts),
+               "before: runnable, load": "; ".join(f"{r}, {x:.1f}" for r, x in seen),
+               "worker": f"{sum(1 for r, _ in seen if 0 < r <= cores - 1 and cores >= 2)}/{len(seen)}",
                "cpu_s": f"{statistics.median(cpus[(tree, label)]):.2f}",
+               "cpu_runs": ", ".join(f"{c:.2f}" for c in cpus[(tree, label)]),
                "cost_per_m": f"{doc['cost_per_m']:.3f}", "start": doc.get("start", "")}
         if tree != "baseline" and ("baseline", label) in times:
             row["ratio"] = f"{statistics.median(ts) / statistics.median(times[('baseline', label)]):.2f}"
@@ -105,22 +140,31 @@ def _levers() -> list[dict]:
     from gaitforge.walking.problem import GaitProblem
 
     rows, original = [], collocate.Transcription.__init__
-    for separated in (True, False):
-        def init(self, *a, _sep=separated, **kw):
-            kw["separated"] = _sep
+    variants = (("separated", {"separated": True}), ("compressed", {"separated": False}))
+    costs = {}
+    for name, kwargs in variants:
+        def init(self, *a, _kw=kwargs, **kw):
+            kw.update(_kw)
             original(self, *a, **kw)
 
         collocate.Transcription.__init__ = init
         try:
-            t0 = time.perf_counter()
-            nlp = WalkingNLP(GaitProblem(speed=12.0), (15, 6))
-            build = time.perf_counter() - t0
+            t0, c0 = time.perf_counter(), time.process_time()
+            nlp = WalkingNLP(GaitProblem(speed=30.0), (15, 6))
+            build, build_cpu = time.perf_counter() - t0, time.process_time() - c0
         finally:
             collocate.Transcription.__init__ = original
         hess = nlp.tr.solver.get_function("nlp_hess_l").n_instructions()
-        row = {"transcription (15, 6)": "separated" if separated else "compressed", "build_s": f"{build:.2f}",
+        row = {"transcription (15, 6)": name, "build_s": f"{build:.2f}", "build_cpu_s": f"{build_cpu:.2f}",
                "hessian_instructions": hess, "n_w": nlp.tr.n_w}
-        if separated:
+        start = _stored_fine_start(nlp)
+        if start is not None:   # the shipped starts fit the separated form only
+            c0 = time.process_time()
+            sol = nlp.solve(GaitProblem(speed=30.0), w0=start, verify=False)
+            costs[name] = sol.cost_per_m
+            row["solve from a stored start"] = (f"{time.process_time() - c0:.3f} CPU s, {sol.iterations} it, cost "
+                                                f"{(sol.cost_per_m - costs['separated']) / costs['separated']:+.1e}")
+        if name == "separated":
             t0 = time.perf_counter()
             blob = nlp.tr.solver.serialize()
             t1 = time.perf_counter()
@@ -129,6 +173,18 @@ def _levers() -> list[dict]:
             row["derivatives only"] = _derivatives_reloaded(nlp.tr)
         rows.append(row)
     return rows
+
+
+def _stored_fine_start(nlp):
+    """The shipped (15, 6) start nearest 30 m/min (a fixed start for every variant), or None."""
+    from pathlib import Path
+
+    from gaitforge.cache import Cache
+    from gaitforge.walking.library import GaitLibrary
+
+    library = GaitLibrary(Cache(Path(tempfile.gettempdir()), enabled=False))
+    starts = library.starts_for(nlp.problem, nlp.nodes, nlp.tr.n_w)
+    return starts[0][1] if starts else None
 
 
 def _derivatives_reloaded(tr) -> str:
@@ -172,7 +228,7 @@ def _timeline(speed: float = 30.0, *extra: str) -> list[str]:
     """The time-stamped events of one new-speed ``walk`` (``_timeline.py``, a scratch cache)."""
     here = os.path.dirname(os.path.abspath(__file__))
     with tempfile.TemporaryDirectory() as folder:
-        env = dict(os.environ, GAITFORGE_CACHE_DIR=folder, PYTHONPATH=SRC)
+        env = dict(compiled_bytecode([SRC]), GAITFORGE_CACHE_DIR=folder, PYTHONPATH=SRC)
         t0 = time.perf_counter()
         out = subprocess.run([sys.executable, os.path.join(here, "_timeline.py"), "walk", "--speed", str(speed),
                               "--json", *extra], env=env, capture_output=True, text=True, check=True)
@@ -184,15 +240,18 @@ def _timeline(speed: float = 30.0, *extra: str) -> list[str]:
 def main() -> None:
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     print("-- whole `gaitforge walk --json` processes, medians of 3 (targets 1.0 s remembered, 3 s first) --")
-    print_table(_whole_processes(), ["tree", "run", "median_s", "runs", "load", "ratio", "cpu_s", "cpu_ratio",
-                                     "cost_per_m", "cost_vs_baseline", "start"])
+    print("   (compiled bytecode, as installed; 'worker': runs that found a free core for the mesh check)")
+    print_table(_whole_processes(), ["tree", "run", "median_s", "runs", "ratio", "cpu_s", "cpu_runs", "cpu_ratio",
+                                     "before: runnable, load", "worker", "cost_per_m", "cost_vs_baseline", "start"])
     print("\n-- in the library --")
     print_table([_warm_started_gait()], ["case", "median_s", "iterations", "ratio to 30 ms target", "load"])
     print("\n-- timeline of one new-speed walk, 30 m/min ([pid] seconds event; a worker only on an idle core) --")
     print("\n".join(_timeline()))
+    print("\n-- the same with the worker whatever the load (its critical path; inflated by a busy machine) --")
+    print("\n".join(_timeline(30.0, "--force-worker")))
     print("\n-- levers, one process --")
-    print_table(_levers(), ["transcription (15, 6)", "build_s", "hessian_instructions", "n_w", "serialised",
-                            "derivatives only"])
+    print_table(_levers(), ["transcription (15, 6)", "build_s", "build_cpu_s", "hessian_instructions", "n_w",
+                            "solve from a stored start", "serialised", "derivatives only"])
 
 
 if __name__ == "__main__":
