@@ -203,7 +203,7 @@ def _end(code: int) -> None:
     try:
         sys.stdout.flush()
         sys.stderr.flush()
-    except (OSError, ValueError):
+    except (OSError, ValueError, AttributeError):   # a broken pipe, a closed or missing stream
         ordinary = True
     ordinary = ordinary or any(t.is_alive() and not t.daemon for t in threading.enumerate()
                                if t is not threading.main_thread())
@@ -212,7 +212,7 @@ def _end(code: int) -> None:
     if ordinary:
         sys.exit(code)
     atexit._run_exitfuncs()
-    with contextlib.suppress(OSError, ValueError):
+    with contextlib.suppress(OSError, ValueError, AttributeError):
         sys.stdout.flush()
         sys.stderr.flush()
     os._exit(code)
