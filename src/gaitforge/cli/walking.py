@@ -42,7 +42,9 @@ def _bounds(overrides, friction_cone=True):
 
 def _model_and_bounds(args):
     """The biped (``None`` = built-in five-link) and its bounds: the model file's ``[bounds]``
-    first, then ``--set`` on top."""
+    first, then ``--set`` on top. A file whose model is the built-in five-link's, to the last
+    digit (:func:`builtin_or`), is the built-in biped: the same problem, so the same remembered
+    results and shipped stored starts (``walking/data/five_link_starts.npz``)."""
     overrides = parse_overrides(args.overrides)
     cone = args.friction_cone
     if args.model is None:
@@ -54,7 +56,16 @@ def _model_and_bounds(args):
     file_bounds = walking_bound_overrides(desc, args.model)
     if not cone:
         file_bounds.pop("friction", None)
-    return desc.model, _bounds({**file_bounds, **overrides}, cone), dict(desc.walking)
+    return builtin_or(desc.model), _bounds({**file_bounds, **overrides}, cone), dict(desc.walking)
+
+
+def builtin_or(model):
+    """``None`` (the built-in five-link biped, :func:`gaitforge.models.five_link`) for a model
+    equal to it, else ``model``: both name one transcription (the built-in one builds from
+    ``five_link()``), and only the built-in name finds the shipped stored starts."""
+    from ..models import five_link
+
+    return None if model == five_link() else model
 
 
 def _nodes(n):
