@@ -43,6 +43,7 @@ from ..memo import Memo
 from .formulation_general import GeneralProblem
 from .general_gait import GeneralGait, GeneralNLP, nlp_for, search_memo
 from .library import StartTable
+from .sweep import DEFAULT_SPEEDS
 
 SHIPPED_STARTS = "general_starts.npz"
 """The shipped table (package data of :mod:`gaitforge.walking`, folder ``data``)."""
@@ -352,33 +353,44 @@ branches (docs/own_biped.md, "With feet")."""
 
 SHIPPED_STRUCTURES: tuple = (
     ("five_link.toml", ("five_link",), ((True, False), (True, True), (False, False), (False, True)),
-     (6.0, 9.857142857142858, 13.714285714285714, 17.571428571428573, 21.42857142857143, 25.285714285714285,
-      29.142857142857142, 33.0, 36.857142857142854, 40.714285714285715, 44.57142857142857, 48.42857142857143,
-      52.285714285714285, 56.142857142857146, 60.0), (), True),
+     DEFAULT_SPEEDS, (), True),
     ("seven_link.toml", (), ((True, False),),
      (15.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0), ((1.5, SEVEN_LINK_SHARES),), False),
 )
 """``(example file, other model names of the same model, (liftoff, foot torque) cases, speeds,
 extra fresh starts of :func:`improve_by_neighbours`, whether the five-link path's stored optima
-seed it too, :func:`builtin_seeds`)`` of the shipped table: the five-link's
-four cases on the speeds of Hardt et al.'s section 6 sweep
-(:data:`gaitforge.walking.sweep.DEFAULT_SPEEDS`), also under the built-in model's digest; the
-seven-link's default problem on the speeds of docs/scripts/own_biped_sweep.py from 15 m/min
-(below, its base mesh is not mesh-converged to 1 %, so no gait there would be stored)."""
+take part, :func:`~.start_parity.both_tables`)`` of the shipped table: the five-link's four
+cases on the speeds of Hardt et al.'s section 6 sweep (:data:`gaitforge.walking.sweep.DEFAULT_SPEEDS`,
+the five-link path's table's), also under the built-in model's digest; the seven-link's default
+problem on the speeds of docs/scripts/own_biped_sweep.py from 15 m/min (below, its base mesh is
+not mesh-converged to 1 %, so no gait there would be stored)."""
 
 
 def structure_gaits(problem: GeneralProblem, speeds, memo: Memo, fresh=(), seeds=None,
                     log=print) -> list[GeneralGait]:
-    """The stored gaits of one structure: the sweep (:func:`~.general_gait.speed_sweep`) on the
-    base mesh improved by :func:`improve_by_neighbours`, and the mesh check's fine-mesh optimum
-    of every point that passes it (points that do not are left out)."""
-    from .general_gait import speed_sweep
+    """The base-mesh gaits of one structure: the sweep (:func:`~.general_gait.speed_sweep`)
+    improved by :func:`improve_by_neighbours`, whose first round also starts every point from
+    the search's own optimum there (:func:`~.general_gait.solve_general_gait` on the base mesh,
+    the walk's search where no stored start converges), so that no stored optimum is dearer
+    than the search's. The successful gaits, by speed."""
+    from .general_gait import solve_general_gait, speed_sweep
 
     gaits = speed_sweep(problem, speeds, memo=memo)
     ok = [g for g in gaits if g.success]
-    improve_by_neighbours(ok, memo, fresh=fresh, seeds=seeds, log=log)
-    out = []
+    seeds = {v: list(ws) for v, ws in (seeds or {}).items()}
     for g in ok:
+        searched = solve_general_gait(g.problem, None, memo=memo)
+        if searched.success:
+            seeds.setdefault(g.problem.speed, []).append(searched.w)
+    improve_by_neighbours(ok, memo, fresh=fresh, seeds=seeds, log=log)
+    return ok
+
+
+def with_fine_gaits(gaits: list[GeneralGait], memo: Memo, log=print) -> list[GeneralGait]:
+    """The stored gaits of base-mesh ``gaits``: each with its mesh check's fine-mesh optimum,
+    those that pass it (the others are left out)."""
+    out = []
+    for g in gaits:
         h, converged = mesh_check(g, memo)
         if not converged:
             log(f"  {g.problem.speed:g} m/min: not mesh-converged ({g.objective:.2f} -> {h.objective:.2f}), not stored")
@@ -441,64 +453,66 @@ def table_meta(data: bytes) -> dict:
         return json.loads(z["meta"].tobytes().decode())
 
 
-def structure_tables(name: str, aliases, cases, speeds, fresh=(), builtin: bool = False,
+def structure_tables(name: str, aliases, cases, speeds, fresh=(), builtin: bool = False, builtin_target=None,
                      log=print) -> dict[str, tuple[list[GeneralGait], GeneralNLP]]:
-    """``{digest: (stored gaits, transcription)}`` of one entry of :data:`SHIPPED_STRUCTURES`."""
+    """``{digest: (stored gaits, transcription)}`` of one entry of :data:`SHIPPED_STRUCTURES`;
+    with ``builtin``, first made to hold at every point the cheapest optimum of both five-link
+    paths (:func:`~.start_parity.both_tables`), the built-in path's table then written to
+    ``builtin_target`` (:func:`~.library.write_shipped_starts`)."""
     from ..modelfile import resolve_multibody_model
     from .from_model import problem_from_description
     from .general_gait import MEMO_SIZE
 
-    out: dict[str, tuple[list[GeneralGait], GeneralNLP]] = {}
+    memos: dict[tuple[bool, bool], Memo] = {}
     done: dict[tuple[bool, bool], list[GeneralGait]] = {}
     for liftoff, torque in cases:
-        memo = Memo(MEMO_SIZE)
+        memo = memos[(liftoff, torque)] = Memo(MEMO_SIZE)
         base = problem_from_description(resolve_multibody_model(str(_examples() / name)), {},
                                         liftoff=liftoff, foot_torque=torque)
         log(f"{name} liftoff={liftoff} foot_torque={torque}")
         seeds = _cross_seeds(done.get((True, torque)), liftoff)
-        if builtin:
-            for v, ws in builtin_seeds(base, memo).items():
-                seeds.setdefault(v, []).extend(ws)
-        gaits = structure_gaits(base, speeds, memo, fresh, seeds, log=log)
-        done[(liftoff, torque)] = gaits
+        done[(liftoff, torque)] = structure_gaits(base, speeds, memo, fresh, seeds, log=log)
+    if builtin:
+        done = _with_builtin(done, speeds, memos, builtin_target, log)
+    out: dict[str, tuple[list[GeneralGait], GeneralNLP]] = {}
+    for (liftoff, torque), coarse in done.items():
+        gaits = with_fine_gaits(coarse, memos[(liftoff, torque)], log=log)
         for desc in [str(_examples() / name), *aliases]:
             pr = problem_from_description(resolve_multibody_model(desc), {}, liftoff=liftoff, foot_torque=torque)
             for mesh in sorted({g.nodes for g in gaits}):
-                out[structure_digest(pr, mesh)] = ([g for g in gaits if g.nodes == mesh], nlp_for(pr, mesh, memo))
+                out[structure_digest(pr, mesh)] = ([g for g in gaits if g.nodes == mesh],
+                                                   nlp_for(pr, mesh, memos[(liftoff, torque)]))
     return out
 
 
-def builtin_seeds(problem: GeneralProblem, memo: Memo) -> dict:
-    """Starts for the five-link's general structure from the five-link path's shipped stored
-    optima of the same case (:mod:`.library`): each solved once more on its own transcription
-    (from its stored optimum: a confirmation), its knots resampled onto the general one
-    (:meth:`~.general_gait.GeneralNLP.from_knots`). ``{speed: [w]}``."""
+def _with_builtin(done: dict, speeds, memos: dict, builtin_target, log) -> dict:
+    """The five-link's base-mesh gaits (``{case: gaits}``) after :func:`~.start_parity.both_tables`,
+    the built-in path's table (the same optima, both meshes) written to ``builtin_target``."""
     from .gait import SolverCache
-    from .gait import nlp_for as builtin_nlp
-    from .library import shipped_starts as builtin_table
-    from .library import structure_digest as builtin_digest
-    from .problem import GaitProblem
+    from .library import mesh_check as builtin_mesh_check
+    from .library import write_shipped_starts
+    from .mesh import finer
+    from .start_parity import both_tables
 
-    base = GaitProblem(liftoff=problem.liftoff, ankle=problem.foot_torque)
-    table = builtin_table(builtin_digest(base, base.nodes))
-    if table is None:
-        return {}
-    cache, nlp = SolverCache(), nlp_for(problem, None, memo)
-    seeds: dict[float, list[np.ndarray]] = {}
-    for v, w in zip(table.speeds, table.w):
-        pr = base.with_(speed=float(v))
-        sol = builtin_nlp(pr, pr.nodes, cache=cache).solve(pr, w0=w, verify=False)
-        if sol.success:
-            knots = [(ph.t, ph.q, ph.v, ph.u) for ph in sol.phases]
-            seeds.setdefault(_grid_speed(float(v)), []).append(nlp.from_knots(knots, sol.step_length, sol.impulse))
-    return seeds
-
-
-def _grid_speed(v: float) -> float:
-    """The speed of :data:`SHIPPED_STRUCTURES`' five-link grid nearest ``v`` (the five-link
-    path's table rounds its speeds to 1e-2 m/min)."""
-    grid = np.array(SHIPPED_STRUCTURES[0][3])
-    return float(grid[np.argmin(np.abs(grid - v))])
+    problems, general = {}, {}
+    for case, gaits in done.items():
+        base = gaits[0].problem
+        by_speed = {g.problem.speed: g for g in gaits}
+        problems[case] = [base.with_(speed=float(v)) for v in speeds]
+        general[case] = [by_speed.get(float(v)) for v in speeds]
+    builtin = both_tables(problems, general, memos, log=log)
+    cache, solutions = SolverCache(), []
+    for gaits in builtin.values():
+        for g in gaits:
+            if g is None or not g.success:
+                continue
+            h, converged = builtin_mesh_check(g, finer(g.nodes, 1.5), cache)
+            if converged:
+                solutions += [g, h]
+    if builtin_target is not None:
+        n = write_shipped_starts(solutions, builtin_target)
+        log(f"{n} stored gaits of the five-link path written to {builtin_target}")
+    return {c: [g for g in gs if g is not None and g.success] for c, gs in general.items()}
 
 
 def _cross_seeds(liftoff_gaits, liftoff: bool) -> dict:
@@ -518,10 +532,14 @@ def _cross_seeds(liftoff_gaits, liftoff: bool) -> dict:
 def main(argv=None) -> int:
     """``python -m gaitforge.walking.general_starts [--only FILE.toml] [PATH]``: rewrite the
     shipped table from :data:`SHIPPED_STRUCTURES` (with ``--only``, that entry's structures
-    only, the others kept from the table at PATH)."""
+    only, the others kept from the table at PATH) and, with the five-link's entry, the
+    five-link path's table (:data:`.library.SHIPPED_STARTS`) in the same folder: both hold the
+    cheapest optimum either path knows (:func:`~.start_parity.both_tables`; the five-link
+    path's own table, ``python -m gaitforge.walking.library``, is one of its candidates)."""
     import sys
 
     from .collocate import single_threaded_blas
+    from .library import SHIPPED_STARTS as BUILTIN_STARTS
     from .library import code_fingerprint
 
     args = sys.argv[1:] if argv is None else list(argv)
@@ -535,6 +553,7 @@ def main(argv=None) -> int:
     for name, aliases, cases, speeds, fresh, builtin in SHIPPED_STRUCTURES:
         if only is None or only == name:
             structures.update(structure_tables(name, aliases, cases, speeds, fresh, builtin,
+                                               target.with_name(BUILTIN_STARTS),
                                                log=lambda m: print(m, flush=True)))
     kept, aliases = _kept_arrays(target, set(structures)) if only is not None else ({}, {})
     n = write_table(structures, target, code_fingerprint(), kept, aliases)
