@@ -173,8 +173,12 @@ KNOWN_DEARER = {
     ("seven_link.toml", True, False): "80 m/min: the stored optimum itself is 0.7 % dearer than the search's, "
                                       "and 70 m/min's start 3.3 %",
 }
-"""Measured failures of the guard on the shipped table (the generator does not yet take the
-search's own optimum at each point as a candidate); strict: a table that passes flips them."""
+"""Measured failures of the guard on the shipped table, which predates the generator's taking the
+search's own optimum at each point as a candidate (``general_starts.structure_gaits``); strict:
+a table that passes flips them. (A seven-link table regenerated with it passed at 80 m/min but
+failed at 40 and 50, where it stored the search's cheaper base-mesh optima and their neighbours'
+starts did not reach them; its 50 m/min optimum refined to 574.4, dearer than the 558.7 branch,
+so it was not shipped.)"""
 
 
 def _case(name, liftoff, torque):
