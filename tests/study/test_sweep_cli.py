@@ -117,11 +117,16 @@ def test_walking_vary_point_equals_a_direct_solve(tmp_path):
 
 
 def test_walk_model_file_equals_builtin(tmp_path):
+    """A model file a hair off Table 1 (torso 1e-9 kg heavier) is not taken for the built-in
+    biped (``cli.walking.builtin_or``), so it walks through the model path: the same gait."""
+    from gaitforge.modelfile import dump_model, resolve_multibody_model
+
+    near = tmp_path / "near_five_link.toml"
+    near.write_text(dump_model(resolve_multibody_model("five_link", {"torso_mass": 20.0 + 1e-9})))
     common = ["walk", "--no-liftoff", "--nodes", "6", "--no-mesh-refine", "--json"]
     c1, builtin, _ = run_cli(common)
-    c2, from_file, _ = run_cli([*common, "--model", "examples/five_link.toml"])
+    c2, from_file, _ = run_cli([*common, "--model", str(near)])
     assert c1 == c2 == 0
-    # the example file describes Table 1 by shapes; inertias agree to round-off, so must the gait
     assert json.loads(from_file)["cost_per_m"] == pytest.approx(json.loads(builtin)["cost_per_m"], rel=1e-6)
 
 
