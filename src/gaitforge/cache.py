@@ -128,7 +128,10 @@ def environment_versions() -> dict[str, str]:
 def _canonical(obj: Any) -> Any:
     """``json.dumps`` hook: the JSON form of the key parts JSON has no type for."""
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        fields = {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}
+        # a field marked ``key_omit_default`` is left out at its default, so that an optional
+        # field added later leaves the keys of everything stored without it unchanged
+        fields = {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)
+                  if not (f.metadata.get("key_omit_default") and getattr(obj, f.name) == f.default)}
         return {"__dataclass__": f"{type(obj).__module__}.{type(obj).__qualname__}", "fields": fields}
     if isinstance(obj, enum.Enum):
         return {"__enum__": f"{type(obj).__module__}.{type(obj).__qualname__}.{obj.name}"}

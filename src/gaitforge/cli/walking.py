@@ -92,6 +92,7 @@ def _render_walk(d):
 def cmd_walk(args) -> int:
     from ..walking.continuation import solve_gait
     from ..walking.library import GaitLibrary
+    from ..walking.optional_bounds import has_optional, solve_from_unbounded
     from ..walking.problem import GaitProblem
     from ._common import cache_from_args
     from .walking_general import cmd_walk_general, wants_general  # general biped path
@@ -111,8 +112,11 @@ def cmd_walk(args) -> int:
     _single_threaded_blas()
     # remembered results and stored starts (gaitforge.walking.library) in the user's cache
     library = GaitLibrary(cache_from_args(args))
-    sol = solve_gait(problem, mesh_tol=None if args.no_mesh_refine else args.mesh_tol, library=library,
-                     concurrent=True)
+    mesh_tol = None if args.no_mesh_refine else args.mesh_tol
+    if has_optional(bounds):  # started from the optimum without them (walking.optional_bounds)
+        sol = solve_from_unbounded(problem, mesh_tol=mesh_tol, library=library)[0]
+    else:
+        sol = solve_gait(problem, mesh_tol=mesh_tol, library=library, concurrent=True)
     code = report_gait(args, sol, _render_walk, "phases")
     if code:
         return code

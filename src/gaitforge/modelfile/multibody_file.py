@@ -69,6 +69,10 @@ WALKING_KEYS = {
     "step_length_min": "m",
     "step_length_max": "m",
     "single_support_fraction": "1, share of the step in single support",
+    "touchdown_speed_min": "m/s, least downward swing-foot speed at heel strike (off unless set)",
+    "swing_knee_speed_max": "rad/s, largest swing-knee speed at heel strike (off unless set)",
+    "swing_clearance_min": "m, least mid-swing foot height, profile 4 tau (1 - tau) (off unless set)",
+    "touchdown_friction_margin": "1, stance-foot friction margin at the end of single support (off unless set)",
     # the general walking problem (gaitforge.walking.formulation_general)
     "sequence": "contact sequence: paper, instantaneous or heel-toe",
     "slope": "rad, ground slope, uphill positive",

@@ -147,6 +147,20 @@ def _implicit(model, ankle: bool, double: bool, memo: Memo | None = None):
     return f, residual
 
 
+def clearance_profile(height: float, n_interior: int) -> np.ndarray:
+    """Lower bounds of the swing foot's height at the ``n_interior`` interior knots of single
+    support: ``height * 4 tau (1 - tau)`` at the knot's share ``tau = k / (n_interior + 1)`` of
+    the phase (knots are uniform in time). The parabola is zero where the foot leaves and meets
+    the ground, so it asks nothing of liftoff and heel strike, and it is ``height`` at mid-swing,
+    where a foot that only has to stay above the ground passes closest to it. ``height = 0``
+    gives exactly zeros, the bound of section 3.7 of Hardt et al.
+    """
+    if not height:
+        return np.zeros(n_interior)
+    tau = np.arange(1, n_interior + 1) / (n_interior + 1)
+    return height * 4.0 * tau * (1.0 - tau)
+
+
 def cone_rows(mu, n):
     """How many rows :func:`_friction` returns for ``n`` contacts."""
     return n if mu is None else 2 * n
@@ -257,17 +271,20 @@ class FullFormulation:
         model, mu = self.model, self.problem.bounds.friction
         single, double = trajs
         out = []
+        bounds = self.problem.bounds
         # swing foot above ground at interior knots of single support (section 3.7)
         heights = [mb.contact_points(model, x[:NQ])[1, 1] for x in single.x[1:-1]]
         if heights:
-            out.append(Boundary(ca.vertcat(*heights), np.zeros(len(heights)), np.full(len(heights), np.inf),
-                                "swing foot above ground"))
+            out.append(Boundary(ca.vertcat(*heights), clearance_profile(bounds.swing_clearance_min, len(heights)),
+                                np.full(len(heights), np.inf), "swing foot above ground"))
         # heel strike at step length p1 (section 3.6), approaching the ground
         xe = single.x[-1]
         foot2 = mb.contact_points(model, xe[:NQ])[1, :]
         out.append(Boundary(ca.vertcat(foot2[0] - p[0], foot2[1]), np.zeros(2), np.zeros(2), "heel strike at p1"))
         vel2 = mb.contact_velocities(model, xe[:NQ], xe[NQ:], ["foot2"])
-        out.append(Boundary(vel2[1], [-np.inf], [0.0], "swing foot descends at strike"))
+        out.append(Boundary(vel2[1], [-np.inf], [-bounds.touchdown_speed_min if bounds.touchdown_speed_min else 0.0],
+                            "swing foot descends at strike"))
+        out += self._touchdown_bounds(single, p, s)
         v_plus, imp = heel_strike(model, xe[:NQ], xe[NQ:])
         imp = ca.reshape(imp, -1, 1) if imp.shape[1] != 1 else imp
         out.append(Boundary(_friction(imp / 10.0, mu, 2), np.zeros(cone_rows(mu, 2)), np.full(cone_rows(mu, 2), np.inf),
@@ -297,6 +314,21 @@ class FullFormulation:
                             "liftoff stance impulse in cone"))
         vel_rear = mb.contact_velocities(model, qr, v0, ["foot2"])
         out.append(Boundary(vel_rear[1], [0.0], [np.inf], "rear foot leaves the ground"))
+        return out
+
+    def _touchdown_bounds(self, single, p, s):
+        """The optional bounds at the last knot of single support (off by default: no rows)."""
+        b, xe, out = self.problem.bounds, single.x[-1], []
+        if b.swing_knee_speed_max is not None:
+            k = b.swing_knee_speed_max
+            out.append(Boundary(xe[NQ + 6], [-k], [k], "swing knee speed at strike"))
+        if b.touchdown_friction_margin > 0:
+            if self.implicit:
+                fc = single.z[-1][NQ:] / 400.0
+            else:
+                fc = self._forces1(xe, single.u[-1], p, s) / 400.0
+            out.append(Boundary(_friction(fc, (1 - b.touchdown_friction_margin) * b.friction, 1), np.zeros(2),
+                                np.full(2, np.inf), "stance friction margin at strike"))
         return out
 
     # ------------------------------------------------------------------ conversions

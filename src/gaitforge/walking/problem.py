@@ -44,6 +44,16 @@ def _doc(unit: str, reason: str) -> dict:
     return {"unit": unit, "reason": reason}
 
 
+def _optional(unit: str, reason: str) -> dict:
+    """Metadata of an optional bound, off at its default: left out of the cache and stored-start
+    keys while off (``gaitforge.cache``), so the problems stored without it keep their keys."""
+    return {**_doc(unit, reason), "key_omit_default": True}
+
+
+VELOCITY_BOX = 15.0
+"""The transcription's box on every velocity (rad/s, m/s): ``swing_knee_speed_max`` tightens it."""
+
+
 @dataclass(frozen=True)
 class WalkingBounds:
     """Bounds of the walking problem (SI units, angles in rad).
@@ -83,6 +93,18 @@ class WalkingBounds:
         Bounds on the step length p1 (m).
     single_support_fraction : float
         Share of the step spent in single support (the paper fixes 85 %).
+    touchdown_speed_min : float
+        Optional (0: off): the swing foot's downward vertical speed just before heel strike is at
+        least this (m/s); the paper's condition (section 3.7) is only that it is not rising.
+    swing_knee_speed_max : float or None
+        Optional (None: off): |swing knee velocity| <= value at heel strike (rad/s).
+    swing_clearance_min : float
+        Optional (0: off): the swing foot's height at the interior knots of single support is at
+        least ``value * 4 tau (1 - tau)`` (m), ``tau`` the knot's share of single support: zero
+        where the foot leaves and meets the ground, the full value at mid-swing.
+    touchdown_friction_margin : float
+        Optional (0: off): at the last knot of single support the stance foot's
+        ``|f_t| <= (1 - margin) * friction * f_n``; needs a friction cone.
     """
 
     hip_torque: float = field(default=200.0, metadata=_doc(
@@ -112,10 +134,21 @@ class WalkingBounds:
     step_length_min: float = field(default=0.02, metadata=_doc("m", "excludes a zero step"))
     step_length_max: float = field(default=1.2, metadata=_doc("m", "beyond any optimum found"))
     single_support_fraction: float = field(default=0.85, metadata=_doc("", "the paper fixes 85 %"))
+    touchdown_speed_min: float = field(default=0.0, metadata=_optional(
+        "m/s", "0: off (the foot may land tangentially, as the unbounded optimum does); a touchdown a "
+        "controller can be late for (docs/closed_loop.md, robust optima)"))
+    swing_knee_speed_max: float | None = field(default=None, metadata=_optional(
+        "rad/s", "None: off (only the 15 rad/s velocity box); the swing knee's speed at heel strike"))
+    swing_clearance_min: float = field(default=0.0, metadata=_optional(
+        "m", "0: off (the swing foot only stays above the ground); its peak height at mid-swing of "
+        "the profile 4 tau (1 - tau)"))
+    touchdown_friction_margin: float = field(default=0.0, metadata=_optional(
+        "", "0: off; the stance foot's |f_t| <= (1 - margin) mu f_n at the end of single support"))
 
     def __post_init__(self):
-        if self.friction is not None and self.friction == math.inf:
-            object.__setattr__(self, "friction", None)
+        for name in ("friction", "swing_knee_speed_max"):
+            if getattr(self, name) is not None and getattr(self, name) == math.inf:
+                object.__setattr__(self, name, None)
         for name in ("hip_torque", "knee_torque", "impulse_max", "step_time_min",
                      "step_length_min", "r_min") + (("friction",) if self.friction is not None else ()):
             v = getattr(self, name)
@@ -130,6 +163,23 @@ class WalkingBounds:
                 raise InputError(f"bounds.{lo} ({getattr(self, lo)}) must be below bounds.{hi} "
                                  f"({getattr(self, hi)})")
         self._check_domains()
+        self._check_optional()
+
+    def _check_optional(self):
+        """The optional bounds' ranges (each named in its error line)."""
+        for name, top in (("touchdown_speed_min", 2.0), ("swing_clearance_min", 0.2)):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and 0.0 <= v < top):
+                raise InputError(f"bounds.{name} must lie in [0, {top}), got {v}")
+        k = self.swing_knee_speed_max
+        if k is not None and not (isinstance(k, (int, float)) and 0.0 < k <= VELOCITY_BOX):
+            raise InputError(f"bounds.swing_knee_speed_max must lie in (0, {VELOCITY_BOX}] rad/s (the "
+                             f"velocity box), got {k}")
+        m = self.touchdown_friction_margin
+        if not (isinstance(m, (int, float)) and 0.0 <= m < 1.0):
+            raise InputError(f"bounds.touchdown_friction_margin must lie in [0, 1), got {m}")
+        if m > 0 and self.friction is None:
+            raise InputError("bounds.touchdown_friction_margin needs a friction cone (bounds.friction is None)")
 
     def _check_domains(self):
         """Physical ranges, beyond signs and order (each named in its error line)."""
