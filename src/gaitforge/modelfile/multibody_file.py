@@ -72,6 +72,7 @@ WALKING_KEYS = {
     "touchdown_speed_min": "m/s, least downward swing-foot speed at heel strike (off unless set)",
     "swing_knee_speed_max": "rad/s, largest swing-knee speed at heel strike (off unless set)",
     "swing_clearance_min": "m, least mid-swing foot height, profile 4 tau (1 - tau) (off unless set)",
+    "rear_impulse_min": "N s, least normal impulse of the rear foot at heel strike (off unless set)",
     "touchdown_friction_margin": "1, stance-foot friction margin at the end of single support (off unless set)",
     # the general walking problem (gaitforge.walking.formulation_general)
     "sequence": "contact sequence: paper, instantaneous or heel-toe",

@@ -340,6 +340,45 @@ def _walk(speed: float, quick: bool, ctx: Context, done: int, total: int, shared
             "start": start, "measures": measure(res, loop.design.planned), "multipliers": lam, "residual": resid}
 
 
+def _robust_walk(speed: float, quick: bool, shared: SharedOptima) -> dict:
+    """The robust optimum of ``speed`` (the walking problem's optional bounds of
+    :data:`gaitforge.walking.optional_bounds.ROBUST`, started from the optimum without them),
+    walked as the optimum is; in full runs the three margins the optima lack (docs/closed_loop.md,
+    "Robust optima")."""
+    from ..control.execution import execute
+    from ..control.measures import measure
+    from ..control.robustness import bisect, ground_step_survived, mass_error_survived
+    from ..walking.optional_bounds import ROBUST, solve_from_unbounded
+    from ..walking.problem import GaitProblem, WalkingBounds
+
+    free = shared.optimum(speed)
+    sol, _ = solve_from_unbounded(GaitProblem(speed=speed, bounds=WalkingBounds(**ROBUST[speed])), free=free)
+    if not sol.success:
+        raise RuntimeError(f"the {speed:g} m/min robust optimum did not solve ({sol.status})")
+    loop, (q0, v0), _ = _loop(sol, shared.memo)
+    res = execute(loop, q0, v0, steps=_steps(quick)[0], record=False)
+    found: dict[str, float | None] = dict(step_down=None, step_up=None, mass_lighter=None)
+    if not quick and not res.fell:
+        g = lambda sign: lambda x: ground_step_survived(loop, q0, v0, sign * x, recover=MARGIN_RECOVER)  # noqa: E731
+        found = dict(step_down=bisect(g(-1), 0.01, 0.002), step_up=bisect(g(1), 0.01, 0.002),
+                     mass_lighter=bisect(lambda x: mass_error_survived(loop, q0, v0, -x, MARGIN_RECOVER), 0.05,
+                                         0.01, grow=3))
+    return {"speed": speed, "bounds": ROBUST[speed], "cost": sol.cost_per_m, "free_cost": free.cost_per_m,
+            "result": res, "measures": None if res.fell else measure(res, loop.design.planned), "margins": found}
+
+
+def _robust_rows(robust) -> list[list]:
+    rows = []
+    for r in robust:
+        m, mg = r["measures"], r["margins"]
+        scaled = [None if mg[k] is None else f * mg[k] for k, f in (("step_down", 1000), ("step_up", 1000),
+                                                                    ("mass_lighter", 100))]
+        rows.append([r["speed"], ", ".join(f"{k} = {v:g}" for k, v in r["bounds"].items()), r["cost"],
+                     100 * (r["cost"] / r["free_cost"] - 1), r["result"].steps_completed,
+                     None if m is None else m.cost_per_m_measured, *scaled])
+    return rows
+
+
 def _settled_state(result) -> np.ndarray:
     """The unpushed run's last step start, relative to its stance foot: the closed-loop orbit the
     pushed run is measured against (in the form :func:`figure_stride_convergence` uses)."""
@@ -454,6 +493,7 @@ def _run_closed_loop(ctx: Context, shared: SharedOptima) -> StageOutput:
         walks.append(_walk(speed, ctx.quick, ctx, 3 * k, total, shared))
     ctx.progress(total, total, "robustness margins" if not ctx.quick else "done")
     margins = _margins(walks, ctx.quick)
+    robust = [_robust_walk(speed, ctx.quick, shared) for speed in speeds]
     cols = ["speed (m/min)", "steps", "cost/m planned", "cost/m measured", "relative", "speed planned",
             "speed measured", "step planned (m)", "step measured (m)", "max tracking error (rad)",
             "saturated fraction", "min swing clearance (m)", "max |λ| closed loop"]
@@ -468,6 +508,13 @@ def _run_closed_loop(ctx: Context, shared: SharedOptima) -> StageOutput:
                             note=f"Largest perturbation after which {MARGIN_RECOVER} more steps are walked; pushes "
                                  "at mid single / double support of step 3, the ground step a quarter step ahead "
                                  "of step 3's stance foot, all link masses scaled (0: the smallest probe fell)."))
+    tables.append(Table("beyond_robust_optima", "Robust optima (optional bounds of the walking problem) walked "
+                        "in closed loop", ["speed (m/min)", "optional bounds", "cost/m planned", "premium (%)",
+                                           "steps", "cost/m measured", "step down (mm)", "step up (mm)",
+                                           "lighter (%)"], _robust_rows(robust),
+                        note="Premium: cost per metre against the optimum without the bounds. Margins (full runs "
+                             "only) as in the margins table: the three that are 0 for the optima at 12 and "
+                             "50 m/min; docs/closed_loop.md, \"Robust optima\", has all of them."))
     figures, anims = {}, {}
     for w in walks:
         v = int(w["speed"])
@@ -481,7 +528,9 @@ def _run_closed_loop(ctx: Context, shared: SharedOptima) -> StageOutput:
            "multipliers": {str(w["speed"]): _complex_to_pairs(w["multipliers"]) for w in walks
                            if w["multipliers"] is not None},
            "pushed_steps": {str(walks[-1]["speed"]): walks[-1]["pushed"].steps_completed},
-           "margins": margins, "steps": _steps(ctx.quick)}
+           "margins": margins, "steps": _steps(ctx.quick),
+           "robust": {str(r["speed"]): {"cost": r["cost"], "free_cost": r["free_cost"], "margins": r["margins"],
+                                        "steps": r["result"].steps_completed} for r in robust}}
     return StageOutput(figures=figures, animations=anims, tables=tables, raw=raw,
                        text=_closed_loop_text(walks, margins, ctx.quick))
 

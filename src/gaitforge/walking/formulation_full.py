@@ -289,6 +289,8 @@ class FullFormulation:
         imp = ca.reshape(imp, -1, 1) if imp.shape[1] != 1 else imp
         out.append(Boundary(_friction(imp / 10.0, mu, 2), np.zeros(cone_rows(mu, 2)), np.full(cone_rows(mu, 2), np.inf),
                             "impact impulse in cone"))
+        if bounds.rear_impulse_min > 0:  # rows (f_t, f_n) of foot1 (the rear foot), then foot2
+            out.append(Boundary(imp[1], [bounds.rear_impulse_min], [np.inf], "rear foot's heel-strike impulse"))
         xs = double.x[0]
         out.append(Boundary(ca.vertcat(xs[:NQ] - xe[:NQ], xs[NQ:] - v_plus), np.zeros(2 * NQ), np.zeros(2 * NQ),
                             "continuity through heel strike"))

@@ -42,6 +42,7 @@ from ..memo import Memo, built
 from ..multibody.model import Model
 from .biped import JointLimits, check_swap, require_walkable, swap_map
 from .collocate import Boundary, PhaseSpec
+from .formulation_full import clearance_profile
 
 OBJECTIVES = ("energy", "cot", "torque-rate")
 BAUMGARTE = 20.0
@@ -111,6 +112,14 @@ class GeneralProblem:
     """Keep points that are not held above the ground at interior knots. The compass gait's
     straight swing leg must scuff the ground at mid-stance; passive-walking models ignore
     that (Garcia et al. 1998), and so does ``ground_clearance=False``."""
+    touchdown_speed_min: float = field(default=0.0, metadata={"key_omit_default": True})
+    """Optional (0: off): every touching-down point's downward speed just before its impact is at
+    least this (m/s); ``WalkingBounds.touchdown_speed_min`` of the five-link problem."""
+    swing_clearance_min: float = field(default=0.0, metadata={"key_omit_default": True})
+    """Optional (0: off): every free point's height at a phase's interior knots is at least
+    ``value * 4 tau (1 - tau)`` (m), ``tau`` the knot's share of the phase; with the paper's
+    sequence, the five-link's ``WalkingBounds.swing_clearance_min``. Off, neither changes the NLP
+    nor the stored-start keys (``gaitforge.cache`` leaves the field out at its default)."""
     mirror: tuple = ()
     """Declared leg-swap pairing ``((a, b), ...)`` of coordinates (:func:`.biped.declared_pairing`);
     empty: the swap inferred from body poses (:func:`.biped.swap_map`)."""
@@ -133,6 +142,10 @@ class GeneralProblem:
             raise InputError(f"slope must be below 0.5 rad in magnitude, got {self.slope}")
         if self.nodes and (len(self.nodes) != len(self.sequence.phases) or min(self.nodes) < 1):
             raise InputError(f"nodes must give {len(self.sequence.phases)} positive interval counts, got {self.nodes}")
+        for name, top in (("touchdown_speed_min", 2.0), ("swing_clearance_min", 0.2)):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and 0.0 <= v < top):
+                raise InputError(f"{name} must lie in [0, {top}), got {v}")
         fixed = [ph.duration for ph in self.sequence.phases if not isinstance(ph.duration, tuple)]
         if len(fixed) == len(self.sequence.phases) and abs(sum(fixed) - 1) > 1e-9:
             raise InputError(f"the fixed phase shares of {self.sequence.name!r} add up to {sum(fixed)}, not 1")
@@ -549,10 +562,11 @@ class GeneralFormulation:
         rows = [mb.contact_points(self.model, x[: self.nq])[k, 1] for x in traj.x[1:-1] for k in free]
         if not rows:
             return []
+        lower = np.repeat(clearance_profile(self.problem.swing_clearance_min, len(traj.x) - 2), len(free))
         return [
             Boundary(
                 ca.vertcat(*rows),
-                np.zeros(len(rows)),
+                lower,
                 np.full(len(rows), np.inf),
                 f"{self.seq.phases[i].name}: free points above ground",
             )
@@ -566,7 +580,9 @@ class GeneralFormulation:
             pt = mb.contact_points(m, qe)[m.contact_names.index(c), :]
             out.append(Boundary(ca.vertcat(pt[0] - self.next_anchor(i, c, p), pt[1]), np.zeros(2), np.zeros(2),
                                 f"{label}: {c} touches down"))
-            out.append(Boundary(mb.contact_velocities(m, qe, ve, [c])[1], [-np.inf], [0.0], f"{label}: {c} descends"))
+            v_min = self.problem.touchdown_speed_min
+            out.append(Boundary(mb.contact_velocities(m, qe, ve, [c])[1], [-np.inf], [-v_min if v_min else 0.0],
+                                f"{label}: {c} descends"))
         vp, imp = held_impact(m, qe, ve, after)
         cone = cone_rows(m, after, imp / 10.0, self.problem.friction)
         out.append(Boundary(cone, np.zeros(cone.numel()), np.full(cone.numel(), np.inf), f"{label}: impact in cone"))

@@ -30,7 +30,7 @@ from .problem import WalkingBounds
 
 _KIND = {"hip": "h", "knee": "k", "ankle": "a", "torso": "phi"}
 PROBLEM_FIELDS = ("friction", "impulse_max", "r_min", "r_max", "theta_max", "step_time_min", "step_time_max",
-                  "step_length_min", "step_length_max")
+                  "step_length_min", "step_length_max", "touchdown_speed_min", "swing_clearance_min")
 JOINT_FIELDS = ("hip_torque", "knee_torque", "ankle_torque", "knee_min", "knee_max", "hip_min", "hip_max",
                 "torso_min", "torso_max")
 

@@ -20,7 +20,12 @@ from typing import Any
 from .gait import GaitSolution, SolverCache, nlp_for
 from .problem import GaitProblem, WalkingBounds
 
-OPTIONAL = ("touchdown_speed_min", "swing_knee_speed_max", "swing_clearance_min", "touchdown_friction_margin")
+ROBUST = {12.0: {"swing_clearance_min": 0.002}, 50.0: {"touchdown_speed_min": 0.2}}
+"""The optional bounds of the robust optima of docs/closed_loop.md ("Robust optima") and of the
+report's closed-loop stage, by speed (m/min)."""
+
+OPTIONAL = ("touchdown_speed_min", "swing_knee_speed_max", "swing_clearance_min", "rear_impulse_min",
+            "touchdown_friction_margin")
 """The optional bounds of :class:`~.problem.WalkingBounds`, each off at its default."""
 
 
@@ -37,20 +42,23 @@ def has_optional(bounds: WalkingBounds) -> bool:
 
 def solve_from_unbounded(problem: GaitProblem, mesh_tol: float | None = 0.01, max_levels: int = 3,
                          solver: str = "ipopt", cache: SolverCache | None = None,
-                         library=None) -> tuple[GaitSolution, GaitSolution]:
+                         library=None,
+                         free: GaitSolution | None = None) -> tuple[GaitSolution, GaitSolution]:
     """The optimum of ``problem`` started from the optimum without its optional bounds.
 
     The problem without them is solved first (:func:`~.continuation.solve_gait`, with the
     library's stored start when there is one); its gait, interpolated on ``problem.nodes``,
     starts the bounded problem, whose mesh is then refined as :func:`~.continuation.solve_gait`
-    refines. If that solve fails the bounded problem is solved by :func:`~.continuation.solve_gait`
-    from its default guesses. Returns ``(bounded, unbounded)``.
+    refines (``free``: that optimum, already solved). If that solve fails the bounded problem is
+    solved by :func:`~.continuation.solve_gait` from its default guesses. Returns
+    ``(bounded, unbounded)``.
     """
     from .continuation import as_guess, refine_mesh, solve_gait
 
     cache = cache or SolverCache()
-    free = solve_gait(problem.with_(bounds=bounds_off(problem.bounds)), mesh_tol, max_levels, solver,
-                      cache, library)
+    if free is None:
+        free = solve_gait(problem.with_(bounds=bounds_off(problem.bounds)), mesh_tol, max_levels, solver,
+                          cache, library)
     if not has_optional(problem.bounds) or not free.success:
         return (free if not has_optional(problem.bounds) else solve_gait(problem, mesh_tol, max_levels, solver,
                                                                           cache)), free

@@ -102,6 +102,10 @@ class WalkingBounds:
         Optional (0: off): the swing foot's height at the interior knots of single support is at
         least ``value * 4 tau (1 - tau)`` (m), ``tau`` the knot's share of single support: zero
         where the foot leaves and meets the ground, the full value at mid-swing.
+    rear_impulse_min : float
+        Optional (0: off): the rear (stance) foot's normal impulse at heel strike is at least this
+        (N·s; the impact of eq. 11 of Hardt et al. with both feet held). The 12 m/min optimum's is
+        about 1e-4 N·s: a touchdown a little early turns it into a pull and the rear foot leaves.
     touchdown_friction_margin : float
         Optional (0: off): at the last knot of single support the stance foot's
         ``|f_t| <= (1 - margin) * friction * f_n``; needs a friction cone.
@@ -142,6 +146,9 @@ class WalkingBounds:
     swing_clearance_min: float = field(default=0.0, metadata=_optional(
         "m", "0: off (the swing foot only stays above the ground); its peak height at mid-swing of "
         "the profile 4 tau (1 - tau)"))
+    rear_impulse_min: float = field(default=0.0, metadata=_optional(
+        "N·s", "0: off; the rear (stance) foot's normal impulse at heel strike, so that it still "
+        "pushes after an early touchdown"))
     touchdown_friction_margin: float = field(default=0.0, metadata=_optional(
         "", "0: off; the stance foot's |f_t| <= (1 - margin) mu f_n at the end of single support"))
 
@@ -167,7 +174,7 @@ class WalkingBounds:
 
     def _check_optional(self):
         """The optional bounds' ranges (each named in its error line)."""
-        for name, top in (("touchdown_speed_min", 2.0), ("swing_clearance_min", 0.2)):
+        for name, top in (("touchdown_speed_min", 2.0), ("swing_clearance_min", 0.2), ("rear_impulse_min", 40.0)):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and 0.0 <= v < top):
                 raise InputError(f"bounds.{name} must lie in [0, {top}), got {v}")

@@ -1,0 +1,81 @@
+"""The robust optima of docs/closed_loop.md ("Robust optima"): the page shows the block
+docs/make_robust_optima.py last wrote, and the walking problem's optional bounds hold at the
+optimum when the swing foot is re-simulated (control.landing_check integrates every
+single-support interval again from its knot: a motion of the model, not the collocation
+polynomial), so the check does not read the bounded collocation variables themselves."""
+
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+
+from gaitforge.cache import Cache
+from gaitforge.control import reference
+from gaitforge.control.landing_check import resimulated_swing
+from gaitforge.walking.library import GaitLibrary
+from gaitforge.walking.optional_bounds import solve_from_unbounded
+from gaitforge.walking.problem import GaitProblem, WalkingBounds
+
+ROOT = Path(__file__).resolve().parents[2]
+DATA = Path(__file__).parent / "data"
+
+
+def _generator():
+    spec = importlib.util.spec_from_file_location("make_robust_optima", ROOT / "docs" / "make_robust_optima.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_the_page_shows_the_last_generated_robust_block():
+    gen = _generator()
+    block = gen.generated_block((ROOT / "docs" / "closed_loop.md").read_text())
+    snap = json.loads(gen.SNAPSHOT.read_text())
+    assert block and block == snap["block"]
+    assert snap["settings"] == {str(k): list(v) for k, v in gen.SETTINGS.items()}
+
+
+def _solve(speed, **bounds):
+    problem = GaitProblem(speed=speed, bounds=WalkingBounds(**bounds))
+    return solve_from_unbounded(problem, mesh_tol=None, library=GaitLibrary(Cache.default(no_cache=True)))
+
+
+@pytest.mark.slow  # two NLP builds and solves (~30 s loaded); the shipped files' test below is the fast one
+def test_a_touchdown_speed_bound_is_active_on_the_re_simulated_foot(model):
+    # 50 m/min on the coarse mesh (10 + 4 intervals), from the stored start: the unbounded
+    # optimum lands tangentially (re-simulated speed ~0), the bounded one at the bound
+    sol, free = _solve(50.0, touchdown_speed_min=0.1)
+    assert sol.success and free.success
+    bounded = resimulated_swing(reference.from_solution(sol), model)
+    unbounded = resimulated_swing(reference.from_solution(free), model)
+    assert abs(unbounded.touchdown_speed) < 0.02
+    # tolerance: the re-integration of the last interval differs from its collocation by the
+    # discretisation error, 14 % of the speed on this coarse mesh (1.5 % on the 15 + 6 mesh of
+    # the shipped robust optimum, the test below)
+    assert 0.1 * 0.8 <= bounded.touchdown_speed <= 0.1 * 1.1
+    assert free.cost_per_m < sol.cost_per_m < 1.03 * free.cost_per_m
+
+
+@pytest.mark.slow  # as above
+def test_a_clearance_bound_lifts_the_re_simulated_foot(model):
+    sol, free = _solve(12.0, swing_clearance_min=0.002)
+    assert sol.success and free.success
+    bounded = resimulated_swing(reference.from_solution(sol), model)
+    unbounded = resimulated_swing(reference.from_solution(free), model)
+    # between the knots the foot may dip under the profile (the bound is imposed at the knots):
+    # at least half of it on this coarse mesh (0.78 on the 15 + 6 mesh, the test below);
+    # without the bound the foot passes within a few per cent of 2 mm of the floor at mid-swing
+    assert bounded.clearance_ratio(0.002) > 0.5 > 0.1 > unbounded.clearance_ratio(0.002)
+    assert free.cost_per_m < sol.cost_per_m < 1.05 * free.cost_per_m
+
+
+@pytest.mark.parametrize("speed, name", [(12, "swing_clearance_min"), (50, "touchdown_speed_min")])
+def test_the_shipped_robust_optima_hold_their_bounds(speed, name, model):
+    d = json.loads((DATA / f"gait{speed}_robust.json").read_text())
+    value = d["optional_bounds"][name]
+    check = resimulated_swing(reference.from_dict(d), model)
+    if name == "touchdown_speed_min":
+        assert 0.95 * value <= check.touchdown_speed <= 1.1 * value
+    else:
+        assert check.clearance_ratio(value) > 0.7
