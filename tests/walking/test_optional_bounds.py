@@ -4,6 +4,7 @@ the re-simulated swing foot (gaitforge.control.landing_check), not on the colloc
 
 import io
 from contextlib import redirect_stderr, redirect_stdout
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -74,6 +75,21 @@ def test_off_by_default_the_keys_do_not_change():
     assert WalkingBounds(swing_knee_speed_max=float("inf")) == WalkingBounds()
 
 
+def test_off_by_default_the_general_problem_keys_do_not_change():
+    from gaitforge.models import five_link
+    from gaitforge.walking.biped import default_sequence
+    from gaitforge.walking.formulation_general import GeneralProblem
+    from gaitforge.walking.general_starts import structure_parts
+
+    m = five_link()
+    pr = GeneralProblem(m, default_sequence(m), speed=12.0, nodes=(10, 4))
+    off = canonical_json(structure_parts(pr, (10, 4)))
+    on = canonical_json(structure_parts(pr.with_(swing_clearance_min=0.001), (10, 4)))
+    assert "swing_clearance_min" not in off and "touchdown_speed_min" not in off and "swing_clearance_min" in on
+    with pytest.raises(InputError, match=r"touchdown_speed_min must lie in \[0, 2.0\)"):
+        pr.with_(touchdown_speed_min=-1.0)
+
+
 @pytest.mark.parametrize("name, value, words", [
     ("touchdown_speed_min", -0.1, "touchdown_speed_min must lie in [0, 2.0)"),
     ("swing_clearance_min", 0.5, "swing_clearance_min must lie in [0, 0.2)"),
@@ -122,3 +138,17 @@ def test_the_general_transcription_has_the_same_optimum_under_the_same_bounds():
     assert sol.step_length == pytest.approx(ref.step_length, rel=1e-3)
     free = multistart(GaitProblem(speed=12.0), (10, 4), stop_on_first=True)
     assert ref.cost_per_m > free.cost_per_m * (1 + 1e-3)  # the bounds are active
+
+
+def test_a_model_files_walking_table_sets_them(tmp_path):
+    from gaitforge.modelfile import resolve_multibody_model, walking_bound_overrides
+
+    src = Path(__file__).resolve().parents[2] / "src" / "gaitforge" / "examples" / "five_link.toml"
+    text = src.read_text().replace("[walking]\n", "[walking]\ntouchdown_speed_min = 0.1\nswing_clearance_min = 0.002\n"
+                                   "swing_knee_speed_max = 12.0\nrear_impulse_min = 0.05\n"
+                                   "touchdown_friction_margin = 0.1\n", 1)
+    path = tmp_path / "five.toml"
+    path.write_text(text)
+    b = WalkingBounds(**walking_bound_overrides(resolve_multibody_model(str(path)), str(path)))
+    assert (b.touchdown_speed_min, b.swing_clearance_min, b.swing_knee_speed_max, b.rear_impulse_min,
+            b.touchdown_friction_margin) == (0.1, 0.002, 12.0, 0.05, 0.1)

@@ -64,7 +64,8 @@ def structure_parts(problem: GeneralProblem, nodes) -> dict:
     """What a stored start shares with the problem it starts: every field of the problem but
     the speed and a fixed step length (the model by its content), the mesh, the formulation."""
     parts = {f.name: getattr(problem, f.name) for f in dataclasses.fields(problem)
-             if f.name not in ("speed", "step_length", "nodes")}
+             if f.name not in ("speed", "step_length", "nodes")
+             and not (f.metadata.get("key_omit_default") and getattr(problem, f.name) == f.default)}
     parts["nodes"] = [int(n) for n in nodes]
     parts["formulation"] = "general"
     return parts
