@@ -9,7 +9,8 @@ verifies them (re-simulation, mesh history, the swing foot re-simulated by
 ``gaitforge.control.landing_check``), walks both the shipped and the robust optima 20 steps with
 the default controller and finds their robustness margins by bisection as
 docs/make_closed_loop.py --robustness does. ``--quick``: only the three margins that are zero for
-the shipped optima (50 m/min step down and lighter plant, 12 m/min step up).
+the shipped optima (50 m/min step down and lighter plant, 12 m/min step up); those alone also for
+every variant of :data:`SETTINGS` but the last of its speed.
 """
 
 from __future__ import annotations
@@ -199,8 +200,9 @@ def main(quick: bool) -> None:
         for i, bounds in enumerate(variants):
             solved, ref = solve(speed, bounds, save=i == len(variants) - 1)
             label = f"{speed} robust {i}"
+            last = i == len(variants) - 1  # the others: only the quick margins, even in a full run
             runs[label] = dict(solve=solved, swing=swing_facts(ref, bounds),
-                               closed_loop=closed_loop(ref, QUICK[speed] if quick else None))
+                               closed_loop=closed_loop(ref, QUICK[speed] if quick or not last else None))
             print(label, runs[label], flush=True)
             if i == len(variants) - 1:
                 probes[speed] = step_fact(f"{speed} m/min robust optimum ({_bounds_text(bounds)})", ref,

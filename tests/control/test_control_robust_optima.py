@@ -79,3 +79,22 @@ def test_the_shipped_robust_optima_hold_their_bounds(speed, name, model):
         assert 0.95 * value <= check.touchdown_speed <= 1.1 * value
     else:
         assert check.clearance_ratio(value) > 0.7
+
+
+@pytest.mark.parametrize("speed", [12, 50])
+def test_the_snapshot_costs_of_the_robust_optima_are_what_the_code_computes(speed, model):
+    # rel 2e-3 as in test_closed_loop_doc.py (Simpson's rule on the adaptive solver's samples)
+    from gaitforge.control import design as ds
+    from gaitforge.control.execution import execute, reference_start
+    from gaitforge.control.loop import ClosedLoop
+    from gaitforge.control.measures import measure
+
+    gen = _generator()
+    snap = json.loads(gen.SNAPSHOT.read_text())
+    label = f"{speed} robust {len(gen.SETTINGS[speed]) - 1}"
+    ref = reference.load(DATA / f"gait{speed}_robust.json")
+    assert snap["runs"][label]["solve"]["cost"] == pytest.approx(ref.cost_per_m, rel=1e-12)
+    loop = ClosedLoop(ds.design_controller(ref, model), model)
+    m = measure(execute(loop, *reference_start(ref), steps=20, record=False), loop.design.planned)
+    assert m.steps_completed == snap["runs"][label]["closed_loop"]["steps"] == 20
+    assert m.cost_per_m_measured == pytest.approx(snap["runs"][label]["closed_loop"]["measured"], rel=2e-3)
