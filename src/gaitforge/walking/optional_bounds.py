@@ -7,8 +7,8 @@ controller can execute with some slack (docs/closed_loop.md, "Robust optima"); t
 them is a perturbation of the minimum-energy gait of Hardt, Kreutz-Delgado, Helton & von Stryk,
 *Obtaining Minimum Energy Biped Walking Gaits with Symbolic Models and Numerical Optimal
 Control*, so :func:`solve_from_unbounded` starts it from that optimum rather than from the
-default guesses: the search from the defaults found a different, dearer branch at 50 m/min
-(docs/closed_loop.md has the costs).
+default guesses: the search from the defaults found a different, much dearer branch with a shorter step at
+50 m/min (docs/closed_loop.md, "Robust optima").
 """
 
 from __future__ import annotations
