@@ -343,11 +343,10 @@ def _walk(speed: float, quick: bool, ctx: Context, done: int, total: int, shared
 def _robust_walk(speed: float, quick: bool, shared: SharedOptima) -> dict:
     """The robust optimum of ``speed`` (the walking problem's optional bounds of
     :data:`gaitforge.walking.optional_bounds.ROBUST`, started from the optimum without them),
-    walked as the optimum is; in full runs the three margins the optima lack (docs/closed_loop.md,
-    "Robust optima")."""
+    walked as the optimum is. Its margins are docs/closed_loop.md's ("Robust optima",
+    docs/make_robust_optima.py): their bisections would double the stage's time."""
     from ..control.execution import execute
     from ..control.measures import measure
-    from ..control.robustness import bisect, ground_step_survived, mass_error_survived
     from ..walking.optional_bounds import ROBUST, solve_from_unbounded
     from ..walking.problem import GaitProblem, WalkingBounds
 
@@ -357,25 +356,17 @@ def _robust_walk(speed: float, quick: bool, shared: SharedOptima) -> dict:
         raise RuntimeError(f"the {speed:g} m/min robust optimum did not solve ({sol.status})")
     loop, (q0, v0), _ = _loop(sol, shared.memo)
     res = execute(loop, q0, v0, steps=_steps(quick)[0], record=False)
-    found: dict[str, float | None] = dict(step_down=None, step_up=None, mass_lighter=None)
-    if not quick and not res.fell:
-        g = lambda sign: lambda x: ground_step_survived(loop, q0, v0, sign * x, recover=MARGIN_RECOVER)  # noqa: E731
-        found = dict(step_down=bisect(g(-1), 0.01, 0.002), step_up=bisect(g(1), 0.01, 0.002),
-                     mass_lighter=bisect(lambda x: mass_error_survived(loop, q0, v0, -x, MARGIN_RECOVER), 0.05,
-                                         0.01, grow=3))
     return {"speed": speed, "bounds": ROBUST[speed], "cost": sol.cost_per_m, "free_cost": free.cost_per_m,
-            "result": res, "measures": None if res.fell else measure(res, loop.design.planned), "margins": found}
+            "result": res, "measures": None if res.fell else measure(res, loop.design.planned)}
 
 
 def _robust_rows(robust) -> list[list]:
     rows = []
     for r in robust:
-        m, mg = r["measures"], r["margins"]
-        scaled = [None if mg[k] is None else f * mg[k] for k, f in (("step_down", 1000), ("step_up", 1000),
-                                                                    ("mass_lighter", 100))]
+        m = r["measures"]
         rows.append([r["speed"], ", ".join(f"{k} = {v:g}" for k, v in r["bounds"].items()), r["cost"],
                      100 * (r["cost"] / r["free_cost"] - 1), r["result"].steps_completed,
-                     None if m is None else m.cost_per_m_measured, *scaled])
+                     None if m is None else m.cost_per_m_measured])
     return rows
 
 
@@ -510,11 +501,9 @@ def _run_closed_loop(ctx: Context, shared: SharedOptima) -> StageOutput:
                                  "of step 3's stance foot, all link masses scaled (0: the smallest probe fell)."))
     tables.append(Table("beyond_robust_optima", "Robust optima (optional bounds of the walking problem) walked "
                         "in closed loop", ["speed (m/min)", "optional bounds", "cost/m planned", "premium (%)",
-                                           "steps", "cost/m measured", "step down (mm)", "step up (mm)",
-                                           "lighter (%)"], _robust_rows(robust),
-                        note="Premium: cost per metre against the optimum without the bounds. Margins (full runs "
-                             "only) as in the margins table: the three that are 0 for the optima at 12 and "
-                             "50 m/min; docs/closed_loop.md, \"Robust optima\", has all of them."))
+                                           "steps", "cost/m measured"], _robust_rows(robust),
+                        note="Premium: cost per metre against the optimum without the bounds. Their robustness "
+                             "margins: docs/closed_loop.md, \"Robust optima\"."))
     figures, anims = {}, {}
     for w in walks:
         v = int(w["speed"])
@@ -529,7 +518,7 @@ def _run_closed_loop(ctx: Context, shared: SharedOptima) -> StageOutput:
                            if w["multipliers"] is not None},
            "pushed_steps": {str(walks[-1]["speed"]): walks[-1]["pushed"].steps_completed},
            "margins": margins, "steps": _steps(ctx.quick),
-           "robust": {str(r["speed"]): {"cost": r["cost"], "free_cost": r["free_cost"], "margins": r["margins"],
+           "robust": {str(r["speed"]): {"cost": r["cost"], "free_cost": r["free_cost"],
                                         "steps": r["result"].steps_completed} for r in robust}}
     return StageOutput(figures=figures, animations=anims, tables=tables, raw=raw,
                        text=_closed_loop_text(walks, margins, ctx.quick))
