@@ -9,8 +9,9 @@ verifies them (re-simulation, mesh history, the swing foot re-simulated by
 ``gaitforge.control.landing_check``), walks both the shipped and the robust optima 20 steps with
 the default controller and finds their robustness margins by bisection as
 docs/make_closed_loop.py --robustness does. ``--quick``: only the three margins that are zero for
-the shipped optima (50 m/min step down and lighter plant, 12 m/min step up); those alone also for
-every variant of :data:`SETTINGS` but the last of its speed.
+the shipped optima (50 m/min step down and lighter plant, 12 m/min step up); those alone are
+probed for the shipped optima (their other margins are docs/make_closed_loop.py's robustness
+lines) and for every variant of :data:`SETTINGS` but the last of its speed in a full run too.
 """
 
 from __future__ import annotations
@@ -194,8 +195,9 @@ def main(quick: bool) -> None:
     probes: dict = {}
     for speed, variants in SETTINGS.items():
         shipped = reference.load(DATA / f"gait{speed}.json")
+        # the shipped optima's other margins are the robustness lines of docs/make_closed_loop.py
         runs[f"{speed}"] = dict(swing=swing_facts(shipped, variants[-1]),
-                                closed_loop=closed_loop(shipped, QUICK[speed] if quick else None))
+                                closed_loop=closed_loop(shipped, QUICK[speed]))
         print(speed, runs[f"{speed}"], flush=True)
         for i, bounds in enumerate(variants):
             solved, ref = solve(speed, bounds, save=i == len(variants) - 1)
