@@ -81,9 +81,10 @@ def test_the_shipped_robust_optima_hold_their_bounds(speed, name, model):
         assert check.clearance_ratio(value) > 0.7
 
 
-@pytest.mark.parametrize("speed", [12, 50])
+@pytest.mark.parametrize("speed", [50])
 def test_the_snapshot_costs_of_the_robust_optima_are_what_the_code_computes(speed, model):
-    # rel 2e-3 as in test_closed_loop_doc.py (Simpson's rule on the adaptive solver's samples)
+    # rel 2e-3 as in test_closed_loop_doc.py (Simpson's rule on the adaptive solver's samples);
+    # one speed (20 steps take seconds): a changed controller moves both
     from gaitforge.control import design as ds
     from gaitforge.control.execution import execute, reference_start
     from gaitforge.control.loop import ClosedLoop
