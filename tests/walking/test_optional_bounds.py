@@ -113,7 +113,7 @@ def test_a_friction_margin_needs_a_cone():
     assert code == 2 and "needs a friction cone" in err.getvalue()
 
 
-@pytest.mark.slow  # two searches from the default guesses (about a minute on a loaded machine)
+@pytest.mark.slow  # two searches from the default guesses (5 s idle, 40 s on a loaded machine)
 def test_the_general_transcription_has_the_same_optimum_under_the_same_bounds():
     """At 12 m/min on the (10, 4) mesh with a 2 mm clearance profile, the general transcription
     (formulation_general.py) finds the optimum of the hand-written five-link one to 1e-4
