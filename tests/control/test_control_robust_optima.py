@@ -41,7 +41,7 @@ def _solve(speed, **bounds):
     return solve_from_unbounded(problem, mesh_tol=None, library=GaitLibrary(Cache.default(no_cache=True)))
 
 
-@pytest.mark.slow  # two NLP builds and solves (3 s idle, 30 s on a loaded machine); the shipped files' test below covers it fast
+@pytest.mark.slow  # two NLP builds and solves (3 s idle, 30 s loaded); the shipped files' test is fast
 def test_a_touchdown_speed_bound_is_active_on_the_re_simulated_foot(model):
     # 50 m/min on the coarse mesh (10 + 4 intervals), from the stored start: the unbounded
     # optimum lands tangentially (re-simulated speed ~0), the bounded one at the bound
