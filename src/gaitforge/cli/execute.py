@@ -87,9 +87,8 @@ def cmd_execute(args) -> int:
         from ..control.loop import ClosedLoop
         from ..control.robustness import margins
 
-        found = margins(ClosedLoop(loaded.design, loaded.model), loaded.q0, loaded.v0).as_dict()
-        # NaN (no double support to push in) is not JSON: None, printed as "-"
-        d["robustness"] = {k: None if isinstance(v, float) and v != v else v for k, v in found.items()}
+        found = margins(ClosedLoop(loaded.design, loaded.model), loaded.q0, loaded.v0)
+        d["robustness"] = _json_margins(found.as_dict())
     if args.animation:
         from ..plotting.execution import write_execution_gif
 
@@ -99,18 +98,27 @@ def cmd_execute(args) -> int:
 
 def _execute_other_sequence(args, push, ground) -> int:
     """A gait whose contact sequence has no five-link laws (the seven-link's heel-toe gait):
-    executed phase by phase with the per-phase law of :mod:`gaitforge.control.sequence_execution`."""
-    from ..control.sequence_trial import execute_sequence_file
+    executed phase by phase with the per-phase law of :mod:`gaitforge.control.sequence_execution`,
+    perturbed and its margins found as the five-link's."""
+    from ..control.sequence_trial import execute_sequence_file, sequence_margins
 
-    wanted = {"--push": push, "--ground-step": ground, "--mass-error": args.mass_error,
-              "--robustness": args.robustness, "--animation": args.animation,
-              "--export-table": args.export_table, "--export-controller": args.export_controller}
+    wanted = {"--animation": args.animation, "--export-table": args.export_table,
+              "--export-controller": args.export_controller}
     asked = [flag for flag, value in wanted.items() if value]
     if asked:
-        raise InputError(f"{args.gait}: this gait's contact sequence is executed without perturbations or "
-                         f"exports (not implemented for it: {', '.join(asked)})")
-    res, meas, lam = execute_sequence_file(args.gait, args.model, args.steps, not args.no_multipliers)
-    return _report(args, payload(res, meas, lam, args.steps), res, lam)
+        raise InputError(f"{args.gait}: this gait's contact sequence is executed without exports "
+                         f"(not implemented for it: {', '.join(asked)})")
+    res, meas, lam = execute_sequence_file(args.gait, args.model, args.steps, not args.no_multipliers, push, ground,
+                                           args.mass_error)
+    d = payload(res, meas, lam, args.steps)
+    if args.robustness:
+        d["robustness"] = _json_margins(sequence_margins(args.gait, args.model).as_dict())
+    return _report(args, d, res, lam)
+
+
+def _json_margins(found: dict) -> dict:
+    """NaN (no double support to push in) is not JSON: None, printed as "-"."""
+    return {k: None if isinstance(v, float) and v != v else v for k, v in found.items()}
 
 
 def _report(args, d: dict, res, lam) -> int:

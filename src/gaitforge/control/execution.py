@@ -157,15 +157,22 @@ class _Fall(Exception):
         self.reason, self.t = reason, t
 
 
-def push_velocity_jump(model, q, v, impulse: float, held=("foot1",)) -> np.ndarray:
-    """Velocities after a horizontal impulse (N·s) at the base body's centre of mass with the
-    ``held`` feet kept at rest (a free jump M⁻¹ Jᵀ P, then the inelastic projection, eq. 11)."""
+def push_free_jump(model, q, v, impulse: float) -> np.ndarray:
+    """Velocities after a horizontal impulse (N·s) at the base body's centre of mass on the free
+    body (nothing held): v + M⁻¹ Jᵀ P."""
     ia, ix, iy = root_indices(model)
     cx, cy = model.bodies[0].com
     phi = q[ia]
     Jx = np.zeros(model.nq)
     Jx[ix], Jx[ia] = 1.0, -cx * np.sin(phi) - cy * np.cos(phi)
-    v1 = v + np.linalg.solve(mb.mass_matrix(model, q), Jx * impulse)
+    return v + np.linalg.solve(mb.mass_matrix(model, q), Jx * impulse)
+
+
+def push_velocity_jump(model, q, v, impulse: float, held=("foot1",)) -> np.ndarray:
+    """Velocities after a horizontal impulse (N·s) at the base body's centre of mass with the
+    ``held`` feet kept at rest (the free jump :func:`push_free_jump`, then the inelastic
+    projection, eq. 11)."""
+    v1 = push_free_jump(model, q, v, impulse)
     return np.asarray(mb.impact_map(model, q, v1, list(held))[0], float).ravel()
 
 

@@ -48,6 +48,13 @@ class SequenceLawOptions:
     """``"exact"`` (the drift cancelled in every phase, the default), ``"feedforward"`` (in none)
     or ``"auto"``: exact unless the phase is over-actuated (:mod:`.sequence_law`)."""
     regularisation: float = 0.03
+    regularisation_over: float | None = 0.2
+    """ε of the over-actuated phases (two feet held; None: ``regularisation``). There D (rank 5
+    for six outputs) has near-null directions that move the whole body about both feet, and with
+    ε = 0.03 the least squares buys their accelerations with torques that unload a foot: the
+    seven-link's 30 m/min optimum of ``gaitforge walk`` unloaded its rear toe 2 ms after the
+    heel strike (181 N to 0) and fell in the heel pivot that followed 0.14 s early; 0.2 walks
+    it (docs/feet_execution.md)."""
     blend: float = 0.5
     cone_guard: float = 0.95
     """A pivot's (one held point's) friction guard (:func:`.law.cone_projection`): the torque
@@ -61,6 +68,7 @@ class SequenceLawOptions:
 
     def __post_init__(self):
         if not (self.omega_time > 0 and self.omega_pivot > 0 and self.regularisation > 0 and 0 <= self.blend <= 1
+                and (self.regularisation_over is None or self.regularisation_over > 0)
                 and self.cone_guard >= 0 and self.friction >= 0):
             raise InputError("sequence law options: bandwidths and regularisation must be positive, blend in [0, 1]")
         if self.linearisation not in ("auto", "exact", "feedforward"):
@@ -82,7 +90,7 @@ class PhaseLaw:
     plant: Any = field(repr=False, compare=False)
 
 
-def _phase_law(model, ph, options, memo) -> PhaseLaw:
+def _phase_law(model, ph, options, memo, plant_model=None) -> PhaseLaw:
     kind = phase_kind(model, ph.contacts)
     pts = np.asarray(mb.contact_points(model, ph.q[0]), float)
     anchors = np.concatenate([pts[model.contact_names.index(c)] for c in ph.contacts])
@@ -95,7 +103,7 @@ def _phase_law(model, ph, options, memo) -> PhaseLaw:
     omega = options.omega_pivot if kind == "hip_x" else options.omega_time
     fn = phase_law_function(model, ph.contacts, kind, curve.shape[1], memo)
     over = mobility(model, ph.contacts) < model.nu
-    plant = held_plant_function(model, ph.contacts, memo)
+    plant = held_plant_function(model if plant_model is None else plant_model, ph.contacts, memo)
     return PhaseLaw(ph.contacts, kind, curve, torque, span, omega, over, fn, plant)
 
 
@@ -110,6 +118,10 @@ class SequenceController:
     """|u_j| bounds (N·m, nu,); empty: 200 on every actuator (the five-link's bound, Hardt et
     al., section 3.5). A model file's ``[bounds.torque]`` gives the seven-link's (ankles 100)."""
     memo: Memo | None = field(default=None, repr=False, compare=False)
+    plant: Any = None
+    """The simulated model (None: ``model``): the same geometry with other masses (a mass error,
+    :func:`.loop.scaled_masses`); the laws keep ``model``'s dynamics, the kernel integrates the
+    plant's."""
     laws: tuple[PhaseLaw, ...] = field(init=False)
 
     def __post_init__(self):
@@ -119,7 +131,12 @@ class SequenceController:
             if missing or ph.q.shape[1] != m.nq or ph.u.shape[1] != m.nu:
                 raise InputError(f"the gait's phase {ph.name!r} does not fit model {m.name!r} "
                                  f"({m.nq} coordinates, {m.nu} actuators, contacts {', '.join(m.contact_names)})")
-        self.laws = tuple(_phase_law(m, ph, self.options, self.memo) for ph in self.gait.phases)
+        self.plant = m if self.plant is None else self.plant
+        if self.plant.nq != m.nq or tuple(self.plant.contact_names) != tuple(m.contact_names):
+            raise InputError(f"the plant {self.plant.name!r} does not have the controller model's coordinates and "
+                             "contacts")
+        plant = None if self.plant is m else self.plant
+        self.laws = tuple(_phase_law(m, ph, self.options, self.memo, plant) for ph in self.gait.phases)
         self._swap = swap_map(m, self.gait.sequence) if self.gait.sequence.symmetric else None
         self.limit = np.asarray(self.torque_limit or (200.0,) * m.nu, float)
         if self.limit.shape != (m.nu,) or not np.all(self.limit > 0):
@@ -140,9 +157,15 @@ class SequenceController:
         corr, blend = (np.zeros((nu, 2)), np.array([0.0, 1.0])) if correction is None else correction
         w = law.omega
         bound = [ca.DM(law.curve), ca.DM(law.torque), ca.DM(law.span), ca.DM([w * w] * nu), ca.DM([2 * w] * nu),
-                 ca.DM(self.limit), ca.DM(self.options.regularisation),
+                 ca.DM(self.limit), ca.DM(self.regularisation(i)),
                  ca.DM(1.0 if self.cancels(i) else 0.0), ca.DM(self.options.cone_guard)]
-        return PhaseLoop(law, self.model, np.asarray(anchors, float), bound, corr, blend, self.options.friction)
+        return PhaseLoop(law, self.model, np.asarray(anchors, float), bound, corr, blend, self.options.friction,
+                         self.plant is self.model)
+
+    def regularisation(self, i: int) -> float:
+        """ε of phase ``i``'s least squares (:class:`SequenceLawOptions`)."""
+        over = self.options.regularisation_over
+        return self.options.regularisation if over is None or not self.laws[i].over_actuated else over
 
     def cancels(self, i: int) -> bool:
         """Whether phase ``i``'s law cancels the drift (the exact law)."""
@@ -169,8 +192,8 @@ class PhaseLoop:
     """One phase's law bound to numbers, as the kernel sees it: ``control(t, q, v) -> u`` and
     ``functions(q, v, u) -> (qdd, f, points, origins)`` (the interface of
     :class:`gaitforge.hybrid.simulate.PhaseFunctions`), both from one buffered evaluation of the
-    law at the last state asked; a torque other than the law's there takes the plant's plain
-    held dynamics.
+    law at the last state asked; a torque other than the law's there, or a plant other than the
+    law's model (``same_plant`` False: a mass error), takes the plant's plain held dynamics.
 
     In an over-actuated phase with ``friction`` > 0 the torque is moved along the null space of
     the held dynamics (``B n = 0``: the internal force between the feet, no acceleration
@@ -178,8 +201,9 @@ class PhaseLoop:
     ``|f_t| <= friction f_n`` when it can (zero when the law's forces already are): the
     five-link controller's torque distribution in double support."""
 
-    def __init__(self, law: PhaseLaw, model, anchors, bound, corr, blend, friction: float = 0.0):
-        self.law, self.model, self.anchors = law, model, anchors
+    def __init__(self, law: PhaseLaw, model, anchors, bound, corr, blend, friction: float = 0.0,
+                 same_plant: bool = True):
+        self.law, self.model, self.anchors, self._same = law, model, anchors, same_plant
         n, nu, k = model.nq, model.nu, len(law.contacts)
         t, q, v = ca.SX.sym("t"), ca.SX.sym("q", n), ca.SX.sym("v", n)
         outs = law.function(t, q, v, ca.DM(anchors), *bound, ca.DM(corr), ca.DM(blend))
@@ -217,7 +241,8 @@ class PhaseLoop:
 
     def __call__(self, q, v, u):
         parts = self._parts
-        if self._key is not None and self._key[8:] == np.r_[q, v].tobytes() and np.array_equal(u, parts[1]):
+        if (self._same and self._key is not None and self._key[8:] == np.r_[q, v].tobytes()
+                and np.array_equal(u, parts[1])):
             return parts[0], parts[3], parts[7], parts[8]
         out = self.law.plant(q, v, u, self.anchors)
         return tuple(np.asarray(x, float).ravel() for x in out)
