@@ -17,12 +17,15 @@ from gaitforge.control.design import design_controller
 from gaitforge.control.execution import ExecutionOptions, execute, reference_start
 from gaitforge.control.loop import ClosedLoop
 from gaitforge.control.measures import measure
+from gaitforge.control.robustness import walker_margins
 from gaitforge.control.sequence_controller import SequenceController, SequenceLawOptions
 from gaitforge.control.sequence_execution import execute_sequence_gait
 from gaitforge.control.sequence_gait import sequence_gait_from_dict, sequence_gait_from_reference
 from gaitforge.control.sequence_law import knot_accelerations
 from gaitforge.control.sequence_measures import section_of, sequence_multipliers
+from gaitforge.control.sequence_trial import SequenceWalker
 from gaitforge.io import write_text
+from gaitforge.memo import Memo
 from gaitforge.modelfile.load import load_model
 from gaitforge.models import five_link
 from gaitforge.walking.biped import mobility
@@ -36,10 +39,10 @@ def g(x, p="{:.4g}") -> str:
     return "-" if x is None else p.format(x)
 
 
-def seven():
+def seven(name: str = "gait_seven12.json"):
     desc = load_model(str(MODEL))
     limit = tuple(float(desc.bounds.torque[n]) for n in desc.model.actuated_names)
-    gait = sequence_gait_from_dict(json.loads((DATA / "gait_seven12.json").read_text()))
+    gait = sequence_gait_from_dict(json.loads((DATA / name).read_text()))
     return desc.model, limit, gait
 
 
@@ -153,6 +156,51 @@ def perturbation_rows(model, limit, gait) -> list[str]:
     return rows
 
 
+MARGIN_SETTINGS = dict(step=2, recover=10, probes=4)
+"""The margins' bisection here: pushes and the ground edge in step 3, recovered = 10 further
+steps, at most four runs per margin after the shared unperturbed one."""
+
+
+def margin_rows(model, limit, gaits: dict) -> list[str]:
+    """The robustness margins (:func:`gaitforge.control.robustness.walker_margins`) of each gait."""
+    rows = ["| gait | push forward / backward, mid single support (N·s) | push forward / backward, mid heel strike "
+            "(N·s) | ground step down / up (mm) | mass heavier / lighter | wall time (s) |",
+            "|---|---|---|---|---|---|"]
+    for label, gait in gaits.items():
+        t0 = time.perf_counter()
+        walker = SequenceWalker(SequenceController(gait, model, torque_limit=limit, memo=Memo()))
+        m = walker_margins(walker, **MARGIN_SETTINGS)
+        wall = time.perf_counter() - t0
+        rows.append(
+            f"| {label} | {m.push_forward:.3g} / {m.push_backward:.3g} | {m.push_double_forward:.3g} / "
+            f"{m.push_double_backward:.3g} | {1e3 * m.step_down:.3g} / {1e3 * m.step_up:.3g} | "
+            f"{m.mass_heavier:.1%} / {m.mass_lighter:.1%} | {wall:.0f} |"
+        )
+    return rows
+
+
+def heel_strike_rows(model, limit, gait) -> list[str]:
+    """The walk-solved 30 m/min optimum's heel strike under ε = 0.03 and the default ε of the
+    two-feet phase: its duration, the rear toe's normal force at its start and end, the walk."""
+    rows = ["| ε in the heel strike (two feet) | heel strike planned / closed loop (s) | rear toe normal force at its "
+            r"start → end (N) | largest \|u\| change in it (N·m) | steps of 2 | fall |", "|---|---|---|---|---|---|"]
+    memo = Memo()
+    for label, opts in (("0.03 (as the other phases)", SequenceLawOptions(regularisation_over=None)),
+                        (f"{SequenceLawOptions().regularisation_over:g} (default)", SequenceLawOptions())):
+        ctrl = SequenceController(gait, model, opts, torque_limit=limit, memo=memo)
+        res = execute_sequence_gait(gait, model, 2, controller=ctrl)
+        i = [p.name for p in gait.phases].index("heel strike")
+        seg = next(sg for sg in res.segments if sg.phase == "heel strike")
+        pts = np.asarray(mb.contact_points(model, seg.q[0]), float)
+        anc = np.concatenate([pts[model.contact_names.index(c)] for c in gait.phases[i].contacts])
+        loop = ctrl.phase_loop(i, anc, ctrl.correction_at(i, seg.q[0], seg.v[0], anc))
+        toe = [loop.output(seg.t[k] - seg.t[0], seg.q[k], seg.v[k])["f"][1] for k in (0, -1)]
+        du = float(np.max(np.abs(seg.u - seg.u[0])))
+        rows.append(f"| {label} | {gait.phases[i].duration:.3g} / {seg.t[-1] - seg.t[0]:.3g} | {toe[0]:.0f} → "
+                    f"{toe[1]:.0f} | {du:.0f} | {res.steps_completed} | {res.fall_reason or '-'} |")
+    return rows
+
+
 def five_link_rows() -> list[str]:
     model = five_link()
     rows = ["| five-link optimum | generic law: steps of 20, cost per metre | five-link controller: steps, cost per "
@@ -220,7 +268,9 @@ the optimum's among the best ones), saturated at the torque bounds (ankles 100 N
 * **Gains.** Critically damped, ω = 20 rad/s in the time-indexed phases and 40 rad/s in the
   pivots (the five-link controller's double- and single-support values).
 * **ε = 0.03** (N·m per rad/s²): the smallest singular values of D (moving the whole body about
-  its feet) are of that order, and the sweep below shows what smaller and larger values did.
+  its feet) are of that order, and the sweep below shows what smaller and larger values did
+  (the ε of the one-foot phases; the over-actuated heel strike uses 0.2, see "The 30 m/min
+  optimum" below).
 * **Friction.** A pivot keeps its point inside |f_t| ≤ 0.95 f_n by the five-link controller's
   cone projection (the optimum itself reaches its problem's 0.8 at the end of the heel pivot);
   the over-actuated phase moves its torque along the null space of the held dynamics (internal
@@ -268,6 +318,39 @@ def main() -> None:
         "multipliers near zero; loose tolerances with a small δ measure the integrator's noise instead.", "",
     ]
     write_text(page, "\n".join(lines))
+    lines += robustness_section(model, limit, gait)
+    write_text(page, "\n".join(lines))
+
+
+def robustness_section(model, limit, gait) -> list[str]:
+    """The walk-solved 30 m/min optimum's heel strike, both optima's twenty steps and margins."""
+    _, _, gait30 = seven("gait_seven30_walk.json")
+    walk30, _ = walk_rows(model, limit, gait30, 20)
+    s = MARGIN_SETTINGS
+    return [
+        "## The 30 m/min optimum and the regularisation of the two-feet phase", "",
+        "The 30 m/min optimum that `gaitforge walk --model src/gaitforge/examples/seven_link.toml --speed 30` "
+        "solves (`tests/control/data/gait_seven30_walk.json`, written by that command with `--save`) fell in "
+        "the heel pivot of its first step when the heel strike used the ε of the other phases: the least "
+        "squares bought the accelerations of D's near-null directions (the whole body moving about both "
+        "feet) with torques that unloaded the rear toe within milliseconds of the impact, so the heel "
+        "strike ended at once (an early release) and the heel pivot began far from its plan, saturated "
+        "its torques and slid. A larger ε in the over-actuated phase only "
+        "(`SequenceLawOptions.regularisation_over`) keeps its torque near the optimum's:", "",
+        *heel_strike_rows(model, limit, gait30), "",
+        "Twenty steps of the 30 m/min optimum with the default law:", "", *walk30, "",
+        "## Robustness margins", "",
+        f"The five-link's margins (docs/closed_loop.md, `gaitforge.control.robustness`) on the per-phase law "
+        f"(`gaitforge.control.sequence_trial.SequenceWalker`): a horizontal push on the torso's centre of "
+        f"mass in step {s['step'] + 1} (a velocity jump with the phase's held points kept at rest, eq. 11 on "
+        f"their independent rows), at mid single support (half the planned flat foot + toe pivot, the "
+        f"other leg's swing) and mid heel strike (both feet held); a ground step whose edge is a quarter "
+        f"of the planned step length ahead of the stance foot's toe at the start of step {s['step'] + 1}; "
+        f"every link's mass and inertia scaled in the plant, not in the controller. Recovered = "
+        f"{s['recover']} further steps; a coarse bisection of at most {s['probes']} runs per margin (first "
+        "probes 5 N·s, 10 mm, 5 %; each margin is the largest value tested that passed, a lower bound):", "",
+        *margin_rows(model, limit, {"12 m/min": gait, "30 m/min (walk-solved)": gait30}), "",
+    ]
 
 
 if __name__ == "__main__":
