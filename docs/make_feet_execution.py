@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -156,21 +157,27 @@ def perturbation_rows(model, limit, gait) -> list[str]:
     return rows
 
 
-MARGIN_SETTINGS = dict(step=2, recover=10, probes=4)
-"""The margins' bisection here: pushes and the ground edge in step 3, recovered = 10 further
-steps, at most four runs per margin after the shared unperturbed one."""
+MARGIN_SETTINGS = dict(step=1, recover=5, probes=3)
+"""The margins' bisection here: pushes and the ground edge in step 2, recovered = 5 further
+steps, at most three runs per margin after the shared unperturbed one (a 13-step probe of the
+five-link's settings takes half a minute of one core here, and there are 8 margins a gait)."""
 
 
-def margin_rows(model, limit, gaits: dict) -> list[str]:
-    """The robustness margins (:func:`gaitforge.control.robustness.walker_margins`) of each gait."""
+def margins_of(name: str) -> tuple:
+    """``(Margins, wall time)`` of the saved gait ``name`` (a worker process's job)."""
+    model, limit, gait = seven(name)
+    t0 = time.perf_counter()
+    walker = SequenceWalker(SequenceController(gait, model, torque_limit=limit, memo=Memo()))
+    return walker_margins(walker, **MARGIN_SETTINGS), time.perf_counter() - t0
+
+
+def margin_rows(found: dict) -> list[str]:
+    """The robustness margins (:func:`gaitforge.control.robustness.walker_margins`) of each gait:
+    ``found`` maps a label to :func:`margins_of`'s result."""
     rows = ["| gait | push forward / backward, mid single support (N·s) | push forward / backward, mid heel strike "
             "(N·s) | ground step down / up (mm) | mass heavier / lighter | wall time (s) |",
             "|---|---|---|---|---|---|"]
-    for label, gait in gaits.items():
-        t0 = time.perf_counter()
-        walker = SequenceWalker(SequenceController(gait, model, torque_limit=limit, memo=Memo()))
-        m = walker_margins(walker, **MARGIN_SETTINGS)
-        wall = time.perf_counter() - t0
+    for label, (m, wall) in found.items():
         rows.append(
             f"| {label} | {m.push_forward:.3g} / {m.push_backward:.3g} | {m.push_double_forward:.3g} / "
             f"{m.push_double_backward:.3g} | {1e3 * m.step_down:.3g} / {1e3 * m.step_up:.3g} | "
@@ -286,8 +293,18 @@ the optimum's among the best ones), saturated at the torque bounds (ankles 100 N
 """
 
 
+MARGIN_GAITS = {"12 m/min": "gait_seven12.json", "30 m/min (walk-solved)": "gait_seven30_walk.json"}
+
+
 def main() -> None:
-    """Write the page section by section (a long run leaves what it has measured so far)."""
+    """Write the page section by section (a long run leaves what it has measured so far); the
+    margins, the longest part, are found meanwhile in one worker process per gait."""
+    with ProcessPoolExecutor(max_workers=len(MARGIN_GAITS)) as pool:
+        jobs = {label: pool.submit(margins_of, name) for label, name in MARGIN_GAITS.items()}
+        write_page(jobs)
+
+
+def write_page(jobs: dict) -> None:
     model, limit, gait = seven()
     ctrl = SequenceController(gait, model, torque_limit=limit)
     page = ROOT / "feet_execution.md"
@@ -318,11 +335,11 @@ def main() -> None:
         "multipliers near zero; loose tolerances with a small δ measure the integrator's noise instead.", "",
     ]
     write_text(page, "\n".join(lines))
-    lines += robustness_section(model, limit, gait)
+    lines += robustness_section(model, limit, jobs)
     write_text(page, "\n".join(lines))
 
 
-def robustness_section(model, limit, gait) -> list[str]:
+def robustness_section(model, limit, jobs: dict) -> list[str]:
     """The walk-solved 30 m/min optimum's heel strike, both optima's twenty steps and margins."""
     _, _, gait30 = seven("gait_seven30_walk.json")
     walk30, _ = walk_rows(model, limit, gait30, 20)
@@ -348,8 +365,9 @@ def robustness_section(model, limit, gait) -> list[str]:
         f"of the planned step length ahead of the stance foot's toe at the start of step {s['step'] + 1}; "
         f"every link's mass and inertia scaled in the plant, not in the controller. Recovered = "
         f"{s['recover']} further steps; a coarse bisection of at most {s['probes']} runs per margin (first "
-        "probes 5 N·s, 10 mm, 5 %; each margin is the largest value tested that passed, a lower bound):", "",
-        *margin_rows(model, limit, {"12 m/min": gait, "30 m/min (walk-solved)": gait30}), "",
+        "probes 5 N·s, 10 mm, 5 %, then halving or doubling; each margin is the largest value tested that "
+        "passed, a lower bound, and a 0 means not even the smallest value tried):", "",
+        *margin_rows({label: job.result() for label, job in jobs.items()}), "",
     ]
 
 

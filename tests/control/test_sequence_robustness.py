@@ -202,3 +202,15 @@ def test_cli_robustness_on_a_heel_toe_file_has_the_five_link_keys(capsys, monkey
     r = json.loads(out.out)["robustness"]
     assert set(r) == {f.name for f in fields(robustness.Margins)}
     assert r["push_forward"] == 0.0 and r["mass_lighter"] == 0.0 and r["settings"]["probes"] == 0
+
+
+def test_report_margin_table_and_text_read_the_margins():
+    from gaitforge.control.robustness import Margins
+    from gaitforge.reproduce import feet
+
+    m = Margins(2.5, 0.0, 1.25, float("nan"), 0.005, 0.01, 0.025, 0.05, dict(step=1, recover=3, probes=3)).as_dict()
+    table = feet._margin_table("seven-link 12 m/min", m)
+    assert table.rows == [["seven-link 12 m/min", 2.5, 0.0, 1.25, m["push_double_backward"], 0.005, 0.01, 0.025,
+                           0.05]]
+    text = feet._margin_text(m)
+    assert "at most 3 runs" in text and "step 2" in text and "3 further" in text

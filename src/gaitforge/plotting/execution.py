@@ -108,11 +108,11 @@ _MARGIN_PANELS = (
 )
 
 
-def figure_margins(margins: dict) -> Figure:
+def figure_margins(margins: dict, recover: int = 10, how: str = "bisection") -> Figure:
     """The robustness margins of several gaits side by side: ``margins`` maps a gait's label to
     the dict of :meth:`gaitforge.control.robustness.Margins.as_dict`. A NaN (no double support
     to push in) is drawn as a missing bar and a 0 (not even the smallest probe survived) as a
-    bar of zero height, labelled."""
+    bar of zero height, labelled; ``recover`` and ``how`` name the test in the title."""
     fig = Figure(figsize=(10, 3.4))
     labels = list(margins)
     width = 0.8 / max(1, len(labels))
@@ -128,6 +128,6 @@ def figure_margins(margins: dict) -> Figure:
         ax.set_xticks(np.arange(len(keys)), [name for _, name, _ in keys], fontsize=8)
         ax.set_title(title, fontsize=9)
     fig.axes[0].legend(fontsize=7)
-    fig.suptitle("largest perturbation walked over with 10 further steps (bisection)", fontsize=9)
+    fig.suptitle(f"largest perturbation walked over with {recover} further steps ({how})", fontsize=9)
     fig.tight_layout()
     return fig

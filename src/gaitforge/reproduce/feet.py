@@ -135,11 +135,45 @@ def _run(ctx: Context) -> StageOutput:
     raw = {"seven_link": [g.summary() for g in seven], "five_link": [g.summary() for g in five],
            "minimum": {"seven_link": dataclasses.asdict(m7), "five_link": dataclasses.asdict(m5)}, "grids": grids}
     walked = next(g for g in seven if g.success)
-    loop_table, loop_figure, raw["closed_loop"], loop_text = _closed_loop(walked, ctx.quick)
+    ctx.progress(total, total, "seven-link closed loop" + ("" if ctx.quick else " and margins"))
+    loop_table, loop_figure, raw["closed_loop"], loop_text, found = _closed_loop(walked, ctx.quick)
     figures = {"beyond_feet_speed_sweep": figure_speed_sweep(series, "with and without feet"),
                "beyond_feet_tracking": loop_figure}
-    return StageOutput(figures=figures, tables=[table, minima, loop_table], comparisons=comps, raw=raw,
+    tables = [table, minima, loop_table]
+    if found is not None:
+        from ..plotting.execution import figure_margins
+
+        label = f"seven-link {walked.problem.speed:g} m/min"
+        raw["margins"] = {label: found}
+        figures["beyond_feet_margins"] = figure_margins({label: found}, MARGINS["recover"], "coarse bisection")
+        tables.append(_margin_table(label, found))
+        loop_text += " " + _margin_text(found)
+    return StageOutput(figures=figures, tables=tables, comparisons=comps, raw=raw,
                        text=_text(m7, m5, grids) + "\n\n" + loop_text)
+
+
+MARGINS = dict(step=1, recover=3, probes=3)
+"""The seven-link margins of a full run: pushes and the ground edge in step 2, recovered = 3
+further steps, at most 3 runs per margin after the shared unperturbed one (a coarse bisection
+that keeps the stage short; docs/feet_execution.md has them with 5 recovery steps)."""
+
+
+def _margin_table(label: str, m: dict) -> Table:
+    cols = ["gait", "push fwd (N·s)", "push back (N·s)", "push fwd, heel strike (N·s)", "push back, heel strike (N·s)",
+            "step down (m)", "step up (m)", "mass heavier", "mass lighter"]
+    keys = ["push_forward", "push_backward", "push_double_forward", "push_double_backward", "step_down", "step_up",
+            "mass_heavier", "mass_lighter"]
+    return Table("beyond_feet_margins", "Robustness margins of the seven-link optimum (coarse bisection)", cols,
+                 [[label, *[m[k] for k in keys]]],
+                 note=_margin_text(m))
+
+
+def _margin_text(m: dict) -> str:
+    s = m["settings"]
+    return (f"Margins by a coarse bisection (at most {s['probes']} runs per margin, first probes 5 N·s, 10 mm, 5 %): "
+            f"pushes on the torso and the ground edge in step {s['step'] + 1}, recovered = {s['recover']} further "
+            "steps; each value is the largest tested that passed, a lower bound (docs/feet_execution.md: with 5 "
+            "recovery steps).")
 
 
 CLOSED_LOOP_STEPS = (20, 3)
@@ -148,9 +182,11 @@ CLOSED_LOOP_STEPS = (20, 3)
 
 def _closed_loop(gait, quick: bool):
     """The seven-link optimum walked in closed loop by the per-phase law of
-    :mod:`gaitforge.control.sequence_execution`: ``(table, figure, raw, text)``."""
+    :mod:`gaitforge.control.sequence_execution`: ``(table, figure, raw, text, margins)``, the
+    margins (:data:`MARGINS`) in a full run that walked, else None."""
     from ..control.sequence_gait import sequence_gait_from_dict
     from ..control.sequence_trial import run_sequence
+    from ..memo import Memo
     from ..modelfile import resolve_multibody_model
     from ..plotting.execution import figure_tracking_errors
 
@@ -158,8 +194,9 @@ def _closed_loop(gait, quick: bool):
     limit = tuple(float(desc.bounds.torque[n]) for n in desc.model.actuated_names)
     saved = {**gait.summary(), "phases": [dataclasses.asdict(p) for p in gait.phases]}
     steps = CLOSED_LOOP_STEPS[1] if quick else CLOSED_LOOP_STEPS[0]
+    memo = Memo()
     res, m, lam = run_sequence(sequence_gait_from_dict(saved), desc.model, steps, with_multipliers=not quick,
-                               torque_limit=limit)
+                               torque_limit=limit, memo=memo)
     top = None if lam is None else float(max(abs(complex(z)) for z in lam))
     row = [gait.problem.speed, m.steps_completed, res.fell, m.cost_per_m_planned, m.cost_per_m_measured,
            m.speed_measured, m.step_length_planned, m.step_length_measured, m.max_tracking_error, top]
@@ -180,7 +217,15 @@ def _closed_loop(gait, quick: bool):
                 f"{m.step_length_measured:.3g} m (planned {m.step_length_planned:.3g})"
                 + ("" if top is None else f"; the stride map's largest multiplier is |λ| = {top:.2g}") + ".")
     raw = {**m.as_dict(), "max_abs_multiplier": top}
-    return table, figure_tracking_errors(res), raw, text
+    found = None
+    if not quick and not res.fell:
+        from ..control.robustness import walker_margins
+        from ..control.sequence_controller import SequenceController
+        from ..control.sequence_trial import SequenceWalker
+
+        ctrl = SequenceController(sequence_gait_from_dict(saved), desc.model, torque_limit=limit, memo=memo)
+        found = walker_margins(SequenceWalker(ctrl), **MARGINS).as_dict()
+    return table, figure_tracking_errors(res), raw, text, found
 
 
 def stages() -> list[Stage]:
