@@ -101,7 +101,8 @@ def test_the_compass_gait_and_the_seven_link_heel_toe_gait_execute(capsys, tmp_p
     # the compass gait (general walking problem, instantaneous transfer) walks on the five-link
     # controller's laws; the seven-link biped's heel-toe gait (gaitforge walk --model
     # src/gaitforge/examples/seven_link.toml --speed 12 --save) on the per-phase law of
-    # control.sequence_execution, reported the same way; its perturbations are refused in one line
+    # control.sequence_execution, reported the same way; its exports are refused in one line
+    # (its perturbations: tests/control/test_sequence_robustness.py)
     out = tmp_path / "c.json"
     argv = ["execute", str(DATA / "gait_compass12.json"), "--steps", "3", "--no-multipliers", "--save", str(out)]
     assert main(argv) == 0
@@ -113,9 +114,10 @@ def test_the_compass_gait_and_the_seven_link_heel_toe_gait_execute(capsys, tmp_p
     assert d["steps_completed"] == 3 and not d["fell"]
     assert abs(d["step_length_measured"] / d["step_length_planned"] - 1) < 0.01
     capsys.readouterr()
-    assert main(["execute", str(DATA / "gait_seven12.json"), "--steps", "3", "--push", "1@2"]) == 2
+    table = str(tmp_path / "t.csv")
+    assert main(["execute", str(DATA / "gait_seven12.json"), "--steps", "3", "--export-table", table]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "--push" in err[0] and "not implemented" in err[0]
+    assert len(err) == 1 and "--export-table" in err[0] and "not implemented" in err[0]
 
 
 def test_a_gait_the_gains_do_not_stabilise_exits_1_with_its_multipliers(monkeypatch, capsys, tmp_path):
