@@ -21,6 +21,7 @@ def _assert_interrupted(o, command):
     assert o.after_signal < 5.0, f"took {o.after_signal:.1f} s to stop"
 
 
+@pytest.mark.alone
 @pytest.mark.parametrize("sig", SIGNALS, ids=["SIGINT", "SIGTERM"])
 def test_a_long_simulation_stops_promptly_and_writes_nothing(tmp_path, sig):
     # 600 s of the four-link gait with the knee cap takes minutes to integrate (about 0.45 s per
@@ -41,6 +42,7 @@ SHORT = [
 ]
 
 
+@pytest.mark.alone
 @pytest.mark.parametrize("argv", SHORT, ids=[" ".join(a) for a in SHORT])
 def test_short_commands_are_clean_whenever_the_signal_comes(tmp_path, argv):
     # the moments are fractions of this command's own run time, measured first, so that at
@@ -77,6 +79,7 @@ LONG_NEW = [
 ]
 
 
+@pytest.mark.alone
 @pytest.mark.parametrize("argv", LONG_NEW, ids=["passive", "execute", "stability"])
 def test_the_limit_cycle_and_closed_loop_commands_stop_promptly_and_write_nothing(tmp_path, argv):
     o = run_gaitforge(argv, tmp_path, sig=signal.SIGINT, delay=2.5)

@@ -181,6 +181,7 @@ def test_killed_two_worker_cli_sweep_reruns_to_the_uninterrupted_bytes(tmp_path)
     assert not list(killed.rglob(".tmp-*"))
 
 
+@pytest.mark.alone
 def test_sigint_stops_a_two_worker_study_with_130_and_only_whole_files(tmp_path):
     out = tmp_path / "s"
     env = dict(os.environ, PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
@@ -200,6 +201,7 @@ def test_sigint_stops_a_two_worker_study_with_130_and_only_whole_files(tmp_path)
         assert read_state(path, GaitProblem()) is not None
 
 
+@pytest.mark.alone
 def test_unknown_vary_name_is_refused_before_any_solve(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     t0 = time.perf_counter()

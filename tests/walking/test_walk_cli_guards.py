@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from gaitforge.cli import main
+from gaitforge.cli import build_parser, main
 
 SRC = str(Path(__file__).resolve().parents[2] / "src")
 
@@ -55,6 +55,7 @@ def _interrupt(argv, delay, tmp_path, group=False):
     return proc.returncode, time.perf_counter() - t0, out.decode(), err.decode()
 
 
+@pytest.mark.alone
 def test_sigint_stops_walk_with_130_and_no_file(tmp_path):
     save = tmp_path / "gait.json"
     # --no-cache and a friction coefficient no stored start was solved with: the full search
@@ -80,6 +81,7 @@ def _spawned_children(pid):
     return kids
 
 
+@pytest.mark.alone
 @pytest.mark.parametrize("group", [False, True], ids=["parent-only", "process-group"])
 def test_sigint_stops_a_two_worker_sweep_with_130_no_file_no_orphans(tmp_path, group):
     save = tmp_path / "sweep.json"
@@ -100,6 +102,7 @@ def test_sigint_stops_a_two_worker_sweep_with_130_no_file_no_orphans(tmp_path, g
     assert orphans == []
 
 
+@pytest.mark.alone
 def test_interrupt_guard_reraises_what_casadi_swallows():
     # In-process check of the mechanism on a real IPOPT solve: a SIGINT during the solve
     # must surface as KeyboardInterrupt, not as the failed status CasADi returns.
@@ -122,6 +125,7 @@ def test_interrupt_guard_reraises_what_casadi_swallows():
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler   # handler restored
 
 
+@pytest.mark.alone
 @pytest.mark.parametrize("argv", [
     ["walk", "--save", "/proc/x.json"],
     ["sweep", "--save", "/proc/x.json"],
@@ -129,6 +133,7 @@ def test_interrupt_guard_reraises_what_casadi_swallows():
     ["sweep", "--out", "/proc/out"],
 ])
 def test_unwritable_output_is_one_line_exit_2_before_any_solve(argv):
+    build_parser()  # the commands' modules imported first: the bound is on the command's work, not on imports
     t0 = time.perf_counter()
     code, out, err = run_cli(argv)
     assert code == 2
@@ -180,6 +185,7 @@ def test_speed_sweep_in_a_result_folder_stores_every_point_and_resumes(tmp_path)
     assert code == 2 and "START:STOP:COUNT" in err
 
 
+@pytest.mark.alone
 def test_sigint_stops_a_vary_sweep_of_walking_points_promptly(tmp_path):
     # The --vary engine (study.execute) used to wait for the points in progress (a walking
     # point runs for tens of seconds); now its workers are terminated: exit 130 at once, and
