@@ -31,6 +31,15 @@ except ImportError:  # not POSIX: no turn-taking (the serial guarantees need non
 ALONE = "alone"
 
 
+def pytest_addoption(parser, pluginmanager):
+    # The default options ask pytest-xdist for workers (``--numprocesses auto``); without it
+    # (not installed, or ``-p no:xdist``) the same options are accepted and the run is serial.
+    if not pluginmanager.has_plugin("xdist"):
+        group = parser.getgroup("xdist stand-in", "pytest-xdist's options, ignored: pytest-xdist is not loaded")
+        group.addoption("--numprocesses", dest="numprocesses", default=None, help="ignored")
+        group.addoption("--dist", dest="dist", default="no", help="ignored")
+
+
 @pytest.fixture(scope="session", autouse=True)
 def scratch_cache(tmp_path_factory):
     with pytest.MonkeyPatch.context() as patch:

@@ -7,16 +7,10 @@ import time
 import pytest
 from harness import leftovers
 
-from gaitforge.cli import build_parser, main
+from gaitforge.cli import main
 from gaitforge.errors import InputError
 from gaitforge.io import atomic_path, save_npz
 from gaitforge.oscillation.params import DOMAINS, make_params
-
-
-def _imported():
-    # every command's module imported beforehand (the first parser build does it): the time
-    # bounds below are on a command's own work, not on imports that take seconds under load
-    build_parser()
 
 
 def _one_line_error(capsys, argv, code=2):
@@ -33,11 +27,13 @@ UNWRITABLE = ["/proc/x.npz", "/proc/nope/x.npz", "/dev/null/x.npz"]
 @pytest.mark.alone
 @pytest.mark.parametrize("target", UNWRITABLE)
 def test_unwritable_simulation_output_fails_before_the_simulation(capsys, target):
-    _imported()
+    argv = ["simulate", "four-link", "--duration", "600", "--knee", "restoring", "--out", target]
+    # refused once untimed (simulate keeps nothing between runs), so that the bound is on the
+    # command's own work, not on its first imports (seconds on a loaded machine)
+    _one_line_error(capsys, argv)
     t0 = time.perf_counter()
     # 600 s with the knee cap would integrate for about 20 s: the refusal must come first
-    err = _one_line_error(capsys, ["simulate", "four-link", "--duration", "600", "--knee", "restoring",
-                                   "--out", target])
+    err = _one_line_error(capsys, argv)
     assert time.perf_counter() - t0 < 3.0
     assert err.startswith(f"gaitforge simulate: error: cannot write {target}")
 
@@ -50,7 +46,6 @@ def test_output_that_is_a_folder_is_refused(capsys, tmp_path):
 @pytest.mark.alone
 @pytest.mark.parametrize("argv", [["calibrate", "--out", "/proc/c.json"], ["reproduce", "--quick", "--out", "/proc/r"]])
 def test_other_output_flags_fail_before_any_work(capsys, argv):
-    _imported()
     t0 = time.perf_counter()
     _one_line_error(capsys, argv)
     assert time.perf_counter() - t0 < 3.0

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from gaitforge.cli import build_parser, main
+from gaitforge.cli import main
 
 SRC = str(Path(__file__).resolve().parents[2] / "src")
 
@@ -133,7 +133,9 @@ def test_interrupt_guard_reraises_what_casadi_swallows():
     ["sweep", "--out", "/proc/out"],
 ])
 def test_unwritable_output_is_one_line_exit_2_before_any_solve(argv):
-    build_parser()  # the commands' modules imported first: the bound is on the command's work, not on imports
+    # the command's modules imported by a refusal that computes nothing (a too-fine mesh): the bound
+    # is on this command's own work, not on its first imports (seconds on a loaded machine)
+    assert run_cli([argv[0], "--nodes", "100000"])[0] == 2
     t0 = time.perf_counter()
     code, out, err = run_cli(argv)
     assert code == 2
