@@ -24,12 +24,16 @@ def _one_line_error(capsys, argv, code=2):
 UNWRITABLE = ["/proc/x.npz", "/proc/nope/x.npz", "/dev/null/x.npz"]
 
 
+@pytest.mark.alone
 @pytest.mark.parametrize("target", UNWRITABLE)
 def test_unwritable_simulation_output_fails_before_the_simulation(capsys, target):
+    argv = ["simulate", "four-link", "--duration", "600", "--knee", "restoring", "--out", target]
+    # refused once untimed (simulate keeps nothing between runs), so that the bound is on the
+    # command's own work, not on its first imports (seconds on a loaded machine)
+    _one_line_error(capsys, argv)
     t0 = time.perf_counter()
     # 600 s with the knee cap would integrate for about 20 s: the refusal must come first
-    err = _one_line_error(capsys, ["simulate", "four-link", "--duration", "600", "--knee", "restoring",
-                                   "--out", target])
+    err = _one_line_error(capsys, argv)
     assert time.perf_counter() - t0 < 3.0
     assert err.startswith(f"gaitforge simulate: error: cannot write {target}")
 
@@ -39,6 +43,7 @@ def test_output_that_is_a_folder_is_refused(capsys, tmp_path):
     assert "it is a directory" in err
 
 
+@pytest.mark.alone
 @pytest.mark.parametrize("argv", [["calibrate", "--out", "/proc/c.json"], ["reproduce", "--quick", "--out", "/proc/r"]])
 def test_other_output_flags_fail_before_any_work(capsys, argv):
     t0 = time.perf_counter()
