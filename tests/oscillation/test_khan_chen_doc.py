@@ -100,7 +100,12 @@ def test_section_6_what_the_knee_options_do_to_the_gait(simulations):
     check(wn, cap["omega_n"], "ω_n")
     a1, a2 = DOC.numbers(r"the amplitude grows \(([\d.]+) → ([\d.]+) rad even with `μ = 0.5`")
     check(a1, np.max(cap["amplitude_first_half"]), "knee-cap peak amplitude, first half")
-    check(a2, np.max(cap["amplitude_second_half"]), "knee-cap peak amplitude, second half")
+    # after about 6 s the knee-cap motion is sensitive (the doc's scatter paragraph: runs at two
+    # tolerances, or two builds of the same libraries, part): the late peak is held to the
+    # scatter the doc states, not to its printed digits
+    scatter = float(DOC.number(r"the peak amplitude and the largest hyperextension within (\d+) %"))
+    late = np.max(cap["amplitude_second_half"])
+    assert abs(late / float(a2) - 1) < scatter / 100, f"late peak {late:.4g} against the printed {a2}"
     assert cap0["status"] == "diverged"
     check(DOC.number(r"undamped, the model leaves its range after ([\d.]+) s"), cap0["t_end"], "undamped knee cap")
     assert "hundreds of relay switches" in DOC.text and 100 <= cap_res.n_switches < 1000
