@@ -9,8 +9,8 @@ format), ``gait_seven12.json`` by ``walk --model src/gaitforge/examples/seven_li
 by ``docs/make_closed_loop.py``; ``gait_seven30_walk.json`` by ``walk --model
 src/gaitforge/examples/seven_link.toml --speed 30 --save`` in the heel-toe format;
 ``gait{12,50}_robust.json`` and ``robust_snapshot.json`` by ``docs/make_robust_optima.py`` (the
-optima under the optional touchdown and clearance bounds). The tests read them instead of solving (a five-link solve takes
-seconds)."""
+optima under the optional touchdown and clearance bounds). The tests read them instead of
+solving (a five-link solve takes seconds)."""
 
 from pathlib import Path
 
