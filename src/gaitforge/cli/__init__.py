@@ -119,7 +119,9 @@ def main(argv: list[str] | None = None) -> int:
     a computation), end the run with one line and exit code 130; results are only ever written
     by :mod:`gaitforge.io`'s atomic writers, so no half-written file remains.
     """
-    with _sigterm_as_interrupt():
+    from ._interrupts import redelivered_interrupts
+
+    with _sigterm_as_interrupt(), redelivered_interrupts():
         try:
             return _run(build_parser(), argv)
         except KeyboardInterrupt:

@@ -1,0 +1,42 @@
+"""An interrupt dropped by code that swallows KeyboardInterrupt (CasADi's SWIG argument
+conversion calling back into Python) is delivered again (``cli._interrupts``)."""
+
+import os
+import signal
+import time
+
+import pytest
+
+from gaitforge.cli._interrupts import redelivered_interrupts
+
+
+def _swallowed_interrupt():
+    try:
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.05)  # the handler raises here
+    except KeyboardInterrupt:
+        pass  # what the conversion does with it
+
+
+def test_a_swallowed_interrupt_comes_again_within_the_period():
+    with pytest.raises(KeyboardInterrupt):
+        with redelivered_interrupts(period=0.1):
+            _swallowed_interrupt()
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < 5.0:
+                time.sleep(0.01)
+    # the watcher is gone and the wakeup descriptor restored once the context is left
+    assert signal.set_wakeup_fd(-1) == -1
+    time.sleep(0.3)  # no late SIGINT from a leftover watcher (pytest would report it here)
+
+
+def test_without_the_context_the_swallowed_interrupt_is_lost():
+    # the failure this module exists for: nothing delivers it again
+    _swallowed_interrupt()
+    time.sleep(0.3)
+
+
+def test_a_run_without_signals_is_left_alone():
+    with redelivered_interrupts(period=0.05):
+        time.sleep(0.2)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
