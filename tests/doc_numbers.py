@@ -9,10 +9,19 @@ last-digit differences between platforms (BLAS, libm) in the iterative computati
 
 from __future__ import annotations
 
+import importlib.util
 import re
 from pathlib import Path
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
+
+
+def docs_script(name: str):
+    """The docs generator ``docs/<name>.py`` loaded as a module (its functions and constants)."""
+    spec = importlib.util.spec_from_file_location(name.replace("/", "."), DOCS / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 class DocPage:

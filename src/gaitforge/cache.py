@@ -125,13 +125,21 @@ def environment_versions() -> dict[str, str]:
             "python": sys.implementation.cache_tag or sys.version, "machine": platform.machine()}
 
 
+def key_fields(obj: Any, exclude: tuple[str, ...] = ()) -> dict[str, Any]:
+    """The fields of dataclass instance ``obj`` that enter a key, by name, but ``exclude``.
+
+    A field marked ``key_omit_default`` in its metadata is left out at its default, so that an
+    optional field added later leaves the keys of everything stored without it unchanged.
+    """
+    return {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)
+            if f.name not in exclude
+            and not (f.metadata.get("key_omit_default") and getattr(obj, f.name) == f.default)}
+
+
 def _canonical(obj: Any) -> Any:
     """``json.dumps`` hook: the JSON form of the key parts JSON has no type for."""
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        # a field marked ``key_omit_default`` is left out at its default, so that an optional
-        # field added later leaves the keys of everything stored without it unchanged
-        fields = {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)
-                  if not (f.metadata.get("key_omit_default") and getattr(obj, f.name) == f.default)}
+        fields = key_fields(obj)
         return {"__dataclass__": f"{type(obj).__module__}.{type(obj).__qualname__}", "fields": fields}
     if isinstance(obj, enum.Enum):
         return {"__enum__": f"{type(obj).__module__}.{type(obj).__qualname__}.{obj.name}"}

@@ -2,21 +2,19 @@
 wrote (with the snapshot beside it), and the snapshot's closed-loop costs are what the code
 computes now (20 steps of each shipped optimum, the main table of the page)."""
 
-import importlib.util
 import json
 from pathlib import Path
 
 import pytest
+
+from doc_numbers import docs_script
 
 ROOT = Path(__file__).resolve().parents[2]
 SNAPSHOT = Path(__file__).parent / "data" / "closed_loop_snapshot.json"
 
 
 def _generator():
-    spec = importlib.util.spec_from_file_location("make_closed_loop", ROOT / "docs" / "make_closed_loop.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return docs_script("make_closed_loop")
 
 
 def test_the_page_shows_the_last_generated_block():

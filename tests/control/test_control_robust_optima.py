@@ -4,12 +4,12 @@ optimum when the swing foot is re-simulated (control.landing_check integrates ev
 single-support interval again from its knot: a motion of the model, not the collocation
 polynomial), so the check does not read the bounded collocation variables themselves."""
 
-import importlib.util
 import json
 from pathlib import Path
 
 import pytest
 
+from doc_numbers import docs_script
 from gaitforge.cache import Cache
 from gaitforge.control import reference
 from gaitforge.control.landing_check import resimulated_swing
@@ -22,10 +22,7 @@ DATA = Path(__file__).parent / "data"
 
 
 def _generator():
-    spec = importlib.util.spec_from_file_location("make_robust_optima", ROOT / "docs" / "make_robust_optima.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return docs_script("make_robust_optima")
 
 
 def test_the_page_shows_the_last_generated_robust_block():

@@ -39,6 +39,7 @@ from typing import Any
 
 import numpy as np
 
+from ..cache import key_fields
 from ..memo import Memo
 from .formulation_general import GeneralProblem
 from .general_gait import GeneralGait, GeneralNLP, nlp_for, search_memo
@@ -64,9 +65,7 @@ MESH_TOL = 0.01
 def structure_parts(problem: GeneralProblem, nodes) -> dict:
     """What a stored start shares with the problem it starts: every field of the problem but
     the speed and a fixed step length (the model by its content), the mesh, the formulation."""
-    parts = {f.name: getattr(problem, f.name) for f in dataclasses.fields(problem)
-             if f.name not in ("speed", "step_length", "nodes")
-             and not (f.metadata.get("key_omit_default") and getattr(problem, f.name) == f.default)}
+    parts = key_fields(problem, exclude=("speed", "step_length", "nodes"))
     parts["nodes"] = [int(n) for n in nodes]
     parts["formulation"] = "general"
     return parts
