@@ -40,3 +40,28 @@ def test_a_run_without_signals_is_left_alone():
     with redelivered_interrupts(period=0.05):
         time.sleep(0.2)
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def _failing_after(interrupt: bool):
+    def run(parser, argv):
+        if interrupt:
+            _swallowed_interrupt()
+        # what NumPy raises when the signal lands while its C module imports datetime: the
+        # KeyboardInterrupt is gone from the chain
+        raise ImportError('PyCapsule_Import could not import module "datetime"')
+    return run
+
+
+def test_an_error_raised_in_place_of_a_swallowed_interrupt_ends_the_run_as_interrupted(
+        monkeypatch, capsys):
+    import gaitforge.cli as cli
+    monkeypatch.setattr(cli, "_run", _failing_after(interrupt=True))
+    assert cli.main(["models"]) == 130
+    assert capsys.readouterr().err.strip() == "gaitforge models: interrupted"
+
+
+def test_the_same_error_without_a_signal_is_not_taken_for_an_interrupt(monkeypatch):
+    import gaitforge.cli as cli
+    monkeypatch.setattr(cli, "_run", _failing_after(interrupt=False))
+    with pytest.raises(ImportError, match="datetime"):
+        cli.main(["models"])

@@ -119,15 +119,17 @@ def main(argv: list[str] | None = None) -> int:
     a computation), end the run with one line and exit code 130; results are only ever written
     by :mod:`gaitforge.io`'s atomic writers, so no half-written file remains.
     """
-    from ._interrupts import redelivered_interrupts
+    from ._interrupts import redelivered_interrupts, seen_within
 
-    with _sigterm_as_interrupt(), redelivered_interrupts():
+    with _sigterm_as_interrupt(), redelivered_interrupts() as signalled:
         try:
             return _run(build_parser(), argv)
         except KeyboardInterrupt:
             pass
         except Exception as exc:
-            if not _caused_by_interrupt(exc):
+            # an extension may swallow the KeyboardInterrupt and raise its own error instead,
+            # with no trace of the interrupt left in the chain: the signal itself was seen
+            if not (_caused_by_interrupt(exc) or seen_within(signalled)):
                 raise
     words = [a for a in (sys.argv[1:] if argv is None else argv) if not a.startswith("-")]
     print(" ".join(["gaitforge", *words[:1]]) + ": interrupted", file=sys.stderr)

@@ -25,19 +25,25 @@ def redelivered_interrupts(period: float = 0.25):
     (:func:`gaitforge.walking.collocate.interrupt_guard` still installs its own) and re-sends it
     until the interrupt has ended the run, which leaves this context. Off the main thread
     nothing is installed.
+
+    Yields a :class:`threading.Event` the watcher sets once it has seen such a signal: an
+    extension that swallowed the KeyboardInterrupt and reported a failure of its own instead
+    (NumPy's ``PyCapsule_Import could not import module "datetime"`` when the signal lands while
+    it imports) can so still be recognised as interrupted (:func:`seen_within`).
     """
+    signalled = threading.Event()
     if threading.current_thread() is not threading.main_thread():
-        yield
+        yield signalled
         return
     read_fd, write_fd = os.pipe()
     os.set_blocking(write_fd, False)
     previous = signal.set_wakeup_fd(write_fd, warn_on_full_buffer=False)
     done = threading.Event()
-    watcher = threading.Thread(target=_watch, args=(read_fd, done, period), daemon=True,
+    watcher = threading.Thread(target=_watch, args=(read_fd, done, signalled, period), daemon=True,
                                name="gaitforge-interrupts")
     watcher.start()
     try:
-        yield
+        yield signalled
     finally:
         done.set()
         signal.set_wakeup_fd(previous)
@@ -47,7 +53,17 @@ def redelivered_interrupts(period: float = 0.25):
         os.close(read_fd)
 
 
-def _watch(read_fd: int, done: threading.Event, period: float) -> None:
+def seen_within(signalled: threading.Event, wait: float = 0.2) -> bool:
+    """Whether an interrupting signal arrived, waiting up to ``wait`` s for the watcher.
+
+    Python writes the signal's byte at once, from its C handler, but the watcher thread needs
+    the interpreter lock to read it: the wait releases the lock to it.
+    """
+    return signalled.wait(wait)
+
+
+def _watch(read_fd: int, done: threading.Event, signalled: threading.Event,
+           period: float) -> None:
     """The watcher: wait for an interrupting signal's byte, then re-send SIGINT every ``period``
     s until ``done``."""
     while not done.is_set():
@@ -55,6 +71,7 @@ def _watch(read_fd: int, done: threading.Event, period: float) -> None:
         if done.is_set():
             return
         if any(b in _INTERRUPTING for b in data):
+            signalled.set()
             while not done.wait(period):
                 os.kill(os.getpid(), signal.SIGINT)
             return
