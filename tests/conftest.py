@@ -1,9 +1,6 @@
-"""Suite-wide: no test reads or writes the real per-user cache (gaitforge.cache), and the
-parallel run (pytest-xdist, ``-n auto`` in the default options) keeps the guarantees of a serial one.
-
-Every test, and every ``gaitforge`` subprocess a test starts (it inherits the environment),
-uses one scratch cache folder for the whole session unless the test sets its own; under
-pytest-xdist each worker has its own (its own ``tmp_path_factory`` root).
+"""Suite-wide: the parallel run (pytest-xdist, ``-n auto`` in the default options) keeps the
+guarantees of a serial one. (The scratch cache every test and doctest uses is set up by the
+``conftest.py`` at the repository's root.)
 
 Two rules make the parallel run behave like the serial one; without pytest-xdist (``-n 0`` or
 ``-p no:xdist``) both do nothing:
@@ -29,22 +26,6 @@ except ImportError:  # not POSIX: no turn-taking (the serial guarantees need non
     fcntl = None  # type: ignore[assignment]
 
 ALONE = "alone"
-
-
-def pytest_addoption(parser, pluginmanager):
-    # The default options ask pytest-xdist for workers (``--numprocesses auto``); without it
-    # (not installed, or ``-p no:xdist``) the same options are accepted and the run is serial.
-    if not pluginmanager.has_plugin("xdist"):
-        group = parser.getgroup("xdist stand-in", "pytest-xdist's options, ignored: pytest-xdist is not loaded")
-        group.addoption("--numprocesses", dest="numprocesses", default=None, help="ignored")
-        group.addoption("--dist", dest="dist", default="no", help="ignored")
-
-
-@pytest.fixture(scope="session", autouse=True)
-def scratch_cache(tmp_path_factory):
-    with pytest.MonkeyPatch.context() as patch:
-        patch.setenv("GAITFORGE_CACHE_DIR", str(tmp_path_factory.mktemp("gaitforge-cache")))
-        yield
 
 
 def _shares_a_module_fixture(item: pytest.Item) -> bool:

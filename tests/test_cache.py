@@ -452,3 +452,12 @@ def test_cache_pickles_for_worker_processes(cache):
 def test_docs_state_the_header_size():
     docs = (Path(__file__).resolve().parents[1] / "docs" / "walking.md").read_text(encoding="utf-8")
     assert f" {cache_module._HEADER.size}-byte header:" in docs
+
+
+def test_the_doctests_use_the_scratch_cache_too(request):
+    # the scratch cache is set up by the repository's root conftest.py, which covers the doctests
+    # of src/gaitforge as well as tests/ (a conftest under tests/ would not)
+    doctests = [item for item in request.session.items if type(item).__name__ == "DoctestItem"]
+    if not doctests:
+        pytest.skip("no doctest collected in this run (run from the repository root)")
+    assert all("scratch_cache" in item.fixturenames for item in doctests)
