@@ -40,6 +40,7 @@ readme: $(STAMP)
 # Rewrite the stored starts shipped for the built-in five-link biped (gaitforge.walking.library)
 # and for the example model files on the general path (gaitforge.walking.general_starts)
 # from their speed sweeps; needed after a change to the walking transcription's layout.
+# Otherwise `python -m gaitforge.walking.start_parity [--seven-link]` re-solves only the points that differ, monotone.
 starts: $(STAMP)
 	$(PY) -m gaitforge.walking.library
 	$(PY) -m gaitforge.walking.general_starts

@@ -162,7 +162,7 @@ def _leave_one_out(spec, liftoff, torque, speeds=None):
 
 
 def test_a_neighbours_start_is_no_dearer_than_the_search_at_two_speeds():
-    rows = _leave_one_out(FIVE, True, False, speeds=[13.714285714285714, 48.42857142857143])
+    rows = _leave_one_out(FIVE, True, False, speeds=[13.71, 48.43])
     assert len(rows) == 2
     worse = [r for r in rows if r[1] is not None and r[3] is not None and r[1] > r[3] * (1 + 1e-3)]
     assert not worse, worse

@@ -104,6 +104,35 @@ class StoredStarts:
         return sorted(rows, key=lambda i: abs(speeds[i] - speed))
 
 
+def with_stored_gait(starts: StoredStarts, g: GeneralGait, nlp: GeneralNLP) -> StoredStarts:
+    """``starts`` with gait ``g`` of transcription ``nlp`` in place of its rows within
+    :data:`SAME_SPEED` of ``g``'s speed (its objective and violation recorded as
+    :func:`_stored_gait_arrays` does)."""
+    keep = np.abs(starts.table.speeds - g.problem.speed) > SAME_SPEED
+    lam = None if g.lam_g is None or g.lam_x is None else (g.lam_g, g.lam_x, float(g.static[1]))
+    table = starts.table.without(g.problem.speed, SAME_SPEED).with_gait(g.problem.speed, g.cost_per_m, g.w, lam)
+    objective = dict(zip(starts.table.speeds[keep], starts.objective[keep]))
+    violation = dict(zip(starts.table.speeds[keep], starts.violation[keep]))
+    objective[g.problem.speed], violation[g.problem.speed] = g.objective, _violation(nlp, g.problem, g.w)
+    return StoredStarts(table, np.array([objective[v] for v in table.speeds]),
+                        np.array([violation[v] for v in table.speeds]), nlp.tr.n_g)
+
+
+def stored_arrays(starts: StoredStarts) -> dict[str, np.ndarray]:
+    """The arrays of one structure in a table file (without its digest prefix)."""
+    arrays = dict(starts.table.arrays())
+    arrays.update(objective=starts.objective, violation=starts.violation,
+                  layout=np.array([starts.table.w.shape[1], starts.n_g]))
+    return arrays
+
+
+def file_arrays(data: bytes) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+    """Every array of a table file's bytes (``meta`` left out) and its aliases."""
+    aliases = dict(table_meta(data).get("aliases", {}))
+    with np.load(io.BytesIO(data), allow_pickle=False) as z:
+        return {k: np.array(z[k]) for k in z.files if k != "meta"}, aliases
+
+
 def _stored_gait_arrays(gaits: list[GeneralGait], nlp: GeneralNLP) -> dict[str, np.ndarray]:
     table = StartTable.empty(nlp.tr.n_w)
     objective, violation = {}, {}

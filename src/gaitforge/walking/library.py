@@ -161,6 +161,12 @@ class StartTable:
         k, n_w = self.w.shape
         return np.full((k, n_g), np.nan), np.full((k, n_w), np.nan), np.full(k, np.nan)
 
+    def without(self, speed: float, tol: float = 1e-9) -> StartTable:
+        """This table without its rows within ``tol`` m/min of ``speed``."""
+        keep = np.abs(self.speeds - speed) > tol
+        duals = [None if a is None else a[keep] for a in (self.lam_g, self.lam_x, self.scale)]
+        return StartTable(self.speeds[keep], self.costs[keep], self.w[keep], *duals)
+
     def merged(self, other: StartTable) -> StartTable:
         table = self
         for j, (v, c, w) in enumerate(zip(other.speeds, other.costs, other.w)):
@@ -242,10 +248,23 @@ def shipped_starts(digest: str) -> StartTable | None:
         data = resources.files("gaitforge.walking").joinpath("data", SHIPPED_STARTS).read_bytes()
     except (FileNotFoundError, OSError):
         return None
+    return read_tables(data).get(digest)
+
+
+def read_tables(data: bytes) -> dict[str, StartTable]:
+    """Every table of a table file's bytes (as :func:`tables_bytes` writes them), by digest."""
     with np.load(io.BytesIO(data), allow_pickle=False) as z:
-        if f"{digest}_speeds" not in z.files:
-            return None
-        return StartTable.from_arrays(lambda name: z[f"{digest}_{name}"] if f"{digest}_{name}" in z.files else None)
+        digests = sorted({k.rsplit("_", 1)[0] for k in z.files if k.endswith("_speeds")})
+        return {d: StartTable.from_arrays(lambda name, d=d: z[f"{d}_{name}"] if f"{d}_{name}" in z.files else None)
+                for d in digests}
+
+
+def tables_bytes(tables: dict[str, StartTable]) -> bytes:
+    """A table file (compressed ``.npz``, no pickle) of ``{digest: table}``."""
+    arrays: dict[str, Any] = {f"{d}_{name}": a for d, t in tables.items() for name, a in t.arrays().items()}
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    return buf.getvalue()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -370,12 +389,9 @@ def write_shipped_starts(solutions, path) -> int:
         digest = structure_digest(sol.problem, sol.nodes)
         table = tables.get(digest, StartTable.empty(len(sol.w)))
         tables[digest] = table.with_gait(sol.problem.speed, sol.cost_per_m, sol.w, solution_duals(sol))
-    arrays: dict[str, Any] = {f"{d}_{name}": a for d, t in tables.items() for name, a in t.arrays().items()}
-    buf = io.BytesIO()
-    np.savez_compressed(buf, **arrays)
     from ..io import write_bytes
 
-    write_bytes(path, buf.getvalue())
+    write_bytes(path, tables_bytes(tables))
     return sum(len(t.speeds) for t in tables.values())
 
 
