@@ -169,7 +169,6 @@ def test_a_neighbours_start_is_no_dearer_than_the_search_at_two_speeds():
 
 
 KNOWN_DEARER = {
-    ("five_link.toml", False, True): "no-liftoff+ankle at 9.86 m/min: 0.6 % dearer than the search",
     ("seven_link.toml", True, False): "80 m/min: the stored optimum itself is 0.7 % dearer than the search's, "
                                       "and 70 m/min's start 3.3 %",
 }

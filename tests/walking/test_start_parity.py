@@ -224,3 +224,44 @@ def test_the_targeted_round_replaces_only_a_dearer_entry_and_says_so():
         assert entry(new.general_starts(d).table, 52.29) == pytest.approx(changes[0].new[n], rel=1e-12)
         assert entry(new.builtin[k.b[n]], 52.29) == entry(tables.builtin[k.b[n]], 52.29)
     assert improve_round(new, keys, known, {case: memo}, cache, code, log=lines.append)[1] == []
+
+
+def test_a_full_regeneration_never_leaves_a_stored_point_dearer():
+    """kept_builtin / kept_general (make starts' last step): a regenerated table that lost a
+    point (one that failed its mesh check), or holds a dearer gait after the mesh check, gets
+    the stored one back on both meshes; a cheaper regenerated point stays."""
+    import dataclasses
+    from importlib import resources
+
+    from gaitforge.walking.general_starts import shipped_data
+    from gaitforge.walking.library import SHIPPED_STARTS, code_fingerprint
+    from gaitforge.walking.start_parity import Tables, case_keys, entry, kept_builtin, kept_general
+
+    old = Tables.load(resources.files("gaitforge.walking").joinpath("data", SHIPPED_STARTS).read_bytes(),
+                      shipped_data())
+    k = case_keys([(True, False)])[(True, False)]
+    dc, df = k.b
+    dearer = dataclasses.replace(old.builtin[df], costs=old.builtin[df].costs * np.where(
+        np.isclose(old.builtin[df].speeds, 40.71), 1.05, 0.99))
+    new = old.with_builtin(dc, old.builtin[dc].without(6.0)).with_builtin(df, dearer.without(6.0))
+    lines: list[str] = []
+    kept = kept_builtin(old, new, [k.b], log=lines.append)
+    assert len(lines) == 2 and "40.71" in lines[1] and " 6 m/min" in lines[0]
+    for v in (6.0, 40.71):
+        for d in k.b:
+            assert entry(kept.builtin[d], v) == entry(old.builtin[d], v)
+    assert entry(kept.builtin[df], 44.57) == pytest.approx(entry(old.builtin[df], 44.57) * 0.99)
+    # the general table: a row gone on both meshes comes back, current on today's transcription
+    code = code_fingerprint()
+    gen = [new.general_starts(d) for d in k.g]
+    lost = new
+    for d, st in zip(k.g, gen):
+        lost = lost.with_general(d, dataclasses.replace(st, table=st.table.without(52.29, 1e-2),
+                                                        objective=st.objective[~np.isclose(st.table.speeds, 52.29)],
+                                                        violation=st.violation[~np.isclose(st.table.speeds, 52.29)]),
+                                 code)
+    assert entry(lost.general_starts(k.g[0]).table, 52.29) == np.inf
+    back = kept_general(old, lost, [k.general], Memo(MEMO_SIZE), code, log=lines.append)
+    for d in k.g:
+        assert entry(back.general_starts(d).table, 52.29) == entry(old.general_starts(d).table, 52.29)
+    assert len(back.general_starts(k.g[0]).table.speeds) == len(DEFAULT_SPEEDS)

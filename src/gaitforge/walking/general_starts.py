@@ -118,6 +118,20 @@ def with_stored_gait(starts: StoredStarts, g: GeneralGait, nlp: GeneralNLP) -> S
                         np.array([violation[v] for v in table.speeds]), nlp.tr.n_g)
 
 
+def with_row_of(starts: StoredStarts, other: StoredStarts, j: int) -> StoredStarts:
+    """``starts`` with row ``j`` of ``other`` (the same layout) in place of its rows within
+    :data:`SAME_SPEED` of that row's speed."""
+    v = float(other.table.speeds[j])
+    keep = np.abs(starts.table.speeds - v) > SAME_SPEED
+    table = starts.table.without(v, SAME_SPEED).with_gait(v, float(other.table.costs[j]), other.table.w[j],
+                                                          other.table.duals(j))
+    objective = dict(zip(starts.table.speeds[keep], starts.objective[keep]))
+    violation = dict(zip(starts.table.speeds[keep], starts.violation[keep]))
+    objective[v], violation[v] = float(other.objective[j]), float(other.violation[j])
+    return StoredStarts(table, np.array([objective[x] for x in table.speeds]),
+                        np.array([violation[x] for x in table.speeds]), starts.n_g)
+
+
 def stored_arrays(starts: StoredStarts) -> dict[str, np.ndarray]:
     """The arrays of one structure in a table file (without its digest prefix)."""
     arrays = dict(starts.table.arrays())
@@ -211,8 +225,11 @@ def stored_gait(problem: GeneralProblem, starts: StoredStarts | None, memo: Memo
     (primal: free to change branch), or None (none within :data:`RADIUS`, none current, every
     solve failed, or the gait dearer than the stored optima by more than :data:`SEARCH_GUARD`);
     verified unless ``verify`` is False (a walk verifies the refined gait).
-    The second start is solved only where the first fails or is dearer than the stored optima
-    of the two speeds, interpolated linearly, by more than :data:`SECOND_START`. With
+    Both starts are solved: near a minimum of the cost over speed either neighbour's start may
+    fall onto a dearer branch (leave-one-out, the five-link with ankle torques: at 9.86 m/min
+    without liftoff the start from 13.71 gave 409.63, the one from 6 the stored optimum
+    407.17; at 17.57 m/min with liftoff, 465.62 from 13.71 and 464.76 from 21.43), and the
+    stored optima interpolated to the speed overestimate the cost there. With
     ``same_speed_dual`` a stored gait of this very speed starts primal-dual from its multipliers
     (a confirmation), and nothing else when it converges."""
     if starts is None:
@@ -220,9 +237,7 @@ def stored_gait(problem: GeneralProblem, starts: StoredStarts | None, memo: Memo
     nlp = nlp_for(problem, nodes, search_memo(memo))
     rows = [i for i in starts.rows_near(problem.speed) if is_current(starts, i, nlp, problem)]
     best: GeneralGait | None = None
-    for k, i in enumerate(rows):
-        if k and best is not None and best.objective <= _expected(starts, rows, problem.speed) * (1 + SECOND_START):
-            break
+    for i in rows:
         same = abs(float(starts.table.speeds[i]) - problem.speed) <= SAME_SPEED
         duals = starts.table.duals(i) if same and same_speed_dual else None
         sol = nlp.solve(problem, starts.table.w[i], verify=False, duals=duals)
@@ -242,9 +257,6 @@ the leave-one-out check found a neighbour's start 3.9 m/min away landing at twic
 (the five-link with ankle torques at 6 m/min, ``tests/walking/test_general_starts.py``), while
 between neighbours of the stored grid the optimum moves by less (about 20 % over 4 m/min at
 the slowest speeds)."""
-SECOND_START = 1e-3
-"""Relative excess over the interpolated stored optima above which a walk also solves from the
-second-nearest stored start (the solver's tolerance on the cost, as the guard's)."""
 
 
 def _expected(starts: StoredStarts, rows: list[int], speed: float) -> float:
@@ -564,12 +576,15 @@ def main(argv=None) -> int:
     only, the others kept from the table at PATH) and, with the five-link's entry, the
     five-link path's table (:data:`.library.SHIPPED_STARTS`) in the same folder: both hold the
     cheapest optimum either path knows (:func:`~.start_parity.both_tables`; the five-link
-    path's own table, ``python -m gaitforge.walking.library``, is one of its candidates)."""
+    path's own table, ``python -m gaitforge.walking.library``, is one of its candidates).
+    Where the tables before held a gait cheaper after the mesh check, it is put back
+    (:func:`~.start_parity.monotone_rewrite`)."""
     import sys
 
     from .collocate import single_threaded_blas
     from .library import SHIPPED_STARTS as BUILTIN_STARTS
     from .library import code_fingerprint
+    from .start_parity import Tables, monotone_rewrite
 
     args = sys.argv[1:] if argv is None else list(argv)
     only = None
@@ -578,6 +593,9 @@ def main(argv=None) -> int:
         only, args = args[k + 1], args[:k] + args[k + 2:]
     target = Path(args[0]) if args else Path(__file__).with_name("data") / SHIPPED_STARTS
     single_threaded_blas()
+    builtin_path = target.with_name(BUILTIN_STARTS)
+    old = Tables.load(builtin_path.read_bytes(), target.read_bytes()) if target.is_file() and builtin_path.is_file() \
+        else None
     structures: dict[str, tuple[list[GeneralGait], GeneralNLP]] = {}
     for name, aliases, cases, speeds, fresh, builtin in SHIPPED_STRUCTURES:
         if only is None or only == name:
@@ -587,7 +605,20 @@ def main(argv=None) -> int:
     kept, aliases = _kept_arrays(target, set(structures)) if only is not None else ({}, {})
     n = write_table(structures, target, code_fingerprint(), kept, aliases)
     print(f"{n} stored gaits of {len(structures)} structures written to {target}")
+    if old is not None and builtin_path.is_file():
+        # never a dearer stored start than before: the points the regeneration lost or made dearer put back
+        problems = [_problem_of(name, lift, torque) for name, _, cases, _, _, _ in SHIPPED_STRUCTURES
+                    if only is None or only == name for lift, torque in cases]
+        monotone_rewrite(old, builtin_path, target, problems, code_fingerprint(), log=lambda m: print(m, flush=True))
     return 0
+
+
+def _problem_of(name: str, liftoff: bool, torque: bool) -> GeneralProblem:
+    from ..modelfile import resolve_multibody_model
+    from .from_model import problem_from_description
+
+    return problem_from_description(resolve_multibody_model(str(_examples() / name)), {}, liftoff=liftoff,
+                                    foot_torque=torque)
 
 
 def _kept_arrays(path: Path, replaced: set[str]) -> tuple[dict[str, np.ndarray], dict[str, str]]:

@@ -465,7 +465,8 @@ def main(argv=None) -> int:
     starts`` target) from the four-case speed sweep of the built-in five-link biped, searched
     from the default guesses (no stored starts), each point then restarted from its neighbours'
     optima until none improves (:func:`improve_by_neighbours`), and the mesh check's fine-mesh
-    solve of every gait, all with their multipliers."""
+    solve of every gait, all with their multipliers; where the table before held a gait
+    cheaper after the mesh check, it is kept (:func:`~.start_parity.monotone_builtin`)."""
     import sys
 
     from .collocate import single_threaded_blas
@@ -496,8 +497,13 @@ def main(argv=None) -> int:
                 print(f"{case_label(*case)} at {g.problem.speed:g} m/min: NOT mesh-converged, not stored")
                 continue
             out += [g, h]
+    before = read_tables(target.read_bytes()) if target.is_file() else None
     n = write_shipped_starts(out, target)
     print(f"{n} stored gaits (coarse and fine mesh) of {len(result.cases)} cases written to {target}")
+    if before is not None:
+        from .start_parity import monotone_builtin
+
+        monotone_builtin(before, target)   # the points the regeneration made dearer put back
     return 0
 
 

@@ -24,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -587,17 +588,29 @@ def _label(cost: float | None) -> str:
     return "failed" if cost is None else f"{cost:.2f}"
 
 
-def _write(tables: Tables, folder, code: str) -> None:
+def write_tables(tables: Tables, builtin_path, general_path, code: str) -> None:
+    """Rewrite (atomically) the table files whose arrays ``tables`` changes."""
     from ..io import write_bytes
-    from .general_starts import SHIPPED_STARTS as GENERAL
-    from .library import SHIPPED_STARTS as BUILTIN
     from .library import tables_bytes
 
-    old = Tables.load((folder / BUILTIN).read_bytes(), (folder / GENERAL).read_bytes())
+    old = Tables.load(Path(builtin_path).read_bytes(), Path(general_path).read_bytes())
     if not _same_arrays(_flat(old.builtin), _flat(tables.builtin)):
-        write_bytes(folder / BUILTIN, tables_bytes(tables.builtin))
+        write_bytes(builtin_path, tables_bytes(tables.builtin))
     if not _same_arrays(old.general, tables.general) or old.aliases != tables.aliases:
-        write_bytes(folder / GENERAL, tables.general_bytes(code))
+        write_bytes(general_path, tables.general_bytes(code))
+
+
+def monotone_rewrite(old: Tables, builtin_path, general_path, problems: Sequence[GeneralProblem], code: str,
+                     log=print) -> None:
+    """After a full regeneration wrote both files: every point where ``old`` (the tables before
+    it) held a gait cheaper after the mesh check put back (:func:`kept_builtin`,
+    :func:`kept_general` over ``problems``), so that no stored start became dearer."""
+    from .sweep import CASES
+
+    new = Tables.load(Path(builtin_path).read_bytes(), Path(general_path).read_bytes())
+    new = kept_builtin(old, new, [k.b for k in case_keys(CASES).values()], log)
+    new = kept_general(old, new, problems, Memo(MEMO_SIZE), code, log)
+    write_tables(new, builtin_path, general_path, code)
 
 
 def _flat(tables: dict) -> dict:
@@ -626,7 +639,6 @@ def main(argv=None) -> int:
     tables are rewritten after each step unless ``--dry-run``."""
     import argparse
     import sys
-    from pathlib import Path
 
     from .collocate import single_threaded_blas
     from .general_starts import SHIPPED_STARTS as GENERAL
@@ -649,7 +661,7 @@ def main(argv=None) -> int:
     single_threaded_blas()
     code = code_fingerprint()
     tables = Tables.load((args.folder / BUILTIN).read_bytes(), (args.folder / GENERAL).read_bytes())
-    save = None if args.dry_run else (lambda t: _write(t, args.folder, code))
+    save = None if args.dry_run else (lambda t: write_tables(t, args.folder / BUILTIN, args.folder / GENERAL, code))
     log = lambda m: print(m, flush=True)  # noqa: E731
     keys = case_keys(CASES)
     try:
@@ -676,3 +688,69 @@ def main(argv=None) -> int:
 
 if __name__ == "__main__":
     raise SystemExit(main())
+
+
+# ---------------------------------------------------------------------------- a full regeneration, kept monotone
+def kept_builtin(old: Tables, new: Tables, pairs: Sequence[tuple[str, str]], log=print) -> Tables:
+    """``new`` with, for each ``(coarse, fine)`` digest pair of the five-link path's tables,
+    every point where ``old`` holds a gait cheaper after the mesh check (by more than
+    :data:`TIE`; or ``new`` holds none there) put back from ``old``, both meshes; tables of
+    another layout than the new ones' are not used (they cannot start today's transcription)."""
+    for dc, df in pairs:
+        if not all(d in t.builtin for d in (dc, df) for t in (old, new)):
+            continue
+        (oc, of), (nc, nf) = ((t.builtin[dc], t.builtin[df]) for t in (old, new))
+        if oc.w.shape[1] != nc.w.shape[1] or of.w.shape[1] != nf.w.shape[1]:
+            continue
+        for j, v in enumerate(float(x) for x in oc.speeds):
+            jf = of.index(v, 1e-2)
+            if jf is None or not of.costs[jf] < entry(nf, v) * (1 - TIE):
+                continue
+            log(f"  built-in {v:g} m/min: kept the stored {oc.costs[j]:.2f} (mesh check {of.costs[jf]:.2f}) "
+                f"over the regenerated {entry(nc, v):.2f} ({entry(nf, v):.2f})")
+            nc = nc.without(v, 1e-2).with_gait(v, float(oc.costs[j]), oc.w[j], oc.duals(j))
+            nf = nf.without(v, 1e-2).with_gait(v, float(of.costs[jf]), of.w[jf], of.duals(jf))
+        new = new.with_builtin(dc, nc).with_builtin(df, nf)
+    return new
+
+
+def kept_general(old: Tables, new: Tables, problems: Sequence[GeneralProblem], memo: Memo, code: str,
+                 log=print) -> Tables:
+    """As :func:`kept_builtin` for the general table's structures of ``problems`` (each on its
+    base mesh and the mesh check's): an old row is put back only if today's transcription
+    still takes it for the same solution (:func:`~.general_starts.is_current`)."""
+    from .general_starts import is_current, structure_digest, with_row_of
+    from .mesh import finer
+
+    for pr in problems:
+        meshes = (tuple(pr.phase_nodes), finer(pr.phase_nodes, 1.5))
+        digests = [structure_digest(pr, m) for m in meshes]
+        try:
+            (oc, of), (nc, nf) = ((t.general_starts(digests[0]), t.general_starts(digests[1])) for t in (old, new))
+        except KeyError:
+            continue
+        nlps = [nlp_for(pr, m, memo) for m in meshes]
+        for j, v in enumerate(float(x) for x in oc.table.speeds):
+            jf = of.table.index(v, 1e-2)
+            if jf is None or not of.table.costs[jf] < entry(nf.table, v) * (1 - TIE):
+                continue
+            if not (is_current(oc, j, nlps[0], pr) and is_current(of, jf, nlps[1], pr)):
+                continue
+            log(f"  general {pr.model.name} {v:g} m/min: kept the stored {oc.table.costs[j]:.2f} (mesh check "
+                f"{of.table.costs[jf]:.2f}) over the regenerated {entry(nc.table, v):.2f} ({entry(nf.table, v):.2f})")
+            nc, nf = with_row_of(nc, oc, j), with_row_of(nf, of, jf)
+        new = new.with_general(digests[0], nc, code).with_general(digests[1], nf, code)
+    return new
+
+
+def monotone_builtin(old: dict, path, log=print) -> None:
+    """As :func:`monotone_rewrite` for the five-link path's table file alone (``old``: its
+    tables by digest before the regeneration)."""
+    from ..io import write_bytes
+    from .library import read_tables, tables_bytes
+    from .sweep import CASES
+
+    new = Tables(read_tables(Path(path).read_bytes()), {}, {})
+    kept = kept_builtin(Tables(old, {}, {}), new, [k.b for k in case_keys(CASES).values()], log)
+    if not _same_arrays(_flat(kept.builtin), _flat(new.builtin)):
+        write_bytes(path, tables_bytes(kept.builtin))
