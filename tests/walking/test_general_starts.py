@@ -168,27 +168,9 @@ def test_a_neighbours_start_is_no_dearer_than_the_search_at_two_speeds():
     assert not worse, worse
 
 
-KNOWN_DEARER = {
-    ("seven_link.toml", True, False): "80 m/min: the stored optimum itself is 0.7 % dearer than the search's, "
-                                      "and 70 m/min's start 3.3 %",
-}
-"""Measured failures of the guard on the shipped table, which predates the generator's taking the
-search's own optimum at each point as a candidate (``general_starts.structure_gaits``); strict:
-a table that passes flips them. (A seven-link table regenerated with it passed at 80 m/min but
-failed at 40 and 50, where it stored the search's cheaper base-mesh optima and their neighbours'
-starts did not reach them; its 50 m/min optimum refined to 574.4, dearer than the 558.7 branch,
-so it was not shipped.)"""
-
-
-def _case(name, liftoff, torque):
-    why = KNOWN_DEARER.get((name, liftoff, torque))
-    marks = [pytest.mark.xfail(strict=True, reason=why)] if why else []
-    return pytest.param(name, liftoff, torque, marks=marks)
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("name, liftoff, torque",
-                         [_case(n, lift, t) for n, _, cases, _, _, _ in SHIPPED_STRUCTURES for lift, t in cases])
+                         [(n, lift, t) for n, _, cases, _, _, _ in SHIPPED_STRUCTURES for lift, t in cases])
 def test_a_neighbours_start_is_never_dearer_than_the_search(name, liftoff, torque):
     rows = _leave_one_out(str(_examples() / name), liftoff, torque)
     worse = [r for r in rows if r[1] is not None and r[3] is not None and r[1] > r[3] * (1 + 1e-3)]
