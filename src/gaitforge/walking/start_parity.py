@@ -730,6 +730,7 @@ def kept_general(old: Tables, new: Tables, problems: Sequence[GeneralProblem], m
         except KeyError:
             continue
         nlps = [nlp_for(pr, m, memo) for m in meshes]
+        before = nc
         for j, v in enumerate(float(x) for x in oc.table.speeds):
             jf = of.table.index(v, 1e-2)
             if jf is None or not of.table.costs[jf] < entry(nf.table, v) * (1 - TIE):
@@ -739,7 +740,8 @@ def kept_general(old: Tables, new: Tables, problems: Sequence[GeneralProblem], m
             log(f"  general {pr.model.name} {v:g} m/min: kept the stored {oc.table.costs[j]:.2f} (mesh check "
                 f"{of.table.costs[jf]:.2f}) over the regenerated {entry(nc.table, v):.2f} ({entry(nf.table, v):.2f})")
             nc, nf = with_row_of(nc, oc, j), with_row_of(nf, of, jf)
-        new = new.with_general(digests[0], nc, code).with_general(digests[1], nf, code)
+        if nc is not before:
+            new = new.with_general(digests[0], nc, code).with_general(digests[1], nf, code)
     return new
 
 
