@@ -65,3 +65,27 @@ def test_the_same_error_without_a_signal_is_not_taken_for_an_interrupt(monkeypat
     monkeypatch.setattr(cli, "_run", _failing_after(interrupt=False))
     with pytest.raises(ImportError, match="datetime"):
         cli.main(["models"])
+
+
+class _InterruptedFinaliser:
+    def __del__(self):
+        _swallowed_interrupt_in_a_finaliser()
+
+
+def _swallowed_interrupt_in_a_finaliser():
+    os.kill(os.getpid(), signal.SIGINT)
+    time.sleep(0.05)  # raised here, inside __del__: Python can only report it as unraisable
+
+
+def test_an_interrupt_raised_in_a_finaliser_is_quiet_and_comes_again(monkeypatch, capsys):
+    import sys
+
+    import gaitforge.cli as cli
+    monkeypatch.setattr(sys, "unraisablehook", cli._quiet_swallowed_interrupt)
+    with pytest.raises(KeyboardInterrupt):
+        with redelivered_interrupts(period=0.1):
+            _InterruptedFinaliser()  # dropped at once: __del__ runs here
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < 5.0:
+                time.sleep(0.01)
+    assert capsys.readouterr().err == ""  # no "Exception ignored in ..."

@@ -153,16 +153,18 @@ def _caused_by_interrupt(exc: BaseException) -> bool:
     return False
 
 
-def _redeliver_interrupt(unraisable) -> None:
-    """``sys.unraisablehook`` for the program: an interrupt Python had to swallow is sent again.
+def _quiet_swallowed_interrupt(unraisable) -> None:
+    """``sys.unraisablehook`` for the program: an interrupt Python had to swallow is left, quietly,
+    to the watcher that sends it again.
 
     A Ctrl-C (or SIGTERM) that lands inside a callback the interpreter cannot propagate from
-    (a weakref callback of the import machinery, a ``__del__``) is only printed as "Exception
-    ignored" and the run would go on. Raising the signal again as the hook's last act delivers
-    it once the callback has returned, so that the run still stops with exit 130.
+    (a weakref callback of the import machinery, a ``__del__``) would be printed as "Exception
+    ignored" and the run would go on. The watcher of :func:`._interrupts.redelivered_interrupts`
+    saw the signal and sends SIGINT again every 0.25 s until the run has ended, so the hook only
+    keeps the message off the terminal. (Sending the signal from the hook itself raised the
+    KeyboardInterrupt inside the hook, which Python then reported as an exception of the hook.)
     """
     if issubclass(unraisable.exc_type, KeyboardInterrupt):
-        signal.raise_signal(signal.SIGINT)
         return
     sys.__unraisablehook__(unraisable)
 
@@ -180,7 +182,7 @@ def entry_point() -> None:
     handled it, would otherwise end the process by re-sending itself SIGINT (status -2).
     """
     code = 130
-    sys.unraisablehook = _redeliver_interrupt
+    sys.unraisablehook = _quiet_swallowed_interrupt
     try:
         code = main()
     except KeyboardInterrupt:  # arrived after main() had returned: its code stands
