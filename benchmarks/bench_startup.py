@@ -7,10 +7,12 @@ Whole processes (medians of 3, each in a fresh interpreter) with a scratch cache
 * ``new speed``: another speed after the first (a stored start from the cache or the package);
 * ``--no-cache``: neither reads nor writes the cache (the shipped starts still apply).
 
-Levers in one process: the NLP build (15, 6) of the Hermite–Simpson transcription in
-separated form against the compressed one (Hessian size, build seconds), and CasADi's
-serialisation of the built solver (bytes, load seconds) — measured, not used, since loading
-took longer than building.
+Levers in one process: the NLP build (15, 6) of the Hermite–Simpson transcription assembled
+from per-point Functions mapped over the mesh (``Transcription(mapped=True)``, the walking NLP's)
+against the symbolic assembly, in separated form and in the compressed one (Hessian size and
+one evaluation, build seconds, a solve from a stored start), and CasADi's serialisation of the
+symbolically built solver (bytes, load seconds) — measured, not used, since loading took longer
+than building.
 
 Run: ``python benchmarks/run.py startup``. Targets (issue "Sub-second gait design"): walk at
 12 m/min <= 1.0 s after the first run, <= 3 s on the first; any speed <= 1.5 s after the first.
@@ -140,7 +142,9 @@ def _levers() -> list[dict]:
     from gaitforge.walking.problem import GaitProblem
 
     rows, original = [], collocate.Transcription.__init__
-    variants = (("separated", {"separated": True}), ("compressed", {"separated": False}))
+    variants = (("separated, mapped", {"separated": True, "mapped": True}),
+                ("separated", {"separated": True, "mapped": False}),
+                ("compressed", {"separated": False, "mapped": False}))
     costs = {}
     for name, kwargs in variants:
         def init(self, *a, _kw=kwargs, **kw):
@@ -154,16 +158,18 @@ def _levers() -> list[dict]:
             build, build_cpu = time.perf_counter() - t0, time.process_time() - c0
         finally:
             collocate.Transcription.__init__ = original
-        hess = nlp.tr.solver.get_function("nlp_hess_l").n_instructions()
+        hessian = nlp.tr.solver.get_function("nlp_hess_l")
         row = {"transcription (15, 6)": name, "build_s": f"{build:.2f}", "build_cpu_s": f"{build_cpu:.2f}",
-               "hessian_instructions": hess, "n_w": nlp.tr.n_w}
+               "hessian_instructions": "mapped" if nlp.tr.mapped else hessian.n_instructions(), "n_w": nlp.tr.n_w,
+               "hessian_ms": f"{_evaluation_ms(hessian, nlp):.2f}"}
         start = _stored_fine_start(nlp)
         if start is not None:   # the shipped starts fit the separated form only
             c0 = time.process_time()
             sol = nlp.solve(GaitProblem(speed=30.0), w0=start, verify=False)
             costs[name] = sol.cost_per_m
+            first = next(iter(costs.values()))
             row["solve from a stored start"] = (f"{time.process_time() - c0:.3f} CPU s, {sol.iterations} it, cost "
-                                                f"{(sol.cost_per_m - costs['separated']) / costs['separated']:+.1e}")
+                                                f"{(sol.cost_per_m - first) / first:+.1e}")
         if name == "separated":
             t0 = time.perf_counter()
             blob = nlp.tr.solver.serialize()
@@ -173,6 +179,16 @@ def _levers() -> list[dict]:
             row["derivatives only"] = _derivatives_reloaded(nlp.tr)
         rows.append(row)
     return rows
+
+
+def _evaluation_ms(hessian, nlp, repeat: int = 20) -> float:
+    """Median milliseconds of one evaluation of the Hessian of the Lagrangian (at the bounds' middle)."""
+    import numpy as np
+    from _harness import median_seconds
+
+    w = np.clip(0.5 * (nlp.tr.lbw + nlp.tr.ubw), -10, 10)
+    lam = np.ones(nlp.tr.n_g)
+    return 1e3 * median_seconds(lambda: hessian(w, [0.5, 1.0], 1.0, lam), repeat=repeat)
 
 
 def _stored_fine_start(nlp):
@@ -250,8 +266,8 @@ def main() -> None:
     print("\n-- the same with the worker whatever the load (its critical path; inflated by a busy machine) --")
     print("\n".join(_timeline(30.0, "--force-worker")))
     print("\n-- levers, one process --")
-    print_table(_levers(), ["transcription (15, 6)", "build_s", "build_cpu_s", "hessian_instructions", "n_w",
-                            "solve from a stored start", "serialised", "derivatives only"])
+    print_table(_levers(), ["transcription (15, 6)", "build_s", "build_cpu_s", "hessian_instructions", "hessian_ms",
+                            "n_w", "solve from a stored start", "serialised", "derivatives only"])
 
 
 if __name__ == "__main__":

@@ -15,6 +15,7 @@ def _hessian_size(separated: bool, monkeypatch) -> int:
 
     def init(self, *a, **kw):
         kw["separated"] = separated
+        kw["mapped"] = False  # the symbolic assembly, whose Hessian CasADi generates as one SX Function
         original(self, *a, **kw)
 
     monkeypatch.setattr(collocate.Transcription, "__init__", init)

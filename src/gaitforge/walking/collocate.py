@@ -326,38 +326,203 @@ def _phase_constraints(ph: PhaseSpec, X, U, Z, XM, ZM, h, p, s, nlp: _NLPParts, 
     """Add one phase's constraints to ``nlp`` in the order of the module Notes; return ``cost``
     plus the phase's running cost (accumulated term by term, in mesh order).
 
-    Per interval ``k``: the ``nx`` Hermite–Simpson defects (:func:`hermite_simpson_defect`,
-    divided by the state scale), in the separated form the ``nx`` rows ``x_m - cubic midpoint``
-    (same scale), the algebraic residual at the midpoint, the path constraints at the midpoint
-    (if ``path_at_midpoints``); then per knot: the algebraic residual, the path constraints.
-    The cost is the running cost by Simpson's rule on the same midpoints.
+    Per interval ``k`` (:func:`_interval_rows`): the ``nx`` Hermite–Simpson defects, in the
+    separated form the ``nx`` rows ``x_m - cubic midpoint``, the algebraic residual and the path
+    constraints at the midpoint; then per knot (:func:`_knot_rows`): the algebraic residual, the
+    path constraints. The cost is the running cost by Simpson's rule on the same midpoints.
     """
     f, pathf = _phase_functions(ph, p, s)
-    residual = ph.residual if ph.nz else None
-    xs = np.asarray(ph.x_scale, float)
     F = [f(X[k], U[k], Z[k]) for k in range(ph.n_intervals + 1)]
     for k in range(ph.n_intervals):
-        zm = ZM[k]
-        d, x_cubic, um = hermite_simpson_defect(lambda x, u, z=None: f(x, u, z), X[k], X[k + 1], U[k], U[k + 1], h,
-                                                zk=Z[k], zk1=Z[k + 1], zm=zm, fk=F[k], fk1=F[k + 1], xm=XM[k])
-        nlp.constrain(d / xs, 0.0, 0.0, f"{ph.name}: defect interval {k}")
-        xm = x_cubic
-        if XM[k] is not None:
-            xm = XM[k]
-            nlp.constrain((xm - x_cubic) / xs, 0.0, 0.0, f"{ph.name}: midpoint interpolation interval {k}")
-        if residual is not None:
-            nlp.constrain(residual(xm, um, zm, p, s), 0.0, 0.0, f"{ph.name}: algebraic residual at midpoint {k}")
-        if ph.integrand is not None:
-            cost = cost + simpson(ph.integrand(X[k], U[k], p, s), ph.integrand(xm, um, p, s),
-                                  ph.integrand(X[k + 1], U[k + 1], p, s), h)
-        if pathf is not None and ph.path_at_midpoints:
-            nlp.constrain(pathf(xm, um, zm), ph.path_lb, ph.path_ub, f"{ph.name}: path at midpoint {k}")
+        cost = cost + _interval_rows(ph, f, pathf, (X[k], U[k], Z[k], F[k]), (X[k + 1], U[k + 1], Z[k + 1], F[k + 1]),
+                                     XM[k], ZM[k], h, p, s, nlp, k)
     for k in range(ph.n_intervals + 1):
-        if residual is not None:
-            nlp.constrain(residual(X[k], U[k], Z[k], p, s), 0.0, 0.0, f"{ph.name}: algebraic residual at knot {k}")
-        if pathf is not None:
-            nlp.constrain(pathf(X[k], U[k], Z[k]), ph.path_lb, ph.path_ub, f"{ph.name}: path at knot {k}")
+        _knot_rows(ph, pathf, X[k], U[k], Z[k], p, s, nlp, k)
     return cost
+
+
+def _interval_rows(ph: PhaseSpec, f, pathf, knot, knot1, xm_var, zm, h, p, s, nlp: _NLPParts, k):
+    """Add interval ``k``'s rows to ``nlp`` (``knot``, ``knot1`` = ``(x, u, z, f(x, u, z))`` of
+    its two knots, ``xm_var`` the separated form's midpoint state or None); return its running
+    cost by Simpson's rule (0 without an integrand).
+
+    Rows: the ``nx`` Hermite–Simpson defects (:func:`hermite_simpson_defect`, divided by the
+    state scale), in the separated form the ``nx`` rows ``x_m - cubic midpoint`` (same scale),
+    the algebraic residual at the midpoint, the path constraints at the midpoint (if
+    ``path_at_midpoints``).
+    """
+    (xk, uk, zk, fk), (xk1, uk1, zk1, fk1) = knot, knot1
+    residual = ph.residual if ph.nz else None
+    xs = np.asarray(ph.x_scale, float)
+    d, x_cubic, um = hermite_simpson_defect(lambda x, u, z=None: f(x, u, z), xk, xk1, uk, uk1, h,
+                                            zk=zk, zk1=zk1, zm=zm, fk=fk, fk1=fk1, xm=xm_var)
+    nlp.constrain(d / xs, 0.0, 0.0, f"{ph.name}: defect interval {k}")
+    xm = x_cubic
+    if xm_var is not None:
+        xm = xm_var
+        nlp.constrain((xm - x_cubic) / xs, 0.0, 0.0, f"{ph.name}: midpoint interpolation interval {k}")
+    if residual is not None:
+        nlp.constrain(residual(xm, um, zm, p, s), 0.0, 0.0, f"{ph.name}: algebraic residual at midpoint {k}")
+    if pathf is not None and ph.path_at_midpoints:
+        nlp.constrain(pathf(xm, um, zm), ph.path_lb, ph.path_ub, f"{ph.name}: path at midpoint {k}")
+    if ph.integrand is None:
+        return 0
+    return simpson(ph.integrand(xk, uk, p, s), ph.integrand(xm, um, p, s), ph.integrand(xk1, uk1, p, s), h)
+
+
+def _knot_rows(ph: PhaseSpec, pathf, x, u, z, p, s, nlp: _NLPParts, k):
+    """Add knot ``k``'s rows to ``nlp``: the algebraic residual, the path constraints."""
+    if ph.nz and ph.residual is not None:
+        nlp.constrain(ph.residual(x, u, z, p, s), 0.0, 0.0, f"{ph.name}: algebraic residual at knot {k}")
+    if pathf is not None:
+        nlp.constrain(pathf(x, u, z), ph.path_lb, ph.path_ub, f"{ph.name}: path at knot {k}")
+
+
+@dataclass(frozen=True)
+class _RowBlock:
+    """Rows ``g(v)`` of one kind of point (an interval, a knot, the boundary) and their
+    derivatives, as Functions of the point's own scaled variables ``args`` (the parameters ``p``
+    and statics ``s`` last), for the mapped assembly of :class:`Transcription`.
+
+    ``rows -> g``; ``jac -> the nonzeros of dg/dv``; ``hess(..., lam) -> the nonzeros of the
+    upper triangle of d2(lam^T g)/dv2``, with ``v = [p, args]``; ``jac_rc``, ``hess_rc`` their
+    (row, column) positions in ``v``'s numbering; ``bounds`` the rows' ``(lb, ub, labels)``.
+    """
+
+    rows: ca.Function
+    jac: ca.Function
+    hess: ca.Function
+    jac_rc: tuple
+    hess_rc: tuple
+    bounds: tuple
+
+
+def _nonzeros(expr):
+    """The structural nonzeros of ``expr`` as a dense column, in CasADi's (column-major) order."""
+    return ca.sparsity_cast(expr, ca.Sparsity.dense(expr.nnz(), 1))
+
+
+def _row_block(name: str, args: list, pw, s, g, bounds: tuple, merge_derivatives: bool = True) -> _RowBlock:
+    """The :class:`_RowBlock` of rows ``g`` (SX) in the variables ``args`` and ``pw``, common
+    subexpressions merged in ``g`` and (``merge_derivatives``) in its derivatives."""
+    g = ca.cse(g)
+    merged = ca.cse if merge_derivatives else (lambda e: e)
+    v = ca.vertcat(pw, *args)
+    lam = ca.SX.sym("lam", g.numel())
+    jac = ca.jacobian(g, v)
+    hess = ca.triu(ca.hessian(ca.dot(lam, g), v)[0])
+    inputs = [*args, pw, s]
+    return _RowBlock(ca.Function(name, inputs, [g]), ca.Function(f"{name}_jac", inputs, [merged(_nonzeros(jac))]),
+                     ca.Function(f"{name}_hess", inputs + [lam], [merged(_nonzeros(hess))]),
+                     tuple(np.array(i, dtype=np.int64) for i in jac.sparsity().get_triplet()),
+                     tuple(np.array(i, dtype=np.int64) for i in hess.sparsity().get_triplet()), bounds)
+
+
+def _block_bounds(parts: _NLPParts) -> tuple:
+    return (np.concatenate(parts.lbg) if parts.g else np.zeros(0),
+            np.concatenate(parts.ubg) if parts.g else np.zeros(0), parts.labels)
+
+
+def _point_blocks(ph: PhaseSpec, n_params: int, p_scale: np.ndarray, n_static: int, separated: bool):
+    """``(interval, knot, interval_cost)`` of phase ``ph``: the :class:`_RowBlock` of one
+    interval's rows (args: knot ``k``, knot ``k + 1``, midpoint ``k``, each scaled in the
+    decision vector's order), of one knot's rows (None without any) and the Function of one
+    interval's running cost, built once on symbols of one interval: the same rows as
+    :func:`_phase_constraints` writes (:func:`_interval_rows`, :func:`_knot_rows`), with label
+    templates (``{k}`` for the point's number)."""
+    import dataclasses
+
+    pw, s = ca.SX.sym("p", n_params), ca.SX.sym("s", n_static)
+    p = pw * p_scale
+    local = _NLPParts([], [], [])
+    X, U, Z, XM, ZM = _phase_variables(dataclasses.replace(ph, n_intervals=1), local, separated)
+    knot_a, knot_b, mid = ca.vertcat(*local.w[0:3]), ca.vertcat(*local.w[3:6]), ca.vertcat(*local.w[6:])
+    f, pathf = _phase_functions(ph, p, s)
+    h = ph.duration(p, s) / ph.n_intervals
+    rows = _NLPParts([], [], [])
+    cost = _interval_rows(ph, f, pathf, (X[0], U[0], Z[0], f(X[0], U[0], Z[0])),
+                          (X[1], U[1], Z[1], f(X[1], U[1], Z[1])), XM[0], ZM[0], h, p, s, rows, "{k}")
+    interval = _row_block("interval", [knot_a, knot_b, mid], pw, s, ca.vertcat(*rows.g), _block_bounds(rows))
+    cost_fn = ca.Function("interval_cost", [knot_a, knot_b, mid, pw, s], [ca.SX(cost)])
+    krows = _NLPParts([], [], [])
+    _knot_rows(ph, pathf, X[0], U[0], Z[0], p, s, krows, "{k}")
+    knot = _row_block("knot", [knot_a], pw, s, ca.vertcat(*krows.g), _block_bounds(krows)) if krows.g else None
+    return interval, knot, cost_fn
+
+
+def _repeated(bounds: tuple, n: int) -> tuple:
+    """``(lb, ub, labels)`` of a block's rows repeated for points ``0 .. n-1``."""
+    lb, ub, labels = bounds
+    return np.tile(lb, n), np.tile(ub, n), [lab.format(k=k) for k in range(n) for lab in labels]
+
+
+def _boundary_block(bnds: list, rest, pw, s) -> _RowBlock:
+    """The :class:`_RowBlock` of the boundary rows ``bnds``, in the whole decision vector
+    (``[pw, rest]``). Its derivatives' common subexpressions are not merged: the impact maps'
+    second derivatives are large, and merging them took longer than the rest of the build."""
+    lb, ub, labels = [], [], []
+    for bnd in bnds:
+        n = bnd.expr.numel()
+        lb.append(np.broadcast_to(np.asarray(bnd.lb, float).reshape(-1), (n,)))
+        ub.append(np.broadcast_to(np.asarray(bnd.ub, float).reshape(-1), (n,)))
+        labels += [bnd.label] * n
+    return _row_block("boundary", [rest], pw, s, ca.vertcat(*[bnd.expr for bnd in bnds]),
+                      (np.concatenate(lb), np.concatenate(ub), labels), merge_derivatives=False)
+
+
+class _MappedParts:
+    """The rows of an NLP as mapped :class:`_RowBlock` calls, with their derivatives' nonzeros
+    and those nonzeros' places in the whole NLP's Jacobian and Hessian (assembled by
+    :meth:`jacobian` and :meth:`hessian`)."""
+
+    def __init__(self, w, s, lam_f, lam_g):
+        self.w, self.s, self.lam_f, self.lam_g = w, s, lam_f, lam_g
+        self.g, self.bounds, self.n_rows = [], [], 0
+        self.jac, self.jac_rows, self.jac_cols = [], [], []
+        self.hess, self.hess_rows, self.hess_cols = [], [], []
+
+    def add(self, block: _RowBlock, args: list, cols: np.ndarray):
+        """``block`` on the points whose arguments are the columns of ``args`` (MX, one column a
+        point) and whose variables ``v`` are the decision vector's entries ``cols (points, len(v))``."""
+        n, r = cols.shape[0], block.rows.size1_out(0)
+        lam = ca.reshape(self.lam_g[self.n_rows:self.n_rows + r * n], r, n)
+        fixed = [self.w[:block.rows.size1_in(len(args))], self.s]
+        self.g.append(ca.vec(block.rows.map(n)(*args, *fixed)))
+        self.bounds.append(_repeated(block.bounds, n))
+        rows = self.n_rows + r * np.arange(n)[:, None] + block.jac_rc[0][None, :]
+        self._derivative(block.jac.map(n)(*args, *fixed), rows, cols[:, block.jac_rc[1]], "jac")
+        hr, hc = block.hess_rc
+        self._derivative(block.hess.map(n)(*args, *fixed, lam), cols[:, hr], cols[:, hc], "hess")
+        self.n_rows += r * n
+
+    def add_objective(self, block: _RowBlock, n_w: int):
+        """The objective's Hessian (``block``: the objective as one row of the whole ``w``)."""
+        hr, hc = block.hess_rc
+        cols = np.arange(n_w)
+        self._derivative(block.hess(self.w[block.rows.size1_in(1):], self.w[:block.rows.size1_in(1)], self.s,
+                                    self.lam_f), cols[hr][None, :], cols[hc][None, :], "hess")
+
+    def _derivative(self, values, rows, cols, kind):
+        getattr(self, kind).append(ca.vec(values))
+        getattr(self, f"{kind}_rows").append(np.asarray(rows).reshape(-1))
+        getattr(self, f"{kind}_cols").append(np.asarray(cols).reshape(-1))
+
+    def jacobian(self, n_w: int):
+        return _assembled(self.jac, self.jac_rows, self.jac_cols, self.n_rows, n_w)
+
+    def hessian(self, n_w: int):
+        return _assembled(self.hess, self.hess_rows, self.hess_cols, n_w, n_w)
+
+
+def _assembled(values, rows, cols, n_rows, n_cols):
+    """The sparse ``(n_rows, n_cols)`` MX matrix of the entries ``values`` (MX columns) at
+    ``(rows, cols)``, entries at the same place added (a constant sparse matrix times the values)."""
+    rows, cols = np.concatenate(rows), np.concatenate(cols)
+    keys = cols * n_rows + rows
+    unique, where = np.unique(keys, return_inverse=True)
+    sp = ca.Sparsity.triplet(n_rows, n_cols, (unique % n_rows).tolist(), (unique // n_rows).tolist())
+    adder = ca.DM(ca.Sparsity.triplet(len(unique), len(keys), where.tolist(), list(range(len(keys)))), 1.0)
+    return ca.MX(sp, ca.mtimes(adder, ca.vertcat(*values)))
 
 
 def _cubic_midpoint_function(ph: PhaseSpec, n_params: int, n_static: int) -> ca.Function:
@@ -462,9 +627,10 @@ class Transcription:
 
     def __init__(self, phases, n_params, p_lb, p_ub, p_scale, n_static, boundary,
                  terminal_cost=None, cost_transform=None, objective_scale=1.0,
-                 solver="ipopt", options=None, separated=True, prebuild="cold"):
+                 solver="ipopt", options=None, separated=True, prebuild="cold", mapped=False):
         self.phases = tuple(phases)
         self.separated = bool(separated)
+        self.mapped = bool(mapped)
         self.n_params = int(n_params)
         self.n_static = int(n_static)
         self.p_scale = np.asarray(p_scale, float).reshape(-1)
@@ -504,8 +670,13 @@ class Transcription:
             X, U, Z, XM, ZM = _phase_variables(ph, nlp, self.separated)
             self._slices.append((start, nlp.size, ph.nx, ph.nu, ph.n_intervals, ph.nz))
             T = ph.duration(p, s)
-            cost = _phase_constraints(ph, X, U, Z, XM, ZM, T / ph.n_intervals, p, s, nlp, cost)
+            if not self.mapped:
+                cost = _phase_constraints(ph, X, U, Z, XM, ZM, T / ph.n_intervals, p, s, nlp, cost)
             trajectories.append(Trajectory(X, U, T, Z))
+        if self.mapped:
+            self._build_mapped(nlp, trajectories, pw, s, boundary, terminal_cost, cost_transform, objective_scale,
+                               options)
+            return
         for bnd in boundary(trajectories, p, s):
             nlp.constrain(bnd.expr, bnd.lb, bnd.ub, bnd.label)
         if terminal_cost is not None:
@@ -513,6 +684,82 @@ class Transcription:
         if cost_transform is not None:
             cost = cost_transform(cost, p, s)
         self._finish_build(nlp, p, s, cost, objective_scale, options)
+
+    def _build_mapped(self, parts, trajectories, pw, s, boundary, terminal_cost, cost_transform, objective_scale,
+                      options):
+        """The same NLP assembled from per-point Functions mapped over the mesh (``mapped=True``).
+
+        Every phase's interval and knot rows are one :class:`_RowBlock` each, called through
+        ``Function.map`` on the decision vector's knot and midpoint columns (the layout of the
+        module Notes makes them contiguous); their Jacobian and Hessian-of-Lagrangian blocks,
+        differentiated once on one point's symbols, are mapped the same way and added into the
+        NLP's sparse matrices (:class:`_MappedParts`), which IPOPT gets as ``jac_g`` and
+        ``hess_lag``. The boundary rows and the objective are blocks of the whole decision
+        vector, differentiated once each. The rows, their order, bounds and labels are those of
+        the symbolic assembly, and so are the derivatives' values (to rounding).
+        """
+        p = pw * self.p_scale
+        w_sx, rest = ca.vertcat(*parts.w), ca.vertcat(*parts.w[1:])
+        blocks = [(_point_blocks(ph, self.n_params, self.p_scale, self.n_static, self.separated), sl)
+                  for ph, sl in zip(self.phases, self._slices)]
+        raw = ca.SX(0)
+        for (_, _, cost_fn), (a, b, nx, nu, n, nz) in blocks:
+            m = (n + 1) * (nx + nu + nz)
+            knots = ca.reshape(w_sx[a:a + m], nx + nu + nz, n + 1)
+            raw = raw + ca.sum2(cost_fn.map(n)(knots[:, :n], knots[:, 1:], ca.reshape(w_sx[a + m:b], -1, n), pw, s))
+        bnds = list(boundary(trajectories, p, s))
+        raw = raw + terminal_cost(p, s) if terminal_cost is not None else raw
+        raw = cost_transform(raw, p, s) if cost_transform is not None else raw
+        scale = objective_scale(p, s) if callable(objective_scale) else objective_scale
+        objective = _row_block("objective", [rest], pw, s, raw / scale, (np.zeros(1), np.zeros(1), [""]))
+        self._cost_fn = ca.Function("cost", [w_sx, s], [raw])
+        n_g = sum(ib.rows.size1_out(0) * sl[4] + (kb.rows.size1_out(0) * (sl[4] + 1) if kb else 0)
+                  for (ib, kb, _), sl in blocks) + sum(bnd.expr.numel() for bnd in bnds)
+        w = ca.MX.sym("w", parts.size)
+        mp = _MappedParts(w, ca.MX.sym("s", self.n_static), ca.MX.sym("lam_f"), ca.MX.sym("lam_g", n_g))
+        for (interval, knot, _), sl in blocks:
+            self._add_phase(mp, interval, knot, *sl)
+        if bnds:
+            mp.add(_boundary_block(bnds, rest, pw, s), [w[self.n_params:]], np.arange(parts.size)[None, :])
+        mp.add_objective(objective, parts.size)
+        self._finish_mapped(mp, objective.rows(w[self.n_params:], w[:self.n_params], mp.s), parts, options)
+
+    def _add_phase(self, mp: _MappedParts, interval: _RowBlock, knot: _RowBlock | None, a, b, nx, nu, n, nz):
+        """One phase's interval and knot blocks on the slice ``a:b`` of the decision vector."""
+        nk = nx + nu + nz
+        m = (n + 1) * nk
+        nm = (b - a - m) // n
+        w = mp.w
+        knots = ca.reshape(w[a:a + m], nk, n + 1)
+        params = np.arange(self.n_params)
+        k = np.arange(n + 1)[:, None]
+        own = a + k * nk + np.arange(nk)   # the knots' variables, one row a knot
+        mids = a + m + k[:n] * nm + np.arange(nm)
+        cols = np.hstack([np.broadcast_to(params, (n, self.n_params)), own[:n], own[1:], mids])
+        mp.add(interval, [knots[:, :n], knots[:, 1:], ca.reshape(w[a + m:b], nm, n)], cols)
+        if knot is not None:
+            mp.add(knot, [knots], np.hstack([np.broadcast_to(params, (n + 1, self.n_params)), own]))
+
+    def _finish_mapped(self, mp: _MappedParts, objective, parts, options):
+        """Store the mapped NLP, its functions and the derivative functions IPOPT is given."""
+        w, s = mp.w, mp.s
+        G = ca.vertcat(*mp.g)
+        self.n_w, self.n_g = w.numel(), G.numel()
+        self.lbw, self.ubw = np.concatenate(parts.lbw), np.concatenate(parts.ubw)
+        self.lbg = np.concatenate([bl[0] for bl in mp.bounds])
+        self.ubg = np.concatenate([bl[1] for bl in mp.bounds])
+        self.g_labels = [lab for bl in mp.bounds for lab in bl[2]]
+        self._g_fn = ca.Function("g", [w, s], [G])
+        opts = dict(IPOPT_OPTIONS)
+        opts.update(options)
+        self._nlp = {"x": w, "p": s, "f": objective, "g": G}
+        self._nlp_fn = ca.Function("nlp", [w, s], [objective, G], ["x", "p"], ["f", "g"])
+        self._derivatives = {
+            "jac_g": ca.Function("nlp_jac_g", [w, s], [G, mp.jacobian(self.n_w)], ["x", "p"], ["g", "jac_g_x"]),
+            "hess_lag": ca.Function("nlp_hess_l", [w, s, mp.lam_f, mp.lam_g], [mp.hessian(self.n_w)],
+                                    ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])}
+        self._opts = opts
+        self._solver = self._warm_solver = None
 
     def _finish_build(self, parts, p, s, cost, objective_scale, options):
         """Concatenate the pieces, build the cost/constraint functions and the IPOPT solver."""
@@ -651,6 +898,8 @@ class Transcription:
     def _nlpsol(self, name, opts, other):
         """An IPOPT instance with ``opts``: differentiating the NLP, or with the derivative
         functions of the instance ``other`` when there is one (the same functions either way)."""
+        if other is None and self.mapped:
+            return ca.nlpsol(name, "ipopt", self._nlp_fn, {**opts, **self._derivatives})
         if other is None:
             return ca.nlpsol(name, "ipopt", self._nlp, opts)
         derivatives = {"hess_lag": "nlp_hess_l", "jac_g": "nlp_jac_g", "grad_f": "nlp_grad_f"}

@@ -207,8 +207,15 @@ class FullFormulation:
         self.nodes = tuple(nodes)
         self.nx = (2 * NQ, 2 * NQ)
         self.nu = (n_controls(problem.ankle, False), n_controls(problem.ankle, True))
-        self._f1, self._forces1 = _dyn(model, problem.ankle, False, memo)
-        self._f2, self._forces2 = _dyn(model, problem.ankle, True, memo)
+        self._explicit_dynamics: dict[bool, tuple] = {}
+
+    def _explicit(self, double: bool) -> tuple:
+        """``(f, forces)`` of a phase's explicit contact dynamics (eq. (1) + (9)), built on first
+        use: the implicit transcription needs them only to re-simulate and to report forces, and
+        a new speed's NLPs are built before either (docs/walking.md, "Performance")."""
+        if double not in self._explicit_dynamics:
+            self._explicit_dynamics[double] = _dyn(self.model, self.problem.ankle, double, self.memo)
+        return self._explicit_dynamics[double]
 
     # ------------------------------------------------------------------ phases
     def _state_bounds(self, double: bool):
@@ -235,7 +242,6 @@ class FullFormulation:
         for i, double in enumerate((False, True)):
             xl, xu = self._state_bounds(double)
             ul, uu = self._control_bounds(double)
-            forces = self._forces2 if double else self._forces1
             nc = 2 if double else 1
             share = (1 - frac) if double else frac
             extra = {}
@@ -250,13 +256,14 @@ class FullFormulation:
                              path=lambda x, u, p, s, z, nc=nc: _friction(z[NQ:] / 400.0, mu, nc))
             specs.append(PhaseSpec(
                 name="double" if double else "single", nx=2 * NQ, nu=self.nu[i], n_intervals=self.nodes[i],
-                dynamics=self._f2 if double else self._f1,
+                dynamics=self._explicit(double)[0],
                 duration=lambda p, s, share=share: share * p[0] / s[0],
                 x_lb=xl, x_ub=xu, u_lb=ul, u_ub=uu,
                 x_scale=[1, 0.3, 1, 1, 1, 1, 1] + [1.0] * NQ,
                 u_scale=[50.0] * self.nu[i],
                 integrand=lambda x, u, p, s: ca.sumsqr(u),
-                path=lambda x, u, p, s, forces=forces, nc=nc: _friction(forces(x, u, p, s) / 400.0, mu, nc),
+                path=lambda x, u, p, s, double=double, nc=nc: _friction(self._explicit(double)[1](x, u, p, s) / 400.0,
+                                                                        mu, nc),
                 path_lb=[0.0] * cone_rows(mu, nc), path_ub=[ca.inf] * cone_rows(mu, nc)) if not extra else PhaseSpec(
                 name="double" if double else "single", nx=2 * NQ, nu=self.nu[i], n_intervals=self.nodes[i],
                 duration=lambda p, s, share=share: share * p[0] / s[0],
@@ -328,7 +335,7 @@ class FullFormulation:
             if self.implicit:
                 fc = single.z[-1][NQ:] / 400.0
             else:
-                fc = self._forces1(xe, single.u[-1], p, s) / 400.0
+                fc = self._explicit(False)[1](xe, single.u[-1], p, s) / 400.0
             out.append(Boundary(_friction(fc, (1 - b.touchdown_friction_margin) * b.friction, 1), np.zeros(2),
                                 np.full(2, np.inf), "stance friction margin at strike"))
         return out
@@ -368,7 +375,7 @@ class FullFormulation:
         explicit contact dynamics (eq. (1) + (9)), for re-integration: built once per
         formulation, they serve every solution of its transcription."""
         out = []
-        for i, f in enumerate((self._f1, self._f2)):
+        for i, f in enumerate(self._explicit(double)[0] for double in (False, True)):
             x, u, th = ca.SX.sym("x", 2 * NQ), ca.SX.sym("u", self.nu[i]), ca.SX.sym("theta", 4)
             out.append(ca.Function("f", [x, u, th], [f(x, u, th[:2], th[2:])]))
         return out
@@ -376,7 +383,7 @@ class FullFormulation:
     def numeric_rhs(self, p, s):
         """NumPy right-hand sides ``f(x, u)`` of both phases (for re-integration)."""
         out = []
-        for i, f in enumerate((self._f1, self._f2)):
+        for i, f in enumerate(self._explicit(double)[0] for double in (False, True)):
             xs_ = ca.SX.sym("x", 2 * NQ)
             us_ = ca.SX.sym("u", self.nu[i])
             F = ca.Function("f", [xs_, us_], [f(xs_, us_, ca.DM(p), ca.DM(s))])
@@ -390,7 +397,7 @@ class FullFormulation:
         if self.implicit and zs is not None:
             return [np.asarray(z)[:, NQ:] for z in zs]
         out = []
-        for i, forces in enumerate((self._forces1, self._forces2)):
+        for i, forces in enumerate(self._explicit(double)[1] for double in (False, True)):
             xsym, usym = ca.SX.sym("x", 2 * NQ), ca.SX.sym("u", self.nu[i])
             F = ca.Function("fc", [xsym, usym], [forces(xsym, usym, ca.DM(p), ca.DM(s))])
             out.append(np.array([np.asarray(F(x, u)).reshape(-1) for x, u in zip(xs[i], us[i])]))
