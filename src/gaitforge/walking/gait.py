@@ -135,7 +135,8 @@ class WalkingNLP:
             list(P_SCALE), 2, self.form.boundary,
             terminal_cost=lambda p, s: problem.impulse_weight * p[1] ** 2,
             cost_transform=lambda J, p, s: J / p[0],
-            objective_scale=lambda p, s: s[1], solver=solver, options=options, prebuild=prebuild, mapped=True)
+            objective_scale=lambda p, s: s[1], solver=solver, options=options, prebuild=prebuild,
+            mapped=problem.formulation == "full")  # only its per-point derivatives are small (docs/walking.md)
 
     def bounds_for(self, problem: GaitProblem):
         """Variable bounds with the per-solve parameter boxes (step length, impulse, step time)."""
