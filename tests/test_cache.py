@@ -108,10 +108,8 @@ def test_a_version_change_changes_every_key(cache, monkeypatch, which):
     if which == "gaitforge":
         monkeypatch.setattr(cache_module, "__version__", "99.0.0")
     elif which == "casadi":
-        import importlib.metadata
-
-        real = importlib.metadata.version
-        monkeypatch.setattr(importlib.metadata, "version",
+        real = cache_module.installed_version
+        monkeypatch.setattr(cache_module, "installed_version",
                             lambda name: "9.9.9" if name == "casadi" else real(name))
     elif which == "schema":
         monkeypatch.setattr(cache_module, "SCHEMA_VERSION", cache_module.SCHEMA_VERSION + 1)
@@ -123,12 +121,13 @@ def test_a_version_change_changes_every_key(cache, monkeypatch, which):
 
 def test_casadi_version_is_read_without_importing_casadi():
     code = ("import sys; from gaitforge.cache import Cache, environment_versions;"
-            "Cache('x').key('start', {'a': 1}); print(environment_versions()['casadi'], 'casadi' in sys.modules)")
+            "Cache('x').key('start', {'a': 1}); print(environment_versions()['casadi'], 'casadi' in sys.modules,"
+            "'importlib.metadata' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], env={**os.environ, "PYTHONPATH": str(SRC)},
                          capture_output=True, text=True, check=True).stdout.split()
     from importlib.metadata import version
 
-    assert out == [version("casadi"), "False"]
+    assert out == [version("casadi"), "False", "False"]  # nor importlib.metadata (cache.installed_version)
 
 
 def test_key_is_the_same_in_a_fresh_interpreter(cache):

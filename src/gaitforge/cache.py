@@ -106,23 +106,61 @@ class CacheInfo:
 def environment_versions() -> dict[str, str]:
     """The versions every key includes: schema, gaitforge, CasADi, Python, machine.
 
-    CasADi's version is read from its installed metadata (``importlib.metadata``), so computing
-    a key never imports CasADi; ``"absent"`` when it is not installed. gaitforge's is the
-    ``__version__`` of the code actually running (a source checkout may differ from the
+    CasADi's version is read from its installed metadata (:func:`installed_version`), so
+    computing a key never imports CasADi; ``"absent"`` when it is not installed. gaitforge's is
+    the ``__version__`` of the code actually running (a source checkout may differ from the
     installed distribution). The Python tag and machine type are there because a payload may be
     a pickle or compiled code that only that interpreter and architecture can read.
 
     >>> sorted(environment_versions())
     ['casadi', 'gaitforge', 'machine', 'python', 'schema']
     """
-    from importlib import metadata  # not at the top: slow to import, and only keys need it
+    return {"schema": str(SCHEMA_VERSION), "gaitforge": __version__, "casadi": installed_version("casadi") or "absent",
+            "python": sys.implementation.cache_tag or sys.version, "machine": platform.machine()}
+
+
+def installed_version(name: str) -> str | None:
+    """The installed version of distribution ``name`` (lower-case), None if it is not installed.
+
+    Read from the ``Version:`` header of the ``METADATA`` file of the first ``name-*.dist-info``
+    folder on ``sys.path``, where ``importlib.metadata.version`` finds it too; only when there is
+    no such folder (an egg, a zip import) from ``importlib.metadata`` itself, which is slow to
+    import for one line of a file (docs/walking.md, "Performance").
+
+    >>> installed_version("casadi") == __import__("importlib.metadata").metadata.version("casadi")
+    True
+    """
+    prefix = name.lower() + "-"
+    for entry in sys.path:
+        folder = Path(entry or ".")
+        try:
+            infos = sorted(f for f in os.listdir(folder) if f.lower().startswith(prefix) and f.endswith(".dist-info"))
+        except OSError:
+            continue
+        for info in infos:
+            version = _metadata_version(folder / info / "METADATA")
+            if version is not None:
+                return version
+    from importlib import metadata  # not at the top: slow to import (see above)
 
     try:
-        casadi = metadata.version("casadi")
+        return metadata.version(name)
     except metadata.PackageNotFoundError:
-        casadi = "absent"
-    return {"schema": str(SCHEMA_VERSION), "gaitforge": __version__, "casadi": casadi,
-            "python": sys.implementation.cache_tag or sys.version, "machine": platform.machine()}
+        return None
+
+
+def _metadata_version(path: Path) -> str | None:
+    """The ``Version:`` header of a distribution's ``METADATA`` file (None if unreadable)."""
+    try:
+        with open(path, encoding="utf-8") as f:
+            for line in f:
+                if not line.strip():   # the headers end at the first blank line
+                    break
+                if line.startswith("Version:"):
+                    return line.partition(":")[2].strip()
+    except (OSError, UnicodeDecodeError):
+        return None
+    return None
 
 
 def key_fields(obj: Any, exclude: tuple[str, ...] = ()) -> dict[str, Any]:
