@@ -182,13 +182,22 @@ def _levers() -> list[dict]:
 
 
 def _evaluation_ms(hessian, nlp, repeat: int = 20) -> float:
-    """Median milliseconds of one evaluation of the Hessian of the Lagrangian (at the bounds' middle)."""
-    import numpy as np
-    from _harness import median_seconds
+    """Median CPU milliseconds of one evaluation of the Hessian of the Lagrangian (at a point
+    inside the bounds, random multipliers: the same for every variant)."""
+    import statistics
 
-    w = np.clip(0.5 * (nlp.tr.lbw + nlp.tr.ubw), -10, 10)
-    lam = np.ones(nlp.tr.n_g)
-    return 1e3 * median_seconds(lambda: hessian(w, [0.5, 1.0], 1.0, lam), repeat=repeat)
+    import numpy as np
+
+    rng = np.random.default_rng(0)
+    lo, hi = np.maximum(nlp.tr.lbw, -2.0), np.minimum(nlp.tr.ubw, 2.0)
+    w, lam = lo + (hi - lo) * rng.random(nlp.tr.n_w), rng.normal(size=nlp.tr.n_g)
+    hessian(w, [0.5, 1.0], 1.0, lam)
+    samples = []
+    for _ in range(repeat):
+        c0 = time.process_time()
+        hessian(w, [0.5, 1.0], 1.0, lam)
+        samples.append(time.process_time() - c0)
+    return 1e3 * statistics.median(samples)
 
 
 def _stored_fine_start(nlp):

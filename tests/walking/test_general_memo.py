@@ -110,15 +110,20 @@ def test_the_separated_optimum_is_a_solution_of_the_compressed_form():
     assert comp.tr.cost(w, a.static) == pytest.approx(a.objective, rel=1e-7)
 
 
-def test_general_nlp_has_the_five_link_size():
+def test_general_nlp_has_the_five_link_size(monkeypatch):
     """The five-link through the general path is the five-link path's NLP: same state,
     control and algebraic variables (the general one has three more parameters, the ground
     points, and the reach as path rows) and a Hessian of the Lagrangian of the same size,
-    within 5 % of its non-zeros and 1 % of its operations."""
+    within 5 % of its non-zeros and 1 % of its operations (the five-link NLP assembled
+    symbolically, as the general one is, not from mapped per-point Functions)."""
+    from gaitforge.walking import collocate
     from gaitforge.walking.gait import nlp_for as five_link_nlp
     from gaitforge.walking.problem import GaitProblem
 
     gen = gg.GeneralNLP(five_link()).tr
+    original = collocate.Transcription.__init__
+    monkeypatch.setattr(collocate.Transcription, "__init__",
+                        lambda self, *a, **kw: original(self, *a, **{**kw, "mapped": False}))
     ref = five_link_nlp(GaitProblem()).tr
     assert gen.n_w == ref.n_w + 3
     hg, hr = (t.solver.get_function("nlp_hess_l") for t in (gen, ref))

@@ -58,6 +58,16 @@ so its length is ``sum_i [N_i (1 + s) nx_i + (2 N_i + 1) nr_i + (N_i m_i + N_i +
 with ``m_i`` 1 when the phase's path constraints hold at the midpoints (else 0), ``nr_i`` the
 residual length, ``npath_i`` the path length and ``nb`` the boundary rows. ``g_labels`` names
 every row (``"single: defect interval 3"``).
+
+Two assemblies of the same NLP. The *symbolic* one (default) writes every row as one SX graph
+of the whole decision vector and lets CasADi differentiate it. The *mapped* one
+(``Transcription(mapped=True)``) writes one interval's rows and one knot's rows of each phase
+as Functions of that point's variables, calls them through ``Function.map`` on the columns of
+the knot-major layout above, and gives IPOPT the Jacobian and the Hessian of the Lagrangian
+assembled from the points' own derivative blocks (differentiated once, on one point's
+symbols; the blocks of a knot shared by two intervals, and of the parameters shared by all,
+added): the same rows, bounds, labels and derivatives (to rounding), built in a fraction of
+the time when the per-point derivatives are small (docs/walking.md, "Performance").
 """
 
 from __future__ import annotations
@@ -612,6 +622,12 @@ class Transcription:
         :func:`hermite_simpson_defect`) or compressed (the midpoint eliminated). Same
         solutions; the separated form's derivatives are a third the size, so it builds and
         iterates faster (docs/walking.md, "Performance").
+    mapped : bool
+        Assemble the NLP from per-point Functions mapped over the mesh, their derivatives from
+        per-point blocks (module Notes), instead of differentiating the whole NLP's SX graph.
+        Same rows and derivatives; the build is cheaper where one point's derivatives are small
+        (the implicit full-coordinate dynamics), dearer where they are large (an explicit
+        contact solve), since each block's common subexpressions are merged.
     prebuild : {"cold", "warm"}
         Which IPOPT instance is built with the NLP: the default one (:attr:`solver`) or the
         primal-dual warm-start one (:meth:`warm_solver`), for a transcription whose first solve
