@@ -394,7 +394,7 @@ class _RowBlock:
     derivatives, as Functions of the point's own scaled variables ``args`` (the parameters ``p``
     and statics ``s`` last), for the mapped assembly of :class:`Transcription`.
 
-    ``rows -> g``; ``jac -> the nonzeros of dg/dv``; ``hess(..., lam) -> the nonzeros of the
+    ``rows -> g``; ``jac -> (g, the nonzeros of dg/dv)``; ``hess(..., lam) -> the nonzeros of the
     upper triangle of d2(lam^T g)/dv2``, with ``v = [p, args]``; ``jac_rc``, ``hess_rc`` their
     (row, column) positions in ``v``'s numbering; ``bounds`` the rows' ``(lb, ub, labels)``.
     """
@@ -422,7 +422,7 @@ def _row_block(name: str, args: list, pw, s, g, bounds: tuple, merge_derivatives
     jac = ca.jacobian(g, v)
     hess = ca.triu(ca.hessian(ca.dot(lam, g), v)[0])
     inputs = [*args, pw, s]
-    return _RowBlock(ca.Function(name, inputs, [g]), ca.Function(f"{name}_jac", inputs, [merged(_nonzeros(jac))]),
+    return _RowBlock(ca.Function(name, inputs, [g]), ca.Function(f"{name}_jac", inputs, [g, merged(_nonzeros(jac))]),
                      ca.Function(f"{name}_hess", inputs + [lam], [merged(_nonzeros(hess))]),
                      tuple(np.array(i, dtype=np.int64) for i in jac.sparsity().get_triplet()),
                      tuple(np.array(i, dtype=np.int64) for i in hess.sparsity().get_triplet()), bounds)
@@ -487,7 +487,7 @@ class _MappedParts:
 
     def __init__(self, w, s, lam_f, lam_g):
         self.w, self.s, self.lam_f, self.lam_g = w, s, lam_f, lam_g
-        self.g, self.bounds, self.n_rows = [], [], 0
+        self.g, self.g_jac, self.bounds, self.n_rows = [], [], [], 0
         self.jac, self.jac_rows, self.jac_cols = [], [], []
         self.hess, self.hess_rows, self.hess_cols = [], [], []
 
@@ -500,7 +500,9 @@ class _MappedParts:
         self.g.append(ca.vec(block.rows.map(n)(*args, *fixed)))
         self.bounds.append(_repeated(block.bounds, n))
         rows = self.n_rows + r * np.arange(n)[:, None] + block.jac_rc[0][None, :]
-        self._derivative(block.jac.map(n)(*args, *fixed), rows, cols[:, block.jac_rc[1]], "jac")
+        g_jac, jac = block.jac.map(n)(*args, *fixed)   # the rows again, sharing their derivatives' work
+        self.g_jac.append(ca.vec(g_jac))
+        self._derivative(jac, rows, cols[:, block.jac_rc[1]], "jac")
         hr, hc = block.hess_rc
         self._derivative(block.hess.map(n)(*args, *fixed, lam), cols[:, hr], cols[:, hc], "hess")
         self.n_rows += r * n
@@ -526,11 +528,14 @@ class _MappedParts:
 
 def _assembled(values, rows, cols, n_rows, n_cols):
     """The sparse ``(n_rows, n_cols)`` MX matrix of the entries ``values`` (MX columns) at
-    ``(rows, cols)``, entries at the same place added (a constant sparse matrix times the values)."""
+    ``(rows, cols)``, entries at the same place added (a constant sparse matrix times the values;
+    a reordering where no two share a place, as in the Jacobian)."""
     rows, cols = np.concatenate(rows), np.concatenate(cols)
     keys = cols * n_rows + rows
-    unique, where = np.unique(keys, return_inverse=True)
+    unique, first, where = np.unique(keys, return_index=True, return_inverse=True)
     sp = ca.Sparsity.triplet(n_rows, n_cols, (unique % n_rows).tolist(), (unique // n_rows).tolist())
+    if len(unique) == len(keys):
+        return ca.MX(sp, ca.vertcat(*values)[first.tolist()])
     adder = ca.DM(ca.Sparsity.triplet(len(unique), len(keys), where.tolist(), list(range(len(keys)))), 1.0)
     return ca.MX(sp, ca.mtimes(adder, ca.vertcat(*values)))
 
@@ -771,7 +776,8 @@ class Transcription:
         self._nlp = {"x": w, "p": s, "f": objective, "g": G}
         self._nlp_fn = ca.Function("nlp", [w, s], [objective, G], ["x", "p"], ["f", "g"])
         self._derivatives = {
-            "jac_g": ca.Function("nlp_jac_g", [w, s], [G, mp.jacobian(self.n_w)], ["x", "p"], ["g", "jac_g_x"]),
+            "jac_g": ca.Function("nlp_jac_g", [w, s], [ca.vertcat(*mp.g_jac), mp.jacobian(self.n_w)], ["x", "p"],
+                                 ["g", "jac_g_x"]),
             "hess_lag": ca.Function("nlp_hess_l", [w, s, mp.lam_f, mp.lam_g], [mp.hessian(self.n_w)],
                                     ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])}
         self._opts = opts
