@@ -204,3 +204,23 @@ def test_the_mesh_check_from_stored_multipliers_is_shorter():
     assert dual.nodes == plain.nodes == (15, 6)
     assert dual.objective == pytest.approx(plain.objective, rel=1e-6)
     assert dual.iterations < plain.iterations
+
+
+class _Gait:
+    def __init__(self, objective, success=True):
+        self.objective, self.success, self.problem = objective, success, None
+
+
+def test_the_guard_never_keeps_a_dearer_search_than_the_stored_start_it_turned_down(monkeypatch):
+    # the guard only decides whether the search runs: where the stored start's gait it turned
+    # down is the cheaper (the five-link at 4 m/min: 815.5 from the 6 m/min start, the search
+    # 1389.7), that gait is kept, verified
+    import gaitforge.walking.general_starts as gs
+
+    monkeypatch.setattr(gs, "_verified", lambda problem, gait, memo, nodes=None: ("verified", gait))
+    stored, dear, cheap = _Gait(815.5), _Gait(1389.7), _Gait(800.0)
+    assert gs.cheaper_of(dear, stored) == ("verified", stored)
+    assert gs.cheaper_of(cheap, stored) is cheap
+    assert gs.cheaper_of(dear, None) is dear
+    failed = _Gait(float("nan"), success=False)
+    assert gs.cheaper_of(failed, stored) == ("verified", stored)

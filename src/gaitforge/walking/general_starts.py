@@ -232,8 +232,19 @@ def stored_gait(problem: GeneralProblem, starts: StoredStarts | None, memo: Memo
     stored optima interpolated to the speed overestimate the cost there. With
     ``same_speed_dual`` a stored gait of this very speed starts primal-dual from its multipliers
     (a confirmation), and nothing else when it converges."""
-    if starts is None:
+    best, accepted = stored_candidate(problem, starts, memo, nodes, same_speed_dual)
+    if best is None or not accepted:
         return None
+    return _verified(problem, best, memo, nodes) if verify else best
+
+
+def stored_candidate(problem: GeneralProblem, starts: StoredStarts | None, memo: Memo | None = None,
+                     nodes=None, same_speed_dual: bool = False) -> tuple[GeneralGait | None, bool]:
+    """The better converged solve from the nearest stored starts (unverified), or None, and
+    whether it passes :data:`SEARCH_GUARD` (:func:`stored_gait`). A gait the guard turns down
+    still competes with the search it sends the speed to (:func:`cheaper_of`)."""
+    if starts is None:
+        return None, False
     nlp = nlp_for(problem, nodes, search_memo(memo))
     rows = [i for i in starts.rows_near(problem.speed) if is_current(starts, i, nlp, problem)]
     best: GeneralGait | None = None
@@ -245,9 +256,24 @@ def stored_gait(problem: GeneralProblem, starts: StoredStarts | None, memo: Memo
             best = sol
         if same and same_speed_dual and sol.success:
             break
-    if best is None or (rows and best.objective > _expected(starts, rows, problem.speed) * (1 + SEARCH_GUARD)):
-        return None
-    return nlp.verify(best) if verify else best
+    if best is None:
+        return None, False
+    return best, best.objective <= _expected(starts, rows, problem.speed) * (1 + SEARCH_GUARD)
+
+
+def _verified(problem: GeneralProblem, gait: GeneralGait, memo: Memo | None, nodes=None) -> GeneralGait:
+    return nlp_for(problem, nodes if nodes is not None else gait.nodes, search_memo(memo)).verify(gait)
+
+
+def cheaper_of(searched: GeneralGait, turned_down: GeneralGait | None, memo: Memo | None = None) -> GeneralGait:
+    """The search's gait, or the stored start's gait the guard turned down where that one is
+    cheaper (verified): the guard only decides whether the search runs, never that a dearer
+    optimum is kept. (At the slow end of the grid the cost rises faster than the guard allows
+    between neighbours: the five-link at 4 m/min from the 6 m/min start costs 1.35 times the
+    stored optimum there, and is the cheaper of the two.)"""
+    if turned_down is None or (searched.success and searched.objective <= turned_down.objective):
+        return searched
+    return _verified(turned_down.problem, turned_down, memo)
 
 
 SEARCH_GUARD = 0.25
@@ -299,13 +325,18 @@ def solve_with_stored_starts(problem: GeneralProblem, mesh_tol: float | None = 0
     from .mesh import finer
 
     memo = search_memo(memo)
-    sol = None
+    sol, accepted = None, False
     if problem.step_length is None:
-        sol = stored_gait(problem, shipped_starts(problem, problem.phase_nodes, data), memo, verify=mesh_tol is None)
-    if sol is None:
-        return solve_general_gait(problem, mesh_tol, max_levels, memo=memo), "search"
+        sol, accepted = stored_candidate(problem, shipped_starts(problem, problem.phase_nodes, data), memo)
+    if not accepted:
+        searched = solve_general_gait(problem, None, memo=memo)
+        sol = cheaper_of(searched, sol, memo)
+        if sol is searched:
+            return (refine(problem, sol, mesh_tol, max_levels, memo) if mesh_tol is not None and sol.success
+                    else sol), "search"
+    assert sol is not None
     if mesh_tol is None:
-        return sol, "stored start"
+        return _verified(problem, sol, memo), "stored start"
     fine = shipped_starts(problem, finer(sol.nodes, 1.5), data)
     return refine(problem, sol, mesh_tol, max_levels, memo, fine_duals(problem, sol, fine)), "stored start"
 
@@ -320,19 +351,24 @@ def sweep_with_stored_starts(problem: GeneralProblem, speeds, mesh_tol: float | 
     memo = search_memo(memo)
     starts = shipped_starts(problem, problem.phase_nodes, data)
     out: list = [None] * len(speeds)
+    turned_down: dict[int, GeneralGait] = {}
     done = 0
     for k, v in enumerate(speeds):
         pr = problem.with_(speed=float(v))
-        out[k] = stored_gait(pr, starts, memo, same_speed_dual=True) if problem.step_length is None else None
-        if out[k] is not None:
+        cand, accepted = (stored_candidate(pr, starts, memo, same_speed_dual=True) if problem.step_length is None
+                          else (None, False))
+        if accepted:
+            out[k] = _verified(pr, cand, memo)
             done += 1
             if progress is not None:
                 progress(done, len(speeds), out[k])
+        elif cand is not None:
+            turned_down[k] = cand
     rest = [k for k, g in enumerate(out) if g is None]
     if rest:
         told = None if progress is None else (lambda j, _n, g: progress(done + j, len(speeds), g))
         for k, g in zip(rest, speed_sweep(problem, [float(speeds[k]) for k in rest], progress=told, memo=memo)):
-            out[k] = g
+            out[k] = cheaper_of(g, turned_down.get(k), memo)
     if mesh_tol is not None:
         out = [refine(g.problem, g, mesh_tol, 3, memo) if g.success else g for g in out]
     return out
