@@ -181,12 +181,22 @@ def step_fact(label: str, ref: reference.GaitReference, height: float) -> str:
     x_edge = float(flat.final_anchor[0] + 0.25 * ref.step_length)
     res = execute(loop, q0, v0, steps=13, ground=Ground(steps=((x_edge, height),)), record=False)
     over = res.steps[2] if len(res.steps) > 2 else None
-    text = (f"* {label}, {'step up' if height > 0 else 'step down'} {1000 * abs(height):.3g} mm: "
-            + (f"fell in step {res.steps_completed + 1} ({res.fall_reason})" if res.fell else "walked"))
+    text = f"* {label}, {'step up' if height > 0 else 'step down'} {1000 * abs(height):.3g} mm: "
+    if res.fell:
+        last = res.steps[-1]
+        into = res.fall_time - (last.t_start + last.duration) if res.steps else res.fall_time
+        text += f"fell in step {res.steps_completed + 1}, {into:.3g} s into it ({res.fall_reason})"
+    else:
+        text += "walked"
     if over is not None:
+        planned_ds = loop.design.double_support_time
         text += (f"; the step over the edge {over.step_length:.4g} m long (planned {ref.step_length:.4g} m), the "
-                 f"rear foot's heel-strike impulse {over.rear_impulse:.3g} N·s (flat ground: "
-                 f"{res.steps[1].rear_impulse:.3g}), rear foot {'left early' if over.early_liftoff else 'held'}")
+                 f"two-foot heel-strike impact's normal impulse on the rear foot {over.rear_impulse:.3g} N·s (flat "
+                 f"ground: {res.steps[1].rear_impulse:.3g}); " + (
+                     f"the rear foot left ({over.impacts} impacts)" if over.early_liftoff and over.double_time == 0
+                     else f"both feet held after {over.impacts} impacts (a foot the floor would have pulled released "
+                          f"and brought back down), double support {over.double_time:.3g} s in all (planned "
+                          f"{planned_ds:.3g} s)"))
     return text
 
 

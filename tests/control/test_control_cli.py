@@ -134,3 +134,14 @@ def test_a_gait_the_gains_do_not_stabilise_exits_1_with_its_multipliers(monkeypa
     assert "not stabilised by the default gains (max |lambda| = 1.200 >= 1)" in err
     d = json.loads(out.read_text())
     assert not d["fell"] and d["max_abs_multiplier"] == 1.2 and d["multipliers"][0] == [1.2, 0.0]
+
+
+def test_the_seven_link_30_m_min_walk_solved_gait_executes(capsys):
+    # the gait `gaitforge walk --model src/gaitforge/examples/seven_link.toml --speed 30
+    # --execute 2 --json` solves and walks (that command takes minutes; its execution half is
+    # this one, on the gait the same command saved): one JSON document, two steps, no fall
+    argv = ["execute", str(DATA / "gait_seven30_walk.json"), "--steps", "2", "--no-multipliers", "--json"]
+    assert main(argv) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["steps_completed"] == 2 and not d["fell"] and d["fall_reason"] == ""
+    assert abs(d["cost_per_m_measured"] / d["cost_per_m_planned"] - 1) < 0.02

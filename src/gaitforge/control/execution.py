@@ -29,9 +29,10 @@ from scipy.integrate import simpson
 
 from .. import multibody as mb
 from ..errors import InputError
-from ..hybrid.simulate import Ground, SimulationOptions, simulate_phase
+from ..hybrid.simulate import Ground, SimulationOptions, phase_functions, simulate_phase
 from .design import root_indices
 from .loop import ClosedLoop
+from .recontact import heel_strike, rear_foot_return
 
 
 @dataclass(frozen=True)
@@ -92,6 +93,13 @@ class ExecutionOptions:
     there; a small pull is absorbed by the double-support load that follows (130–270 N on the
     rear foot: 1 N·s in under 10 ms), and the unloading event still ends double support if the
     rear force goes to zero. Each step reports its rear impulse (``rear_impulse``)."""
+    recontact: bool = True
+    """A heel strike whose two-foot impact would pull a foot (by more than
+    ``impulse_tolerance``) releases it (:func:`.recontact.heel_strike`, unilateral contacts),
+    the controller brings it back down within the planned double-support time and the next
+    impact follows (:func:`_settle`), until both feet are held; double support then runs its
+    planned time, its reference re-planned from that state. False: only the rear foot is ever
+    released, and support then passes to the front foot at once (the rear foot leaves)."""
 
 
 @dataclass(frozen=True)
@@ -115,10 +123,16 @@ class StepRecord:
     min_clearance: float
     """Lowest swing-foot height above the ground in single support (m; negative: a scuff)."""
     rear_impulse: float
-    """Normal heel-strike impulse on the rear foot (N·s; NaN without double support)."""
+    """Normal impulse the two-foot heel-strike impact would put on the rear foot (N·s; NaN
+    without double support). Below ``-impulse_tolerance`` it is a pull the ground cannot give,
+    and the impact applied is the front foot's alone (:func:`.recontact.heel_strike`)."""
     start_q: np.ndarray
     start_v: np.ndarray
     anchor: np.ndarray
+    impacts: int = 1
+    """Impacts at the heel strike until both feet were held or the rear foot left (1: the
+    two-foot impact; more: a foot the ground could not hold was released and came back down,
+    :func:`_settle`; 0 without double support)."""
 
 
 @dataclass(frozen=True)
@@ -259,9 +273,11 @@ def _single_support(loop, q, v, anchor, ground, index, push, t0, opts, segs, fns
     return res.q[-1], res.v[-1], elapsed + res.duration, stats
 
 
-def _double_support(loop, q, v, anchors, ground, index, t0, opts, segs, fns, push=None):
-    """Double support on the kernel for the planned time, or until the rear foot unloads; a push
-    in this step's double support splits it in two (the impulse with both feet held).
+def _double_support(loop, q, v, anchors, ground, index, t0, opts, segs, fns, push=None, start=0.0, entry=None):
+    """Double support on the kernel for the planned time (from ``start`` s after heel strike),
+    or until the rear foot unloads; a push in this step's double
+    support splits it in two (the impulse with both feet held). ``entry``: the re-planned
+    reference's (:meth:`.ClosedLoop.double_entry`; None: as the design says, at this state).
 
     The kernel watches the front foot's friction cone; the rear foot's is checked here on the
     samples: a rear foot about to slip while it carries less than ``opts.release_load`` (N) is
@@ -269,11 +285,11 @@ def _double_support(loop, q, v, anchors, ground, index, t0, opts, segs, fns, pus
     leaves at 12 m/min, 8 N at mid double support), with more load it is a slip and a fall.
     """
     T = loop.design.double_support_time
-    cuts = [0.0, T]
-    if push is not None and push.step == index and push.support == "double":
-        cuts = [0.0, push.phase * T, T]
+    cuts = [start, T]
+    if push is not None and push.step == index and push.support == "double" and push.phase * T > start:
+        cuts = [start, push.phase * T, T]
     stats, elapsed, early = dict(error=0.0, w=0.0, sat=0, count=0), 0.0, False
-    entry = loop.double_entry(q, v, anchors)
+    entry = loop.double_entry(q, v, anchors) if entry is None else entry
     for k in range(len(cuts) - 1):
         if k > 0:
             v = push_velocity_jump(loop.plant, q, v, push.impulse, held=("foot1", "foot2"))
@@ -325,23 +341,86 @@ def _double_piece(loop, q, v, anchors, ground, index, t0, opts, segs, fns, span,
     return res.q[end - 1], res.v[end - 1], cut.duration, early
 
 
+MAX_IMPACTS = 6
+"""Impacts at one heel strike after which feet still bouncing off the floor is a fall."""
+
+
+def _settle(loop, q, v, anchors, ground, index, t0, opts, segs):
+    """The heel strike with unilateral contacts (:func:`.recontact.heel_strike`) and, while it
+    leaves one foot in the air, that foot's return and the next impact (``opts.recontact``).
+
+    Returns ``(q, v, anchors, time, ∫uᵀu, both_held, rear_pull, impacts)``: the state once
+    both feet are held (``both_held``; False: the rear foot left and support passed to the
+    front foot), the time and effort of the flights, the first two-foot impact's normal impulse
+    on the rear foot and the number of impacts."""
+    hit = heel_strike(loop.plant, q, v, opts.impulse_tolerance, front=opts.recontact)
+    first, elapsed, w, v = float(hit.bilateral[1]), 0.0, 0.0, hit.v
+    for k in range(1, MAX_IMPACTS + 1):
+        if len(hit.held) == 2:
+            return q, v, anchors, elapsed, w, True, first, k
+        if not opts.recontact:
+            break
+        q, v, dt, dw, landed = _one_foot_flight(loop, q, hit, anchors, ground, index, t0 + elapsed, opts, segs)
+        elapsed, w = elapsed + dt, w + dw
+        if not landed:
+            if hit.held == ("foot2",):
+                break
+            raise _Fall(f"the front foot bounced off and did not come back down at the heel strike of step {index + 1}",
+                        t0 + elapsed)
+        anchors = np.asarray(mb.contact_points(loop.plant, q), float)[:2].ravel()
+        hit = heel_strike(loop.plant, q, v, opts.impulse_tolerance)
+        v = hit.v
+    else:
+        raise _Fall(f"the feet kept bouncing ({MAX_IMPACTS} impacts, never both held) at the heel strike of step "
+                    f"{index + 1}", t0 + elapsed)
+    return q, v, anchors, elapsed, w, False, first, k
+
+
+def _one_foot_flight(loop, q, hit, anchors, ground, index, t0, opts, segs):
+    """One foot held after an impact released the other, until the released foot comes back
+    down (``(q, v, time, ∫uᵀu, True)``) or the planned double-support time passes
+    (``(..., False)``). The rear foot in the air: the double-support law re-planned from this
+    state with the rear foot's return (:func:`.recontact.rear_foot_return`); the front foot in
+    the air: the single-support law about the rear foot (its landing extension brings the
+    foot down again). Touchdown is armed behind the held foot too (a negative arming
+    distance)."""
+    held = hit.held[0]
+    if held == "foot2":
+        control = rear_foot_return(loop, q, anchors, loop.double_entry(q, hit.v, anchors, replan=True))
+        fns, down = phase_functions(loop.plant, ("foot2",), loop.memo), "foot1"
+    else:
+        control, fns, down = loop.single_phase(anchors[:2]).control, loop.kernel_functions[0], "foot2"
+    kernel = SimulationOptions(rtol=opts.rtol, atol=opts.atol, t_max=loop.design.double_support_time,
+                               arm_distance=-1e3, mu=opts.friction, method=opts.method)
+    res = simulate_phase(loop.plant, q, hit.v, (held,), control, ground, touchdown=(down,), options=kernel,
+                         functions=fns)
+    segs.append(Segment(index, "double", t0 + res.t, res.q, res.v, res.u, np.zeros(len(res.t))))
+    if res.status not in ("ok", "timeout"):
+        raise _Fall(fall_reason(res, f"double support ({down} in the air)", index), t0 + res.t[-1])
+    return res.q[-1], res.v[-1], res.duration, _integral(res), res.event == "touchdown"
+
+
 def _transfer(loop, q, v, anchor, ground, index, t0, opts, segs, fns, push=None):
     """Heel strike, double support, liftoff with p2, leg swap: returns the next step's start."""
     plant, d = loop.plant, loop.design
     front = np.asarray(mb.contact_points(plant, q), float)[1]
-    info = dict(double_time=0.0, w=0.0, base_error=0.0, early=False, rear_impulse=float("nan"), sat=0, count=0)
+    info = dict(double_time=0.0, w=0.0, base_error=0.0, early=False, rear_impulse=float("nan"), sat=0, count=0,
+                impacts=0)
     if loop.has_double_support:
-        v, imp = (np.asarray(a, float).ravel() for a in mb.impact_map(plant, q, v, ["foot1", "foot2"]))
-        info["rear_impulse"] = float(imp[1])
-        if imp[1] < -opts.impulse_tolerance:  # the impact would pull the rear foot down: it leaves
-            v = np.asarray(mb.impact_map(plant, q, v, ["foot2"])[0], float).ravel()
-            info["early"] = True
+        q, v, anchors, start, w_air, held, info["rear_impulse"], info["impacts"] = _settle(
+            loop, q, v, np.concatenate([anchor, front]), ground, index, t0, opts, segs
+        )
+        front = anchors[2:]
+        if not held:
+            info.update(early=True, double_time=start, w=w_air)
         else:
+            entry = loop.double_entry(q, v, anchors, replan=True) if start > 0 else None
             q, v, T, st, early = _double_support(
-                loop, q, v, np.concatenate([anchor, front]), ground, index, t0, opts, segs, fns, push
+                loop, q, v, anchors, ground, index, t0 + start, opts, segs, fns, push, entry=entry
             )
             v = np.asarray(mb.impact_map(plant, q, v, ["foot1", "foot2"])[0], float).ravel()
-            info.update(double_time=T, w=st["w"], base_error=st["error"], early=early, sat=st["sat"], count=st["count"])
+            info.update(double_time=start + T, w=w_air + st["w"], base_error=st["error"], early=early,
+                        sat=st["sat"], count=st["count"])
     else:
         v = np.asarray(mb.impact_map(plant, q, v, ["foot2"])[0], float).ravel()
     q, v = loop.swap(q, v)
@@ -429,6 +508,7 @@ def execute(
                     qs,
                     vs,
                     anchor.copy(),
+                    info["impacts"],
                 )
             )
             anchor, t = front, t + dur

@@ -223,10 +223,11 @@ class ClosedLoop:
         qdd, u, u_raw, f, y, yd, s, pts = parts
         return LawOutput(qdd, u, u_raw, f, y, yd, float(s[0]), pts.reshape(-1, 2))
 
-    def double_entry(self, q, v, anchors) -> np.ndarray | None:
+    def double_entry(self, q, v, anchors, replan: bool | None = None) -> np.ndarray | None:
         """``[vec(correction); shift]`` (9,) of the double-support reference just after heel
-        strike (:func:`.law.double_support_function`), None if the design does not re-plan."""
-        if not self.design.double_entry:
+        strike (:func:`.law.double_support_function`), None if it is not re-planned (``replan``;
+        None: as the design says)."""
+        if not (self.design.double_entry if replan is None else replan):
             return None
         out = self.double(0.0, q, v, anchors)
         T = self.design.double_support_time
