@@ -234,7 +234,7 @@ def lighter_plant_fact(model) -> list[str]:
         r = reference.load(DATA / f"gait{key}.json")
         loop = ClosedLoop(ds.design_controller(r, model), model, scaled_masses(model, 0.98))
         res = execute(loop, *reference_start(r), steps=10)
-        early = next((s for s in res.steps if s.early_liftoff or s.impacts > 1), None)
+        early = next((s for s in res.steps if s.early_liftoff), None)
         first = res.segments[0]
         outs = [loop.single(q, v, np.zeros(2)) for q, v in zip(first.q, first.v)]
         on_plan = [o for o in outs if o.s <= 1.0]
@@ -244,9 +244,8 @@ def lighter_plant_fact(model) -> list[str]:
             f"high at s = {on_plan[-1].s:.4g} (largest output error before it {worst:.2g} rad)"
         )
         what = "no rear foot left early" if early is None else (
-            f"step {early.index + 1}'s rear foot leaves early (the two-foot heel-strike impulse on it "
-            f"{early.rear_impulse:.3g} N·s, a pull; the optimum's is positive; "
-            + ("it came back down" if not early.early_liftoff else "support passed to the front foot") + ")"
+            f"step {early.index + 1}'s rear foot leaves early (its heel-strike impulse {early.rear_impulse:.3g} N·s, "
+            "a pull; the optimum's is positive)"
         )
         end = f"fell after {res.steps_completed} steps: {res.fall_reason}" if res.fell else "10 steps walked"
         out.append(f"* {key} m/min, plant 2 % lighter: {late}; {what}; {end}")
@@ -521,9 +520,7 @@ def landing_diagnosis(model) -> list[str]:
                 s0 = f"{(th - d.theta_plus) / (d.theta_minus - d.theta_plus):.3g}"
             out.append(
                 line + f"lands (rear-foot heel-strike impulse {st.rear_impulse:.3g} N·s, "
-                + ("support passed to the front foot, no double support" if st.early_liftoff and st.double_time == 0
-                   else f"double support walked, {st.impacts} impact{'s' if st.impacts > 1 else ''} until both feet "
-                        "were held")
+                + ("support passed at once, no double support" if st.early_liftoff else "double support walked")
                 + f"); the next single support starts at s = {s0}; "
                 + (f"{res.steps_completed} steps, fell: {res.fall_reason}" if res.fell else "6 steps walked")
             )

@@ -15,7 +15,7 @@ from scipy.interpolate import CubicHermiteSpline
 from gaitforge import multibody as mb
 from gaitforge.control import reference
 from gaitforge.control.design import design_controller
-from gaitforge.control.execution import ExecutionOptions, execute, reference_start
+from gaitforge.control.execution import ExecutionOptions, Push, execute, reference_start
 from gaitforge.control.loop import ClosedLoop
 from gaitforge.control.measures import measure
 from gaitforge.control.robustness import walker_margins
@@ -184,6 +184,67 @@ def margin_rows(found: dict) -> list[str]:
             f"{m.mass_heavier:.1%} / {m.mass_lighter:.1%} | {wall:.0f} |"
         )
     return rows
+
+
+def zero_probe_lines(found: dict) -> list[str]:
+    """How each push margin of ``found`` (:func:`margin_rows`'s argument) that is 0 falls at its
+    smallest probe (the bisection's first probe halved ``probes - 1`` times), 4 steps from the
+    optimum's start, pushed in step 2 as the margins push."""
+    names = (("push_forward", 1, "single"), ("push_backward", -1, "single"), ("push_double_forward", 1, "double"),
+             ("push_double_backward", -1, "double"))
+    where = {"single": "mid single support", "double": "mid heel strike"}
+    out = []
+    for label, (m, _) in found.items():
+        zeros = [(n, sign, sup) for n, sign, sup in names if getattr(m, n) == 0]
+        if not zeros:
+            continue
+        model, limit, gait = seven(MARGIN_GAITS[label])
+        walker = SequenceWalker(SequenceController(gait, model, torque_limit=limit, memo=Memo()))
+        smallest = 5.0 / 2 ** (m.settings["probes"] - 1)
+        for _name, sign, sup in zeros:
+            res = walker.walk(4, push=Push(sign * smallest, MARGIN_SETTINGS["step"], 0.5, sup))
+            out.append(f"* {label}, push {'forward' if sign > 0 else 'backward'} {smallest:g} N·s at {where[sup]}: "
+                       + (f"fell, {res.fall_reason}" if res.fell else "walked 4 steps"))
+    return out
+
+
+def contact_load_lines() -> list[str]:
+    """Where each saved seven-link optimum leaves its contacts on their edge (from its knots): the
+    heel pivot's end (the heel's normal force and friction ratio at the last knot) and the flat
+    foot's end (the toe's normal force)."""
+    out = []
+    for label, name in MARGIN_GAITS.items():
+        model, _, gait = seven(name)
+        d = json.loads((DATA / name).read_text())
+        weight = 9.81 * sum(b.mass for b in model.bodies)
+        heel = next(p for p in d["phases"] if p["contacts"] == ["heel2"])
+        flat = next(p for p in d["phases"] if p["contacts"] == ["heel1", "toe1"])
+        fh = np.asarray(heel["forces"], float)
+        fn = fh[:, 1]
+        out.append(
+            f"* {label}: heel pivot — heel2's normal force {fn[-1]:.3g} N at its last knot ({fn[-1] / weight:.1%} of "
+            f"the weight; least {fn.min():.3g} N, knot {int(fn.argmin())} of {len(fn) - 1}), |f_t|/f_n there "
+            f"{abs(fh[-1, 0]) / fn[-1]:.2g} (the walking problem's cone: 0.8); flat foot — the toe's normal force at "
+            f"its last knot {np.asarray(flat['forces'], float)[-1, 2]:.2g} N")
+    return out
+
+
+def limits_section(found: dict) -> list[str]:
+    """The page's "What does not work yet" section: why the zero margins fall."""
+    return [
+        "## What does not work yet", "",
+        "The zero push margins above, probed at the smallest push the bisection tried:", "",
+        *zero_probe_lines(found), "",
+        "Each falls at the end of a heel pivot (or, after a backward push at heel strike, of the next flat "
+        "foot), where the optimum leaves the held point on the edge of its contact:", "",
+        *contact_load_lines(), "",
+        "This is the gait's limit, not the law's: the heel pivot is under-actuated by one, so the heel's load "
+        "at its end is set by the pivot's dynamics, and the optimum ends it with the heel nearly unloaded and "
+        "on its friction cone's edge; a push that changes the pivot's speed unloads or slides it before the "
+        "toe comes down. The remedy belongs to the walking problem (a least normal force or a friction margin "
+        "at the end of the pivot, as the five-link's optional bounds in `gaitforge.walking.optional_bounds`); "
+        "it is not tried for the seven-link here.", "",
+    ]
 
 
 def heel_strike_rows(model, limit, gait) -> list[str]:
@@ -368,6 +429,7 @@ def robustness_section(model, limit, jobs: dict) -> list[str]:
         "probes 5 N·s, 10 mm, 5 %, then halving or doubling; each margin is the largest value tested that "
         "passed, a lower bound, and a 0 means not even the smallest value tried):", "",
         *margin_rows({label: job.result() for label, job in jobs.items()}), "",
+        *limits_section({label: job.result() for label, job in jobs.items()}),
     ]
 
 

@@ -83,13 +83,13 @@ def test_the_nominal_heel_strikes_hold_both_feet(model, ref12, ref50):
 
 def test_the_released_foot_comes_back_down_before_double_support(model, step_up):
     loop, q0, v0, ground = step_up
-    res, _, _ = _early_touchdown(loop, q0, v0, ground)
+    res, _, _ = _early_touchdown(loop, q0, v0, ground, ExecutionOptions(recontact=True))
     st = res.steps[2]
     # the rear foot, then the front foot the next impact would have pulled, came back down:
     # double support then ran its planned time from where both feet were held
     assert st.impacts >= 3 and not st.early_liftoff
     assert st.double_time > loop.design.double_support_time
-    # without the return, support passes to the front foot at the heel strike
-    old, _, _ = _early_touchdown(loop, q0, v0, ground, ExecutionOptions(recontact=False))
+    # without the return (the default), support passes to the front foot at the heel strike
+    old, _, _ = _early_touchdown(loop, q0, v0, ground)
     assert old.steps[2].early_liftoff and old.steps[2].double_time == 0.0 and old.steps[2].impacts == 1
     assert old.steps[2].rear_impulse == pytest.approx(st.rear_impulse)

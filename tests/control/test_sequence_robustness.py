@@ -214,3 +214,20 @@ def test_report_margin_table_and_text_read_the_margins():
                            0.05]]
     text = feet._margin_text(m)
     assert "at most 3 runs" in text and "step 2" in text and "3 further" in text
+
+
+def test_the_feet_page_says_where_the_optima_leave_their_heel_on_the_edge():
+    """docs/feet_execution.md's "What does not work yet" lines (docs/make_feet_execution.py's
+    contact_load_lines, from the saved optima's knots) are on the page, and say what the
+    section concludes from them: each heel pivot ends with the heel nearly unloaded and on the
+    walking problem's friction cone (0.8)."""
+    from doc_numbers import docs_script
+
+    mf = docs_script("make_feet_execution")
+    page = (Path(__file__).parents[2] / "docs" / "feet_execution.md").read_text()
+    for line in mf.contact_load_lines():
+        assert line in page
+    for name in mf.MARGIN_GAITS.values():
+        heel = next(p for p in json.loads((DATA / name).read_text())["phases"] if p["contacts"] == ["heel2"])
+        f = np.asarray(heel["forces"], float)[-1]
+        assert f[1] < 0.1 * 9.81 * SEVEN_MASS and abs(f[0]) / f[1] > 0.79

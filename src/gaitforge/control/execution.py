@@ -93,13 +93,16 @@ class ExecutionOptions:
     there; a small pull is absorbed by the double-support load that follows (130–270 N on the
     rear foot: 1 N·s in under 10 ms), and the unloading event still ends double support if the
     rear force goes to zero. Each step reports its rear impulse (``rear_impulse``)."""
-    recontact: bool = True
-    """A heel strike whose two-foot impact would pull a foot (by more than
-    ``impulse_tolerance``) releases it (:func:`.recontact.heel_strike`, unilateral contacts),
-    the controller brings it back down within the planned double-support time and the next
-    impact follows (:func:`_settle`), until both feet are held; double support then runs its
-    planned time, its reference re-planned from that state. False: only the rear foot is ever
-    released, and support then passes to the front foot at once (the rear foot leaves)."""
+    recontact: bool = False
+    """False (default): a heel strike whose two-foot impact would pull the rear foot (by more
+    than ``impulse_tolerance``) releases it (:func:`.recontact.heel_strike`, unilateral
+    contacts) and support passes to the front foot at once, the released foot becoming the
+    swing foot. True: a foot either impact would pull is released, the controller brings it back
+    down within the planned double-support time and the next impact follows (:func:`_settle`),
+    until both feet are held; double support then runs its planned time, its reference
+    re-planned from that state. Measured (docs/closed_loop.md, the robust-optima lines), the
+    return loses the shipped 12 m/min optimum's step-down margin and does not make its step up
+    walk, hence off."""
 
 
 @dataclass(frozen=True)
