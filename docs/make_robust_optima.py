@@ -26,7 +26,7 @@ from pathlib import Path
 from gaitforge.cache import Cache
 from gaitforge.control import design as ds
 from gaitforge.control import reference
-from gaitforge.control.execution import execute, reference_start
+from gaitforge.control.execution import ExecutionOptions, execute, reference_start
 from gaitforge.control.landing_check import resimulated_swing
 from gaitforge.control.loop import ClosedLoop
 from gaitforge.control.measures import measure
@@ -170,8 +170,9 @@ def facts(runs: dict) -> list[str]:
     return out
 
 
-def step_fact(label: str, ref: reference.GaitReference, height: float) -> str:
-    """How the gait walks a ground step of ``height`` (m) 0.25 step ahead of step 3's stance foot."""
+def step_fact(label: str, ref: reference.GaitReference, height: float, recontact: bool = False) -> str:
+    """How the gait walks a ground step of ``height`` (m) 0.25 step ahead of step 3's stance foot
+    (``recontact``: with :class:`ExecutionOptions`'s return of a released foot)."""
     from gaitforge.hybrid.simulate import Ground
 
     model = five_link()
@@ -179,9 +180,11 @@ def step_fact(label: str, ref: reference.GaitReference, height: float) -> str:
     q0, v0 = reference_start(ref)
     flat = execute(loop, q0, v0, steps=2, record=False)
     x_edge = float(flat.final_anchor[0] + 0.25 * ref.step_length)
-    res = execute(loop, q0, v0, steps=13, ground=Ground(steps=((x_edge, height),)), record=False)
+    res = execute(loop, q0, v0, steps=13, ground=Ground(steps=((x_edge, height),)), record=False,
+                  options=ExecutionOptions(recontact=recontact))
     over = res.steps[2] if len(res.steps) > 2 else None
-    text = f"* {label}, {'step up' if height > 0 else 'step down'} {1000 * abs(height):.3g} mm: "
+    text = (f"* {label}, {'step up' if height > 0 else 'step down'} {1000 * abs(height):.3g} mm"
+            f"{', released foot brought back (recontact)' if recontact else ''}: ")
     if res.fell:
         last = res.steps[-1]
         into = res.fall_time - (last.t_start + last.duration) if res.steps else res.fall_time
@@ -193,11 +196,35 @@ def step_fact(label: str, ref: reference.GaitReference, height: float) -> str:
         text += (f"; the step over the edge {over.step_length:.4g} m long (planned {ref.step_length:.4g} m), the "
                  f"two-foot heel-strike impact's normal impulse on the rear foot {over.rear_impulse:.3g} N·s (flat "
                  f"ground: {res.steps[1].rear_impulse:.3g}); " + (
-                     f"the rear foot left ({over.impacts} impacts)" if over.early_liftoff and over.double_time == 0
+                     "the rear foot left at the impact" if over.early_liftoff and over.double_time == 0
                      else f"both feet held after {over.impacts} impacts (a foot the floor would have pulled released "
                           f"and brought back down), double support {over.double_time:.3g} s in all (planned "
                           f"{planned_ds:.3g} s)"))
     return text
+
+
+def _step_margin(loop, q0, v0, sign: int, options) -> float:
+    """The step-down (``sign`` -1) or step-up (+1) margin, bisected as :func:`closed_loop` does."""
+    return bisect(lambda x: ground_step_survived(loop, q0, v0, sign * x, 2, 0.25, 10, options), 0.01, 0.001)
+
+
+def recontact_facts() -> list[str]:
+    """The 12 m/min ground-step margins of the shipped and the robust optimum with and without the
+    return of a released foot (``ExecutionOptions.recontact``), bisected as :func:`closed_loop`
+    does."""
+    model = five_link()
+    parts = []
+    for name, sign, what in (("gait12.json", -1, "shipped optimum, step down"),
+                             ("gait12.json", 1, "shipped optimum, step up"),
+                             ("gait12_robust.json", -1, "robust optimum, step down"),
+                             ("gait12_robust.json", 1, "robust optimum, step up")):
+        ref = reference.load(DATA / name)
+        loop = ClosedLoop(ds.design_controller(ref, model), model, memo=Memo())
+        q0, v0 = reference_start(ref)
+        found = [_step_margin(loop, q0, v0, sign, ExecutionOptions(recontact=rc)) for rc in (False, True)]
+        parts.append(f"{what} {1000 * found[0]:.3g} mm by default, {1000 * found[1]:.3g} mm with it")
+    return ["* 12 m/min margins with the released foot brought back down (`recontact`, bisection as above): "
+            + "; ".join(parts)]
 
 
 def main(quick: bool) -> None:
@@ -217,9 +244,10 @@ def main(quick: bool) -> None:
                                closed_loop=closed_loop(ref, QUICK[speed] if quick or not last else None))
             print(label, runs[label], flush=True)
             if i == len(variants) - 1:
-                probes[speed] = step_fact(f"{speed} m/min robust optimum ({_bounds_text(bounds)})", ref,
-                                          STEP_PROBE[speed])
-    block = "\n".join(table(runs) + [""] + facts(runs) + list(probes.values()))
+                label = f"{speed} m/min robust optimum ({_bounds_text(bounds)})"
+                probes[speed] = step_fact(label, ref, STEP_PROBE[speed])
+                probes[f"{speed} recontact"] = step_fact(label, ref, STEP_PROBE[speed], recontact=True)
+    block = "\n".join(table(runs) + [""] + facts(runs) + list(probes.values()) + recontact_facts())
     doc = ROOT / "closed_loop.md"
     write_text(doc, splice(doc.read_text(), block))
     write_text(SNAPSHOT, json.dumps(dict(block=block, settings={str(k): list(v) for k, v in SETTINGS.items()},

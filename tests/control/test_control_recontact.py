@@ -93,3 +93,12 @@ def test_the_released_foot_comes_back_down_before_double_support(model, step_up)
     old, _, _ = _early_touchdown(loop, q0, v0, ground)
     assert old.steps[2].early_liftoff and old.steps[2].double_time == 0.0 and old.steps[2].impacts == 1
     assert old.steps[2].rear_impulse == pytest.approx(st.rear_impulse)
+
+
+def test_with_the_return_the_robust_12_m_min_optimum_walks_the_1_mm_step_up(step_up):
+    # the step after the bounced heel strike starts without the transient correction (with it,
+    # that single support slipped within a tenth in s); the default falls in that single support
+    loop, q0, v0, ground = step_up
+    assert not execute(loop, q0, v0, steps=13, ground=ground, record=False,
+                       options=ExecutionOptions(recontact=True)).fell
+    assert execute(loop, q0, v0, steps=13, ground=ground, record=False).fell

@@ -100,9 +100,11 @@ class ExecutionOptions:
     swing foot. True: a foot either impact would pull is released, the controller brings it back
     down within the planned double-support time and the next impact follows (:func:`_settle`),
     until both feet are held; double support then runs its planned time, its reference
-    re-planned from that state. Measured (docs/closed_loop.md, the robust-optima lines), the
-    return loses the shipped 12 m/min optimum's step-down margin and does not make its step up
-    walk, hence off."""
+    re-planned from that state, and the next single support starts without the transient
+    correction (:meth:`.ClosedLoop.correction_at`: from the state such a double support leaves,
+    the corrected constraint's single support slipped within a tenth in s). Measured
+    (docs/closed_loop.md, the recontact lines of the robust optima), it trades the 12 m/min
+    step-down margins for step-up ones, hence off."""
 
 
 @dataclass(frozen=True)
@@ -232,12 +234,13 @@ def _segment(loop, res, law, index, phase, t0, ground, stats):
     return seg
 
 
-def _single_support(loop, q, v, anchor, ground, index, push, t0, opts, segs, fns):
-    """Single support on the kernel until touchdown (a push splits it in two)."""
+def _single_support(loop, q, v, anchor, ground, index, push, t0, opts, segs, fns, blend=True):
+    """Single support on the kernel until touchdown (a push splits it in two); ``blend``: with
+    the transient correction of :meth:`.ClosedLoop.correction_at` (else none)."""
     d = loop.design
     T_ss = d.planned.get("step_time", 1.0) - d.double_support_time
     arm = d.touchdown_min_phase * d.planned.get("step_length", 0.0)
-    corr = loop.correction_at(q, v, anchor)
+    corr = loop.correction_at(q, v, anchor) if blend else None
     law = lambda q_, v_: loop.single(q_, v_, anchor, corr)  # noqa: E731
     phase = loop.single_phase(anchor, corr)
     control, fns = phase.control, phase
@@ -489,7 +492,8 @@ def execute(
     try:
         for k in range(steps):
             qs, vs = q.copy(), v.copy()
-            q, v, T1, st = _single_support(loop, q, v, anchor, ground, k, push, t, options, segs, fns[0])
+            blend = not (options.recontact and records and records[-1].impacts > 1)
+            q, v, T1, st = _single_support(loop, q, v, anchor, ground, k, push, t, options, segs, fns[0], blend)
             q, v, front, info = _transfer(loop, q, v, anchor, ground, k, t + T1, options, segs, fns[1], push)
             dur = T1 + info["double_time"]
             records.append(
