@@ -357,7 +357,7 @@ def sweep_with_stored_starts(problem: GeneralProblem, speeds, mesh_tol: float | 
         pr = problem.with_(speed=float(v))
         cand, accepted = (stored_candidate(pr, starts, memo, same_speed_dual=True) if problem.step_length is None
                           else (None, False))
-        if accepted:
+        if accepted and cand is not None:
             out[k] = _verified(pr, cand, memo)
             done += 1
             if progress is not None:
