@@ -293,7 +293,7 @@ def parallel_margins(
     for label in walkers:
         todo.put((label, UNPERTURBED))
     try:
-        with _one_blas_thread():
+        with one_blas_thread():
             for p in procs:
                 p.start()
         return _collect_margins(list(walkers), settings, todo, done, procs, progress)
@@ -376,9 +376,10 @@ def _margin_worker(walkers, settings, todo, done, parent: int) -> None:
 
 
 @contextmanager
-def _one_blas_thread():
-    """Within this context, processes started inherit one BLAS/OpenMP thread (unless the user
-    chose a number): two workers on two cores, not two times the BLAS pool."""
+def one_blas_thread():
+    """Within this context, the processes started inherit one BLAS/OpenMP thread (unless the
+    user chose a number): two workers on two cores, not two times the BLAS pool. A context, not
+    a setting of this process: its own BLAS is loaded already."""
     names = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
     unset = [n for n in names if n not in os.environ]
     os.environ.update(dict.fromkeys(unset, "1"))

@@ -308,24 +308,32 @@ class _WithOptima:
 
 def _loop(sol, memo=None):
     from ..control import reference
+
+    return _loop_of_reference(reference.from_solution(sol), memo)
+
+
+def _loop_of_reference(ref, memo=None):
     from ..control.design import design_controller
     from ..control.execution import reference_start
     from ..control.loop import ClosedLoop
     from ..models import five_link
 
     model = five_link()
-    ref = reference.from_solution(sol)
     return ClosedLoop(design_controller(ref, model), model, memo=memo), reference_start(ref), model
 
 
-def _walk(speed: float, quick: bool, ctx: Context, done: int, total: int, shared: SharedOptima) -> dict:
-    """One optimum walked in closed loop: measures, and the pushed run for the stride map."""
+def _walk(speed: float, quick: bool, progress, shared: SharedOptima) -> dict:
+    """One optimum walked in closed loop: measures, and the pushed run for the stride map
+    (picklable: the optimum's reference, not its solution). ``progress(k, label)``: k of 3."""
+    from ..control import reference
     from ..control.execution import Push, execute
     from ..control.measures import measure
 
+    progress(0, f"{speed:g} m/min: solving the optimum")
     sol = shared.optimum(speed)
-    ctx.progress(done + 1, total, f"{speed:g} m/min: walking")
-    loop, start, model = _loop(sol, shared.memo)
+    progress(1, f"{speed:g} m/min: walking")
+    ref = reference.from_solution(sol)
+    loop, start, _ = _loop_of_reference(ref, shared.memo)
     plain, pushed_steps = _steps(quick)
     q0, v0 = start
     res = execute(loop, q0, v0, steps=plain)
@@ -334,10 +342,40 @@ def _walk(speed: float, quick: bool, ctx: Context, done: int, total: int, shared
     pushed = execute(loop, q0, v0, steps=pushed_steps, push=Push(PUSH[0], PUSH[1]))
     lam = resid = None
     if not quick:
-        ctx.progress(done + 2, total, f"{speed:g} m/min: closed-loop multipliers")
+        progress(2, f"{speed:g} m/min: closed-loop multipliers")
         lam, resid = shared.closed_loop_multipliers(speed)
-    return {"speed": speed, "solution": sol, "result": res, "pushed": pushed, "model": model, "loop": loop,
-            "start": start, "measures": measure(res, loop.design.planned), "multipliers": lam, "residual": resid}
+    return {"speed": speed, "reference": ref, "result": res, "pushed": pushed, "start": start,
+            "measures": measure(res, loop.design.planned), "multipliers": lam, "residual": resid}
+
+
+def _walk_both(speed: float, quick: bool, shared: SharedOptima, progress=lambda k, label: None) -> tuple[dict, dict]:
+    """``(walk, robust walk)`` of the optimum of ``speed`` (:func:`_walk`, :func:`_robust_walk`)."""
+    walk = _walk(speed, quick, progress, shared)
+    progress(3, f"{speed:g} m/min: the robust optimum")
+    return walk, _robust_walk(speed, quick, shared)
+
+
+def _walk_alone(speed: float, quick: bool) -> tuple[dict, dict]:
+    """:func:`_walk_both` in a worker process, on optima and built functions of its own."""
+    return _walk_both(speed, quick, SharedOptima())
+
+
+def _walk_speeds(speeds, quick: bool, shared: SharedOptima, progress) -> tuple[list, list]:
+    """The walks and robust walks of every speed; with two, the second speed's in a worker
+    process meanwhile (:func:`.workers.beside`: its progress is seen when it ends). The first
+    speed's optimum and multipliers stay in ``shared`` for the stability stage."""
+    from functools import partial
+
+    from .workers import beside
+
+    def mine(k):
+        return partial(_walk_both, speeds[k], quick, shared, lambda j, label: progress(4 * k + j, label))
+
+    if len(speeds) == 2:
+        pairs = list(beside(mine(0), partial(_walk_alone, speeds[1], quick)))
+    else:
+        pairs = [mine(k)() for k in range(len(speeds))]
+    return [w for w, _ in pairs], [r for _, r in pairs]
 
 
 def _robust_walk(speed: float, quick: bool, shared: SharedOptima) -> dict:
@@ -391,20 +429,33 @@ def _measure_rows(walks) -> list[list]:
     return rows
 
 
-def _margins(walks, quick: bool) -> dict:
+def _margins(walks, quick: bool, progress) -> dict:
     """Every robustness margin of each walked optimum (full runs only), by the bisections of
     :func:`gaitforge.control.robustness.margins` (pushes in single and double support of step 3,
     a ground step a quarter step ahead of step 3's stance foot, all link masses scaled), each
-    counted as survived when :data:`MARGIN_RECOVER` more steps are walked. Label -> as_dict()."""
+    counted as survived when :data:`MARGIN_RECOVER` more steps are walked; found in two worker
+    processes (:func:`gaitforge.control.robustness.parallel_margins`). Label -> as_dict()."""
     if quick:
         return {}
-    from ..control.robustness import margins
+    from functools import partial
 
-    out = {}
-    for w in walks:
-        q0, v0 = w["start"]
-        out[f"{w['speed']:g} m/min"] = margins(w["loop"], q0, v0, recover=MARGIN_RECOVER).as_dict()
-    return out
+    from ..control.robustness import parallel_margins
+
+    walkers = {f"{w['speed']:g} m/min": partial(margin_walker, w["reference"])
+               for w in walks}
+    found = parallel_margins(walkers, workers=2, progress=progress, recover=MARGIN_RECOVER)
+    return {label: m.as_dict() for label, m in found.items()}
+
+
+def margin_walker(ref):
+    """The five-link controller of the optimum ``ref`` walking from its start, with its own
+    store of built functions: the walker :func:`gaitforge.control.robustness.margins` bisects
+    (built in a worker process, whose jobs share it)."""
+    from ..control.robustness import ClosedLoopWalker
+    from ..memo import Memo
+
+    loop, (q0, v0), _ = _loop_of_reference(ref, Memo())
+    return ClosedLoopWalker(loop, q0, v0)
 
 
 def _margin_rows(margins: dict) -> list[list]:
@@ -468,23 +519,51 @@ def _closed_loop_text(walks, margins: dict, quick: bool) -> str:
     return "\n\n".join([head] + parts)
 
 
+def gif_bytes(result, model=None) -> bytes:
+    """The animation of a walked optimum (:func:`gaitforge.plotting.execution.write_execution_gif`;
+    ``model`` None: the five-link) as the bytes of its GIF; empty if it has no frame."""
+    import tempfile
+    from pathlib import Path
+
+    from ..models import five_link
+    from ..plotting.execution import write_execution_gif
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "walk.gif"
+        write_execution_gif(result, five_link() if model is None else model, path)
+        return path.read_bytes() if path.exists() else b""
+
+
+def _animations(walks) -> dict:
+    """Each walked optimum's animation writer; two are rendered at once, the second in a worker
+    process (:func:`.workers.beside`), so the runner only writes their bytes."""
+    from functools import partial
+    from pathlib import Path
+
+    from .workers import beside
+
+    if len(walks) == 2:
+        gifs = list(beside(partial(gif_bytes, walks[0]["result"]), partial(gif_bytes, walks[1]["result"])))
+    else:
+        gifs = [gif_bytes(w["result"]) for w in walks]
+    return {f"beyond_walk_{int(w['speed'])}": (lambda path, data=data: Path(path).write_bytes(data))
+            for w, data in zip(walks, gifs)}
+
+
 def _run_closed_loop(ctx: Context, shared: SharedOptima) -> StageOutput:
+    from ..control.robustness import MARGIN_PROBES
     from ..plotting.execution import (
         figure_margins,
         figure_stride_convergence,
         figure_tracking_errors,
-        write_execution_gif,
     )
 
     speeds = _speeds(ctx.quick)
-    total = 3 * len(speeds)
-    walks = []
-    for k, speed in enumerate(speeds):
-        ctx.progress(3 * k, total, f"{speed:g} m/min: solving the optimum")
-        walks.append(_walk(speed, ctx.quick, ctx, 3 * k, total, shared))
-    ctx.progress(total, total, "robustness margins" if not ctx.quick else "done")
-    margins = _margins(walks, ctx.quick)
-    robust = [_robust_walk(speed, ctx.quick, shared) for speed in speeds]
+    walked = 4 * len(speeds)
+    total = walked + (0 if ctx.quick else len(speeds) * (1 + len(MARGIN_PROBES))) + 1
+    walks, robust = _walk_speeds(speeds, ctx.quick, shared, lambda k, label: ctx.progress(k, total, label))
+    margins = _margins(walks, ctx.quick, lambda done, n, label: ctx.progress(walked + done, total,
+                                                                             f"robustness margins, {label}"))
     cols = ["speed (m/min)", "steps", "cost/m planned", "cost/m measured", "relative", "speed planned",
             "speed measured", "step planned (m)", "step measured (m)", "max tracking error (rad)",
             "saturated fraction", "min swing clearance (m)", "max |λ| closed loop"]
@@ -504,11 +583,10 @@ def _run_closed_loop(ctx: Context, shared: SharedOptima) -> StageOutput:
                                            "steps", "cost/m measured"], _robust_rows(robust),
                         note="Premium: cost per metre against the optimum without the bounds. Their robustness "
                              "margins: docs/closed_loop.md, \"Robust optima\"."))
-    figures, anims = {}, {}
-    for w in walks:
-        v = int(w["speed"])
-        figures[f"beyond_tracking_{v}"] = figure_tracking_errors(w["result"])
-        anims[f"beyond_walk_{v}"] = (lambda path, w=w: write_execution_gif(w["result"], w["model"], path))
+    ctx.progress(total - 1, total, "rendering the animations")
+    anims = _animations(walks)
+    ctx.progress(total, total, "done")
+    figures = {f"beyond_tracking_{int(w['speed'])}": figure_tracking_errors(w["result"]) for w in walks}
     if margins:
         figures["beyond_margins"] = figure_margins(margins)
     figures["beyond_push"] = figure_stride_convergence(walks[-1]["pushed"], _settled_state(walks[-1]["result"]),

@@ -110,11 +110,13 @@ def _ends(seven, five) -> str:
 
 
 def _run(ctx: Context) -> StageOutput:
+    from ..control.robustness import MARGIN_PROBES
     from ..plotting.general import figure_speed_sweep
 
     grids = ((SEVEN_LINK_SPEEDS_QUICK, FIVE_LINK_SPEEDS_QUICK) if ctx.quick
              else (SEVEN_LINK_SPEEDS, FIVE_LINK_SPEEDS))
-    total = len(grids[0]) + len(grids[1])
+    # units: the sweeps' points, the closed-loop run, the margins' jobs (the unperturbed run and each margin)
+    total = len(grids[0]) + len(grids[1]) + 1 + (0 if ctx.quick else 1 + len(MARGIN_PROBES))
     five = _five_link_gaits(grids[1], ctx, 0, total)
     seven = _seven_link_sweep(grids[0], ctx, len(grids[1]), total)
     m7, m5 = _minimum(seven), _minimum(five)
@@ -135,8 +137,10 @@ def _run(ctx: Context) -> StageOutput:
     raw = {"seven_link": [g.summary() for g in seven], "five_link": [g.summary() for g in five],
            "minimum": {"seven_link": dataclasses.asdict(m7), "five_link": dataclasses.asdict(m5)}, "grids": grids}
     walked = next(g for g in seven if g.success)
-    ctx.progress(total, total, "seven-link closed loop" + ("" if ctx.quick else " and margins"))
-    loop_table, loop_figure, raw["closed_loop"], loop_text, found = _closed_loop(walked, ctx.quick)
+    swept = len(grids[0]) + len(grids[1])
+    ctx.progress(swept, total, "seven-link closed loop")
+    loop_table, loop_figure, raw["closed_loop"], loop_text, found = _closed_loop(
+        walked, ctx.quick, lambda k, n, label: ctx.progress(swept + 1 + k, swept + 1 + n, f"margins, {label}"))
     figures = {"beyond_feet_speed_sweep": figure_speed_sweep(series, "with and without feet"),
                "beyond_feet_tracking": loop_figure}
     tables = [table, minima, loop_table]
@@ -180,10 +184,11 @@ CLOSED_LOOP_STEPS = (20, 3)
 """Steps the seven-link optimum is walked in closed loop (full run, quick run)."""
 
 
-def _closed_loop(gait, quick: bool):
+def _closed_loop(gait, quick: bool, progress=lambda done, total, label: None):
     """The seven-link optimum walked in closed loop by the per-phase law of
     :mod:`gaitforge.control.sequence_execution`: ``(table, figure, raw, text, margins)``, the
-    margins (:data:`MARGINS`) in a full run that walked, else None."""
+    margins (:data:`MARGINS`) in a full run that walked, else None, found in two worker
+    processes that report each job to ``progress(done, total, label)``."""
     from ..control.sequence_gait import sequence_gait_from_dict
     from ..control.sequence_trial import run_sequence
     from ..memo import Memo
@@ -219,13 +224,30 @@ def _closed_loop(gait, quick: bool):
     raw = {**m.as_dict(), "max_abs_multiplier": top}
     found = None
     if not quick and not res.fell:
-        from ..control.robustness import walker_margins
-        from ..control.sequence_controller import SequenceController
-        from ..control.sequence_trial import SequenceWalker
+        from functools import partial
 
-        ctrl = SequenceController(sequence_gait_from_dict(saved), desc.model, torque_limit=limit, memo=memo)
-        found = walker_margins(SequenceWalker(ctrl), **MARGINS).as_dict()
+        from ..control.robustness import parallel_margins
+
+        label = f"seven-link {gait.problem.speed:g} m/min"
+        walkers = {label: partial(seven_link_walker, saved, limit)}
+        found = parallel_margins(walkers, workers=2, progress=progress, **MARGINS)[label].as_dict()
     return table, figure_tracking_errors(res), raw, text, found
+
+
+def seven_link_walker(saved: dict, limit: tuple):
+    """The per-phase law of the seven-link gait ``saved`` (its summary with its phases) at the
+    torque bounds ``limit``, with its own store of built functions: the walker whose margins
+    the stage finds (built in each worker process of
+    :func:`gaitforge.control.robustness.parallel_margins`)."""
+    from ..control.sequence_controller import SequenceController
+    from ..control.sequence_gait import sequence_gait_from_dict
+    from ..control.sequence_trial import SequenceWalker
+    from ..memo import Memo
+    from ..modelfile import resolve_multibody_model
+
+    desc = resolve_multibody_model(str(files("gaitforge") / "examples" / "seven_link.toml"))
+    return SequenceWalker(SequenceController(sequence_gait_from_dict(saved), desc.model, torque_limit=limit,
+                                             memo=Memo()))
 
 
 def stages() -> list[Stage]:
