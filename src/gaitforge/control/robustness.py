@@ -12,6 +12,9 @@
 The tests run on a :class:`Walker`: the five-link controller (:class:`ClosedLoopWalker`) or the
 per-phase law of a gait with any contact sequence (:class:`.sequence_trial.SequenceWalker`).
 
+:func:`walker_margins` finds them in this process; :func:`parallel_margins` finds the same
+margins of several gaits in worker processes, each margin's bisection a job of its own.
+
 Bisection assumes the pass/fail boundary is a single threshold (the pass set an interval
 containing zero); the reported margin is the largest value *tested* that passed, so it is a
 lower bound within ``tol`` of the threshold (or, with a probe budget, within the last bracket).

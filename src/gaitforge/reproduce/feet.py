@@ -53,19 +53,16 @@ def _seven_link_sweep(speeds, ctx: Context, done: int, total: int) -> list:
         progress=lambda k, n, g: ctx.progress(done + k, total, f"seven-link {g.problem.speed:g} m/min"))
 
 
-def _five_link_gaits(speeds, ctx: Context, done: int, total: int) -> list:
+def _five_link_gaits(speeds, out_dir) -> list:
+    """The five-link optima of ``speeds`` (a worker process's job: no progress of its own)."""
     from ..cache import Cache
     from ..walking.continuation import solve_gait
     from ..walking.library import GaitLibrary
     from ..walking.problem import GaitProblem
 
     # the shipped stored starts, nothing read from or written to the user's cache
-    library = GaitLibrary(Cache(Path(ctx.out_dir), enabled=False))
-    out = []
-    for k, v in enumerate(speeds):
-        ctx.progress(done + k, total, f"five-link {v:g} m/min")
-        out.append(solve_gait(GaitProblem(speed=v), mesh_tol=MESH_TOL, library=library))
-    return out
+    library = GaitLibrary(Cache(Path(out_dir), enabled=False))
+    return [solve_gait(GaitProblem(speed=v), mesh_tol=MESH_TOL, library=library) for v in speeds]
 
 
 def _minimum(gaits):
@@ -109,16 +106,34 @@ def _ends(seven, five) -> str:
     return "; " + " and ".join(ends) if ends else ""
 
 
+def _sweeps(grids, ctx: Context, total: int):
+    """``((seven-link gaits, the one walked, its closed loop), five-link gaits)``: the five-link
+    sweep in a worker process (:func:`.workers.beside`) while this one sweeps the seven-link and
+    walks its first solved optimum in closed loop (:func:`_closed_loop`)."""
+    from functools import partial
+
+    from .workers import beside
+
+    def seven_link():
+        seven = _seven_link_sweep(grids[0], ctx, 0, total)
+        walked = next(g for g in seven if g.success)
+        ctx.progress(len(grids[0]), total, "seven-link closed loop (the five-link sweep in a worker process)")
+        return seven, walked, _closed_loop(walked, ctx.quick)
+
+    out = beside(seven_link, partial(_five_link_gaits, grids[1], ctx.out_dir))
+    ctx.progress(len(grids[0]) + 2, total, "five-link sweep done")
+    return out
+
+
 def _run(ctx: Context) -> StageOutput:
     from ..control.robustness import MARGIN_PROBES
     from ..plotting.general import figure_speed_sweep
 
     grids = ((SEVEN_LINK_SPEEDS_QUICK, FIVE_LINK_SPEEDS_QUICK) if ctx.quick
              else (SEVEN_LINK_SPEEDS, FIVE_LINK_SPEEDS))
-    # units: the sweeps' points, the closed-loop run, the margins' jobs (the unperturbed run and each margin)
-    total = len(grids[0]) + len(grids[1]) + 1 + (0 if ctx.quick else 1 + len(MARGIN_PROBES))
-    five = _five_link_gaits(grids[1], ctx, 0, total)
-    seven = _seven_link_sweep(grids[0], ctx, len(grids[1]), total)
+    # units: the seven-link points, its closed-loop run, the five-link sweep, the margins' jobs
+    total = len(grids[0]) + 2 + (0 if ctx.quick else 1 + len(MARGIN_PROBES))
+    (seven, walked, loop), five = _sweeps(grids, ctx, total)
     m7, m5 = _minimum(seven), _minimum(five)
     series = {"seven-link (heel-toe feet)": seven, "five-link (point feet)": five}
     cols = ["model", "speed (m/min)", "solved", "cost per metre", "step length (m)", "mesh-converged",
@@ -136,11 +151,10 @@ def _run(ctx: Context) -> StageOutput:
                         remark="not in the paper: its open question")]
     raw = {"seven_link": [g.summary() for g in seven], "five_link": [g.summary() for g in five],
            "minimum": {"seven_link": dataclasses.asdict(m7), "five_link": dataclasses.asdict(m5)}, "grids": grids}
-    walked = next(g for g in seven if g.success)
-    swept = len(grids[0]) + len(grids[1])
-    ctx.progress(swept, total, "seven-link closed loop")
-    loop_table, loop_figure, raw["closed_loop"], loop_text, found = _closed_loop(
-        walked, ctx.quick, lambda k, n, label: ctx.progress(swept + 1 + k, swept + 1 + n, f"margins, {label}"))
+    loop_table, loop_figure, raw["closed_loop"], loop_text, fell = loop
+    done = len(grids[0]) + 2
+    found = None if ctx.quick or fell else _seven_link_margins(
+        walked, lambda k, n, label: ctx.progress(done + k, total, f"margins, {label}"))
     figures = {"beyond_feet_speed_sweep": figure_speed_sweep(series, "with and without feet"),
                "beyond_feet_tracking": loop_figure}
     tables = [table, minima, loop_table]
@@ -184,18 +198,15 @@ CLOSED_LOOP_STEPS = (20, 3)
 """Steps the seven-link optimum is walked in closed loop (full run, quick run)."""
 
 
-def _closed_loop(gait, quick: bool, progress=lambda done, total, label: None):
+def _closed_loop(gait, quick: bool):
     """The seven-link optimum walked in closed loop by the per-phase law of
-    :mod:`gaitforge.control.sequence_execution`: ``(table, figure, raw, text, margins)``, the
-    margins (:data:`MARGINS`) in a full run that walked, else None, found in two worker
-    processes that report each job to ``progress(done, total, label)``."""
+    :mod:`gaitforge.control.sequence_execution`: ``(table, figure, raw, text, fell)``."""
     from ..control.sequence_gait import sequence_gait_from_dict
     from ..control.sequence_trial import run_sequence
     from ..memo import Memo
-    from ..modelfile import resolve_multibody_model
     from ..plotting.execution import figure_tracking_errors
 
-    desc = resolve_multibody_model(str(files("gaitforge") / "examples" / "seven_link.toml"))
+    desc = _seven_link_description()
     limit = tuple(float(desc.bounds.torque[n]) for n in desc.model.actuated_names)
     saved = {**gait.summary(), "phases": [dataclasses.asdict(p) for p in gait.phases]}
     steps = CLOSED_LOOP_STEPS[1] if quick else CLOSED_LOOP_STEPS[0]
@@ -222,16 +233,29 @@ def _closed_loop(gait, quick: bool, progress=lambda done, total, label: None):
                 f"{m.step_length_measured:.3g} m (planned {m.step_length_planned:.3g})"
                 + ("" if top is None else f"; the stride map's largest multiplier is |λ| = {top:.2g}") + ".")
     raw = {**m.as_dict(), "max_abs_multiplier": top}
-    found = None
-    if not quick and not res.fell:
-        from functools import partial
+    return table, figure_tracking_errors(res), raw, text, res.fell
 
-        from ..control.robustness import parallel_margins
 
-        label = f"seven-link {gait.problem.speed:g} m/min"
-        walkers = {label: partial(seven_link_walker, saved, limit)}
-        found = parallel_margins(walkers, workers=2, progress=progress, **MARGINS)[label].as_dict()
-    return table, figure_tracking_errors(res), raw, text, found
+def _seven_link_margins(gait, progress) -> dict:
+    """The margins (:data:`MARGINS`) of the seven-link optimum ``gait`` under the per-phase law,
+    found in two worker processes (:func:`gaitforge.control.robustness.parallel_margins`) that
+    report each job to ``progress(done, total, label)``: ``Margins.as_dict()``."""
+    from functools import partial
+
+    from ..control.robustness import parallel_margins
+
+    desc = _seven_link_description()
+    limit = tuple(float(desc.bounds.torque[n]) for n in desc.model.actuated_names)
+    saved = {**gait.summary(), "phases": [dataclasses.asdict(p) for p in gait.phases]}
+    label = f"seven-link {gait.problem.speed:g} m/min"
+    walkers = {label: partial(seven_link_walker, saved, limit)}
+    return parallel_margins(walkers, workers=2, progress=progress, **MARGINS)[label].as_dict()
+
+
+def _seven_link_description():
+    from ..modelfile import resolve_multibody_model
+
+    return resolve_multibody_model(str(files("gaitforge") / "examples" / "seven_link.toml"))
 
 
 def seven_link_walker(saved: dict, limit: tuple):
@@ -243,9 +267,8 @@ def seven_link_walker(saved: dict, limit: tuple):
     from ..control.sequence_gait import sequence_gait_from_dict
     from ..control.sequence_trial import SequenceWalker
     from ..memo import Memo
-    from ..modelfile import resolve_multibody_model
 
-    desc = resolve_multibody_model(str(files("gaitforge") / "examples" / "seven_link.toml"))
+    desc = _seven_link_description()
     return SequenceWalker(SequenceController(sequence_gait_from_dict(saved), desc.model, torque_limit=limit,
                                              memo=Memo()))
 

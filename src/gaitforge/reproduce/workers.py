@@ -1,6 +1,7 @@
 """Two independent pieces of a stage at once: one here, one in a worker process (two cores).
 
-A stage that has two such pieces (the two walked optima's animations of ``beyond_closed_loop``)
+A stage with two such pieces (``beyond_closed_loop``: the two optima's walks, then their
+animations; ``beyond_feet``: the five-link sweep beside the seven-link one and its closed loop)
 hands one to :func:`beside`: the machine's two cores are both busy, never three processes.
 The worker is spawned (CasADi and Matplotlib are not fork-safe), ignores SIGINT (the terminal
 sends it to the whole process group and this process decides: Ctrl-C here terminates the
