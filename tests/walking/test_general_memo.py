@@ -114,13 +114,13 @@ def test_general_nlp_has_the_five_link_size(monkeypatch):
     """The five-link through the general path is the five-link path's NLP: same state,
     control and algebraic variables (the general one has three more parameters, the ground
     points, and the reach as path rows) and a Hessian of the Lagrangian of the same size,
-    within 5 % of its non-zeros and 1 % of its operations (the five-link NLP assembled
-    symbolically, as the general one is, not from mapped per-point Functions)."""
+    within 5 % of its non-zeros and 1 % of its operations (both NLPs assembled symbolically,
+    whose Hessian is one SX graph, not from mapped per-point Functions)."""
     from gaitforge.walking import collocate
     from gaitforge.walking.gait import nlp_for as five_link_nlp
     from gaitforge.walking.problem import GaitProblem
 
-    gen = gg.GeneralNLP(five_link()).tr
+    gen = gg.GeneralNLP(five_link(), mapped=False).tr
     original = collocate.Transcription.__init__
     monkeypatch.setattr(collocate.Transcription, "__init__",
                         lambda self, *a, **kw: original(self, *a, **{**kw, "mapped": False}))

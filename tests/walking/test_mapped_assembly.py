@@ -76,3 +76,39 @@ def test_the_mapped_walking_nlp_has_the_symbolic_rows_and_derivatives(problem, m
         ja, jb = (ca.densify(t.solver.get_function(name).call(list(args))[-1]).full() for t in (a, b))
         assert np.abs(jb).max() > 0
         np.testing.assert_allclose(ja, jb, rtol=0, atol=1e-12 * np.abs(jb).max(), err_msg=name)
+
+
+def _general(name, **kw):
+    from gaitforge.modelfile import resolve_multibody_model
+    from gaitforge.walking.from_model import problem_from_description
+
+    desc = resolve_multibody_model(f"src/gaitforge/examples/{name}.toml")
+    return problem_from_description(desc, {}, speed=kw.pop("speed"), **kw)
+
+
+@pytest.mark.parametrize(("name", "kw", "nodes"), [
+    ("seven_link", {"speed": 20.0}, (3, 2, 2, 2)),
+    ("compass_gait", {"speed": 25.0, "slope": -0.02, "objective": "torque-rate"}, (4,)),
+], ids=["seven-link heel-toe", "compass torque-rate downhill"])
+def test_the_mapped_general_nlp_has_the_symbolic_rows_and_derivatives(name, kw, nodes):
+    """The general path's NLP (mapped by default) against its symbolic assembly: the same
+    check as the five-link's above, on a biped with feet and four phases, and on the torque-rate
+    objective (taken from the knots in the boundary) on a slope."""
+    from gaitforge.walking.general_gait import GeneralNLP
+
+    problem = _general(name, **kw)
+    a, b = (GeneralNLP(problem, nodes, mapped=m).tr for m in (True, False))
+    assert a.mapped and not b.mapped
+    assert (a.n_w, a.n_g, a.g_labels) == (b.n_w, b.n_g, b.g_labels)
+    np.testing.assert_array_equal(a.lbg, b.lbg)
+    np.testing.assert_array_equal(a.ubg, b.ubg)
+    rng = np.random.default_rng(2)
+    lo, hi = np.maximum(b.lbw, -2.0), np.minimum(b.ubw, 2.0)
+    w = lo + (hi - lo) * rng.random(b.n_w)
+    s, lam = [problem.speed_si, 300.0], rng.normal(size=b.n_g)
+    np.testing.assert_allclose(np.asarray(a._g_fn(w, s)), np.asarray(b._g_fn(w, s)), rtol=0, atol=1e-12)
+    assert a.cost(w, s) == pytest.approx(b.cost(w, s), rel=1e-12)
+    for fn, args in (("nlp_jac_g", (w, s)), ("nlp_hess_l", (w, s, 0.7, lam))):
+        ja, jb = (ca.densify(t.solver.get_function(fn).call(list(args))[-1]).full() for t in (a, b))
+        assert np.abs(jb).max() > 0
+        np.testing.assert_allclose(ja, jb, rtol=0, atol=1e-12 * np.abs(jb).max(), err_msg=fn)

@@ -153,10 +153,16 @@ class GeneralNLP:
     separated : bool
         Hermite-Simpson in separated form (the midpoint states are variables, as on the
         five-link path) or compressed (:class:`~.collocate.Transcription`).
+    mapped : bool
+        The NLP assembled from per-point Functions mapped over the mesh (default), or from the
+        whole NLP's SX graph (:class:`~.collocate.Transcription`): the same rows and
+        derivatives; the general path's dynamics are implicit in full coordinates, whose
+        per-point derivatives are small, so the mapped build is the cheaper in time and memory
+        (docs/walking.md, "Performance").
     """
 
     def __init__(self, problem: GeneralProblem, nodes=None, options=None, memo: Memo | None = None,
-                 separated: bool = True):
+                 separated: bool = True, mapped: bool = True):
         problem = problem.with_(nodes=tuple(nodes)) if nodes else problem
         self.problem = problem
         self.form = GeneralFormulation(problem, memo)
@@ -197,6 +203,7 @@ class GeneralNLP:
             objective_scale=lambda p, s: s[1],
             options=options,
             separated=separated,
+            mapped=mapped,
         )
         self._report = _report_functions(self.form)
 
