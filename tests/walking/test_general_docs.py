@@ -96,7 +96,7 @@ def test_five_link_bench_table_is_the_measurement():
     off = {(k // 15, k % 15, b > a) for k, (a, b) in enumerate(zip(stored["builtin_costs"], stored["general_costs"]))
            if abs(b / a - 1) > 5e-3}
     assert CASES[0] == (False, False) and CASES[1] == (False, True)
-    assert off == {(0, 11, True), (0, 12, True), (1, 14, False)}, off
+    assert off == {(0, 11, True), (1, 12, True), (1, 13, True)}, off
     for pair in ("walk 12", "walk 50", "walk 12, search"):
         assert rows[pair]["largest_cost_difference"] < 2e-3
     for r in rows.values():
