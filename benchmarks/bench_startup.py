@@ -66,19 +66,59 @@ def compiled_bytecode(srcs) -> dict:
     return env
 
 
-def _walk(src: str, cache_dir: str, speed: float, *extra: str, env: dict | None = None) -> tuple[float, float, dict]:
-    """Wall seconds, CPU seconds (user + system, with the process's children) and the JSON."""
+def _walk(src: str, cache_dir: str, speed: float, *extra: str, env: dict | None = None,
+          memory: str | None = None) -> tuple[float, float, dict]:
+    """Wall seconds, CPU seconds (user + system, with the process's children) and the JSON;
+    with ``memory`` (a file name) GNU time writes the process's peak resident set (KB) there."""
     import resource
 
     env = dict(env or os.environ, GAITFORGE_CACHE_DIR=cache_dir, PYTHONPATH=src)
+    timer = [GNU_TIME, "-f", "%M", "-o", memory] if memory else []
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    out = subprocess.run([sys.executable, "-m", "gaitforge", "walk", "--speed", str(speed), "--json", *extra],
+    out = subprocess.run([*timer, sys.executable, "-m", "gaitforge", "walk", "--speed", str(speed), "--json", *extra],
                          env=env, capture_output=True, text=True, check=True)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     return wall, cpu, json.loads(out.stdout)
+
+
+GNU_TIME = "/usr/bin/time"
+"""GNU time, for the peak memory of a whole process (the column is left out where it is missing)."""
+
+USER_MODEL = os.path.join(SRC, "gaitforge", "examples", "seven_link.toml")
+USER_RUNS = (("first (empty cache), 12 m/min", 12), ("remembered, 12 m/min", 12), ("new speed 14 m/min", 14),
+             ("new speed 30 m/min", 30))
+"""(label, speed) of the user's-model runs (the seven-link biped with feet), in the order one cache folder sees them."""
+
+
+def _user_model(repeats: int = 3) -> list[dict]:
+    """Whole ``gaitforge walk --model seven_link.toml`` processes (the general path, a model file
+    with feet and heel-toe phases): medians of ``repeats`` runs of each :data:`USER_RUNS` entry,
+    each repeat in an empty cache folder, with the CPU seconds, the largest peak memory of the
+    runs and the build seconds the first run reports (``build_time_s``; the issue's target:
+    later runs <= 1.5 s, <= 500 MB per process)."""
+    env = compiled_bytecode([SRC])
+    measured = os.path.exists(GNU_TIME)
+    runs: dict = {}
+    for _ in range(repeats):
+        with tempfile.TemporaryDirectory() as folder:
+            for label, speed in USER_RUNS:
+                mem = os.path.join(folder, "peak.txt") if measured else None
+                t, cpu, doc = _walk(SRC, folder, speed, "--model", USER_MODEL, env=env, memory=mem)
+                peak = float(open(mem).read().split()[-1]) / 1024 if mem else float("nan")
+                runs.setdefault(label, []).append((t, cpu, peak, doc))
+    rows = []
+    for label, rs in runs.items():
+        doc = rs[-1][3]
+        rows.append({"run": label, "median_s": f"{statistics.median(r[0] for r in rs):.2f}",
+                     "runs": ", ".join(f"{r[0]:.2f}" for r in rs),
+                     "cpu_s": f"{statistics.median(r[1] for r in rs):.2f}",
+                     "peak_MB": f"{max(r[2] for r in rs):.0f}", "build_time_s": f"{doc['build_time_s']:.2f}",
+                     "cost_per_m": f"{doc['cost_per_m']:.3f}", "mesh_converged": doc["mesh_converged"],
+                     "start": doc.get("start", ""), "load": f"{os.getloadavg()[0]:.1f}"})
+    return rows
 
 
 def _whole_processes(repeats: int = 3) -> list[dict]:
@@ -268,6 +308,11 @@ def main() -> None:
     print("   (compiled bytecode, as installed; 'worker': runs that found a free core for the mesh check)")
     print_table(_whole_processes(), ["tree", "run", "median_s", "runs", "ratio", "cpu_s", "cpu_runs", "cpu_ratio",
                                      "before: runnable, load", "worker", "cost_per_m", "cost_vs_baseline", "start"])
+    print("\n-- a user's model: whole `gaitforge walk --model examples/seven_link.toml --json` processes, "
+          "medians of 3 --")
+    print("   (targets: later runs <= 1.5 s; peak memory <= 500 MB per process; build_time_s as the run reports it)")
+    print_table(_user_model(), ["run", "median_s", "runs", "cpu_s", "peak_MB", "build_time_s", "cost_per_m",
+                                "mesh_converged", "start", "load"])
     print("\n-- in the library --")
     print_table([_warm_started_gait()], ["case", "median_s", "iterations", "ratio to 30 ms target", "load"])
     print("\n-- timeline of one new-speed walk, 30 m/min ([pid] seconds event; a worker only on an idle core) --")

@@ -527,7 +527,8 @@ def nlp_for(problem: GeneralProblem, nodes=None, memo: Memo | None = None) -> Ge
 
 def build_seconds(memo: Memo) -> float:
     """Seconds spent building the transcriptions ``memo`` holds (what a command reports)."""
-    return float(sum(v.tr.build_time_s for v in memo.values() if isinstance(v, GeneralNLP)))
+    return float(sum(v.tr.build_time_s for v in memo.values() if isinstance(v, GeneralNLP))
+                 + sum(v.build_time_s for v in memo.values() if isinstance(v, BuiltElsewhere)))
 
 
 EASY_SPEED = 12.0
@@ -737,18 +738,25 @@ def solve_general_gait(
     return refine(problem, sol, mesh_tol, max_levels, memo)
 
 
-def refine(problem, sol, mesh_tol, max_levels, memo: Memo | None = None, first_duals=None):
+def refine(problem, sol, mesh_tol, max_levels, memo: Memo | None = None, first_duals=None, worker=None):
     """``sol`` refined (x1.5 intervals, each level from the previous one's gait) until the
     objective changes by less than ``mesh_tol`` (at most ``max_levels`` meshes), verified.
     ``first_duals(nlp)``: multipliers ``(lam_g, lam_x, scale)`` for the first finer level's
     transcription (a stored gait's, :mod:`.general_starts`), or None; the primal start stays
-    ``sol`` resampled."""
+    ``sol`` resampled. ``worker`` (a :class:`~.general_starts.FineMeshWorker` of the first
+    finer mesh) solves and verifies that level instead of this process when it can, exactly
+    as here (the same result, tested); every other level is solved here."""
     history = [(*sol.nodes, sol.objective)]
     converged = False
     for level in range(max_levels - 1):
-        nlp = nlp_for(problem, finer(sol.nodes, 1.5), memo)
-        duals = first_duals(nlp) if first_duals is not None and level == 0 else None
-        nxt = nlp.solve(problem, nlp.remesh(sol), verify=False, duals=duals)
+        nodes = finer(sol.nodes, 1.5)
+        nxt = None
+        if worker is not None and level == 0 and nodes == worker.nodes:
+            nxt = worker.solve(sol, memo, stored=first_duals is not None)
+        if nxt is None:
+            nlp = nlp_for(problem, nodes, memo)
+            duals = first_duals(nlp) if first_duals is not None and level == 0 else None
+            nxt = nlp.solve(problem, nlp.remesh(sol), verify=False, duals=duals)
         if not nxt.success:
             break
         history.append((*nxt.nodes, nxt.objective))
@@ -757,8 +765,17 @@ def refine(problem, sol, mesh_tol, max_levels, memo: Memo | None = None, first_d
         if change < mesh_tol:
             converged = True
             break
-    sol = nlp_for(problem, sol.nodes, memo).verify(sol)
+    if not np.isfinite(sol.resim_error):   # a gait solved here, or the coarse one
+        sol = nlp_for(problem, sol.nodes, memo).verify(sol)
     return dataclasses.replace(sol, mesh_converged=converged, mesh_history=tuple(history))
+
+
+@dataclass(frozen=True)
+class BuiltElsewhere:
+    """A transcription built in a worker process for this memo's computation
+    (:class:`~.general_starts.FineMeshWorker`): its build seconds, for :func:`build_seconds`."""
+
+    build_time_s: float
 
 
 def require_success(sol: GeneralGait) -> GeneralGait:

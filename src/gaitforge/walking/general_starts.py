@@ -315,30 +315,95 @@ def fine_duals(problem: GeneralProblem, gait: GeneralGait, fine: StoredStarts | 
 
 
 def solve_with_stored_starts(problem: GeneralProblem, mesh_tol: float | None = 0.01, max_levels: int = 3,
-                             memo: Memo | None = None, data: bytes | None = None) -> tuple[GeneralGait, str]:
+                             memo: Memo | None = None, data: bytes | None = None,
+                             concurrent: bool = True) -> tuple[GeneralGait, str]:
     """:func:`~.general_gait.solve_general_gait`, started from the shipped stored starts of
     the problem's structure when it has some near its speed (the search where none converges);
     ``data`` a table file's bytes instead of the shipped one. The first finer mesh starts from
-    the stored multipliers of that mesh (:func:`fine_duals`). Returns the gait and where it
-    started: ``"stored start"`` or ``"search"``."""
+    the stored multipliers of that mesh (:func:`fine_duals`). With ``concurrent`` (where
+    :func:`.mesh_worker.available` and a core is idle now, :func:`.mesh_worker.idle_core`) the
+    first finer mesh's transcription is built, and its gait solved and verified, in a forked
+    process while this one builds and solves the problem's own mesh (:class:`FineMeshWorker`):
+    the same result, sooner on two cores. Returns the gait and where it started: ``"stored
+    start"`` or ``"search"``."""
+    import contextlib
+
+    from . import mesh_worker
     from .general_gait import refine, solve_general_gait
     from .mesh import finer
 
     memo = search_memo(memo)
-    sol, accepted = None, False
-    if problem.step_length is None:
-        sol, accepted = stored_candidate(problem, shipped_starts(problem, problem.phase_nodes, data), memo)
-    if not accepted:
-        searched = solve_general_gait(problem, None, memo=memo)
-        sol = cheaper_of(searched, sol, memo)
-        if sol is searched:
-            return (refine(problem, sol, mesh_tol, max_levels, memo) if mesh_tol is not None and sol.success
-                    else sol), "search"
-    assert sol is not None
-    if mesh_tol is None:
-        return _verified(problem, sol, memo), "stored start"
-    fine = shipped_starts(problem, finer(sol.nodes, 1.5), data)
-    return refine(problem, sol, mesh_tol, max_levels, memo, fine_duals(problem, sol, fine)), "stored start"
+    with contextlib.ExitStack() as stack:
+        worker = None
+        if concurrent and mesh_tol is not None and max_levels > 1 and mesh_worker.available() \
+                and mesh_worker.idle_core():
+            worker = stack.enter_context(FineMeshWorker(problem, finer(problem.phase_nodes, 1.5), data))
+        sol, accepted = None, False
+        if problem.step_length is None:
+            sol, accepted = stored_candidate(problem, shipped_starts(problem, problem.phase_nodes, data), memo)
+        if not accepted:
+            searched = solve_general_gait(problem, None, memo=memo)
+            sol = cheaper_of(searched, sol, memo)
+            if sol is searched:
+                return (refine(problem, sol, mesh_tol, max_levels, memo, worker=worker)
+                        if mesh_tol is not None and sol.success else sol), "search"
+        assert sol is not None
+        if mesh_tol is None:
+            return _verified(problem, sol, memo), "stored start"
+        fine = shipped_starts(problem, finer(sol.nodes, 1.5), data)
+        return refine(problem, sol, mesh_tol, max_levels, memo, fine_duals(problem, sol, fine), worker), "stored start"
+
+
+class FineMeshWorker:
+    """The first finer mesh of :func:`solve_with_stored_starts` in a forked process
+    (:class:`~.mesh_worker.ForkedSolve`): it builds that mesh's :class:`GeneralNLP` now and,
+    given the gait of the problem's own mesh, solves on it from that gait resampled (dual
+    from the stored multipliers of :func:`fine_duals` when the gait came from a stored start)
+    and verifies the result, as :func:`~.general_gait.refine` does in-process. Use as a
+    context manager."""
+
+    def __init__(self, problem: GeneralProblem, nodes, data: bytes | None = None):
+        from .mesh_worker import ForkedSolve
+
+        self.problem, self.nodes = problem, tuple(int(n) for n in nodes)
+        self._forked = ForkedSolve(lambda: _fine_build(problem, self.nodes, data),
+                                   lambda built, message: _fine_solve(problem, built, *message))
+
+    def solve(self, gait: GeneralGait, memo: Memo | None = None, stored: bool = False) -> GeneralGait | None:
+        """The verified gait on the worker's mesh from ``gait`` (dual from the stored fine
+        multipliers of :func:`fine_duals` when ``stored``: ``gait`` came from a stored start),
+        or None if the worker failed (the caller then solves in-process). The worker's build
+        seconds are recorded in ``memo`` (:class:`~.general_gait.BuiltElsewhere`)."""
+        from .general_gait import BuiltElsewhere
+
+        reply = self._forked.ask((gait, stored))
+        if reply is None:
+            return None
+        sol, seconds = reply
+        if memo is not None:
+            memo.get(("built in a worker", self.nodes), lambda: BuiltElsewhere(seconds))
+        return sol
+
+    def close(self) -> None:
+        self._forked.close()
+
+    def __enter__(self) -> FineMeshWorker:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _fine_build(problem: GeneralProblem, nodes: tuple[int, ...], data: bytes | None):
+    nlp = nlp_for(problem, nodes, search_memo(None))
+    return nlp, shipped_starts(problem, nodes, data)
+
+
+def _fine_solve(problem: GeneralProblem, built, gait: GeneralGait, stored: bool):
+    nlp, fine = built
+    duals = fine_duals(problem, gait, fine)(nlp) if stored else None
+    sol = nlp.solve(problem, nlp.remesh(gait), verify=False, duals=duals)
+    return (nlp.verify(sol) if sol.success else sol), nlp.tr.build_time_s
 
 
 def sweep_with_stored_starts(problem: GeneralProblem, speeds, mesh_tol: float | None = None, progress=None,

@@ -8,6 +8,9 @@ builds anything, builds the finer NLP there, waits for the coarse gait interpola
 mesh, solves and verifies exactly as :func:`~.continuation.refine_mesh` would here, and sends the
 solution back. IPOPT is deterministic, so the result is the in-process one, bit for bit (tested).
 
+:class:`ForkedSolve` is the mechanism (build now, serve one message, end), shared with the
+general walking path's mesh check (:func:`~.general_starts.solve_with_stored_starts`).
+
 Only where ``fork`` is the safe default (Linux) and a core is idle now (:func:`idle_core`): a forked
 worker shares its parent's share of a busy machine, so there it only adds a process (measured in
 docs/walking.md, "Performance"). Elsewhere, or when the worker fails in any way, the caller
@@ -18,7 +21,7 @@ from __future__ import annotations
 
 import os
 import sys
-from typing import NoReturn
+from typing import NoReturn, Self
 
 from .gait import GaitSolution, SolverCache, nlp_for
 from .problem import GaitProblem
@@ -77,21 +80,15 @@ def idle_core() -> bool:
     return free_core(*core_readings())
 
 
-def _serve(problem: GaitProblem, nodes: tuple[int, ...], solver: str, conn, prebuild: str = "cold") -> None:
-    """The worker: build, wait for ``(guess, p)`` (or None: not needed), solve, send it back,
-    and end at once (:func:`_leave`)."""
+def _serve(build, serve, conn) -> None:
+    """The worker: ``build()``, wait for one message (None: not needed), send back
+    ``serve(built, message)`` and end at once (:func:`_leave`)."""
     try:
-        # in a cache of its own, the NLP's formulation keeps the contact-dynamics Functions it
-        # built, which the guess's packing needs again (:meth:`~.formulation_full.FullFormulation.from_full`)
-        nlp = nlp_for(problem, nodes, solver, SolverCache(max_nlps=1), prebuild=prebuild)
-        nlp.prepare_verification()   # while the coarse solve runs, not after it
+        built = build()
         message = conn.recv()
         if message is None:
             _leave(conn)
-        guess, p, duals = message
-        if duals is not None and (len(duals[0]) != nlp.tr.n_g or len(duals[1]) != nlp.tr.n_w):
-            duals = None
-        conn.send(("ok", nlp.solve(problem, guess, p, verify=True, duals=duals)))
+        conn.send(("ok", serve(built, message)))
         _leave(conn)
     except KeyboardInterrupt:   # Ctrl-C reaches the whole process group: the parent reports it
         pass
@@ -104,37 +101,35 @@ def _serve(problem: GaitProblem, nodes: tuple[int, ...], solver: str, conn, preb
 def _leave(conn) -> NoReturn:
     """End the worker now, its work sent: returning would first free its NLP's symbolic graphs
     (tens of milliseconds, docs/walking.md "Performance") while the parent waits in
-    :meth:`MeshCheckWorker.close`. Nothing is lost: the worker writes no file, and what it
+    :meth:`ForkedSolve.close`. Nothing is lost: the worker writes no file, and what it
     inherited in its stream buffers was flushed by :mod:`multiprocessing` before the fork."""
     conn.close()
     os._exit(0)
 
 
-class MeshCheckWorker:
-    """A forked process that builds the :class:`~.gait.WalkingNLP` of ``(problem, nodes)`` now
-    and solves on it once, from the guess :meth:`solve` sends. ``prebuild="warm"`` builds the
-    IPOPT instance of primal-dual starts first, for a solve expected to get multipliers.
+class ForkedSolve:
+    """A forked process that runs ``build()`` now and, for the one message :meth:`ask` sends
+    it, ``serve(built, message)``, whose result it sends back (pickled). ``build`` and ``serve``
+    are not pickled (the process is forked), so they may be closures; the message and the
+    result are.
 
     Use as a context manager (the process never outlives the ``with`` block).
     """
 
-    def __init__(self, problem: GaitProblem, nodes, solver: str = "ipopt", prebuild: str = "cold"):
+    def __init__(self, build, serve, name: str = "gaitforge-mesh-check"):
         import multiprocessing as mp
 
-        self.problem, self.nodes = problem, tuple(int(n) for n in nodes)
         ctx = mp.get_context("fork")
         self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(target=_serve, args=(problem, self.nodes, solver, child, prebuild), daemon=True,
-                                 name="gaitforge-mesh-check")
+        self._proc = ctx.Process(target=_serve, args=(build, serve, child), daemon=True, name=name)
         self._proc.start()
         child.close()
 
-    def solve(self, guess, p, duals=None) -> GaitSolution | None:
-        """The verified solve from ``(guess, p)`` (and multipliers ``duals``, dropped if they do
-        not fit) on the worker's mesh, or None if the worker failed (the caller then solves
-        in-process)."""
+    def ask(self, message):
+        """``serve(built, message)`` from the worker, or None if the worker failed (the caller
+        then computes it in-process)."""
         try:
-            self._conn.send((guess, p, duals))
+            self._conn.send(message)
             tag, payload = self._conn.recv()
         except (EOFError, OSError):
             return None
@@ -152,8 +147,44 @@ class MeshCheckWorker:
             self._proc.join(timeout=5.0)
         self._conn.close()
 
-    def __enter__(self) -> MeshCheckWorker:
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def _build_walking_nlp(problem: GaitProblem, nodes, solver: str, prebuild: str):
+    # in a cache of its own, the NLP's formulation keeps the contact-dynamics Functions it
+    # built, which the guess's packing needs again (:meth:`~.formulation_full.FullFormulation.from_full`)
+    nlp = nlp_for(problem, nodes, solver, SolverCache(max_nlps=1), prebuild=prebuild)
+    nlp.prepare_verification()   # while the coarse solve runs, not after it
+    return nlp
+
+
+def _solve_walking(problem: GaitProblem, nlp, message) -> GaitSolution:
+    guess, p, duals = message
+    if duals is not None and (len(duals[0]) != nlp.tr.n_g or len(duals[1]) != nlp.tr.n_w):
+        duals = None
+    return nlp.solve(problem, guess, p, verify=True, duals=duals)
+
+
+class MeshCheckWorker(ForkedSolve):
+    """A forked process that builds the :class:`~.gait.WalkingNLP` of ``(problem, nodes)`` now
+    and solves on it once, from the guess :meth:`solve` sends. ``prebuild="warm"`` builds the
+    IPOPT instance of primal-dual starts first, for a solve expected to get multipliers.
+
+    Use as a context manager (the process never outlives the ``with`` block).
+    """
+
+    def __init__(self, problem: GaitProblem, nodes, solver: str = "ipopt", prebuild: str = "cold"):
+        self.problem, self.nodes = problem, tuple(int(n) for n in nodes)
+        super().__init__(lambda: _build_walking_nlp(problem, self.nodes, solver, prebuild),
+                         lambda nlp, message: _solve_walking(problem, nlp, message))
+
+    def solve(self, guess, p, duals=None) -> GaitSolution | None:
+        """The verified solve from ``(guess, p)`` (and multipliers ``duals``, dropped if they do
+        not fit) on the worker's mesh, or None if the worker failed (the caller then solves
+        in-process)."""
+        return self.ask((guess, p, duals))
+
