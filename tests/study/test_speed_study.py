@@ -154,6 +154,12 @@ def _points(folder):
     return {p.name: p.read_bytes() for p in sorted((Path(folder) / "points").iterdir())}
 
 
+def _whole_steps(folder) -> list:
+    """The step files written whole: a write in progress is a ``.tmp-*.npz`` beside them (its
+    suffix kept), which a kill leaves behind and the next run removes."""
+    return [p for p in Path(folder).glob("steps/*/*.npz") if not p.name.startswith(".tmp-")]
+
+
 def test_killed_two_worker_cli_sweep_reruns_to_the_uninterrupted_bytes(tmp_path):
     # Both case groups (no ankle in a spawned worker, ankle in the parent); the reference runs
     # serially, the killed run with two workers: the stored points must be the same bytes.
@@ -167,11 +173,11 @@ def test_killed_two_worker_cli_sweep_reruns_to_the_uninterrupted_bytes(tmp_path)
                             stderr=subprocess.DEVNULL, start_new_session=True)
     total = step_count(2, 2, backward=True)
     deadline = time.time() + 300
-    while time.time() < deadline and len(list(killed.glob("steps/*/*.npz"))) < 5:
+    while time.time() < deadline and len(_whole_steps(killed)) < 5:
         time.sleep(0.05)
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
-    survived = len(list(killed.glob("steps/*/*.npz")))
+    survived = len(_whole_steps(killed))
     assert 5 <= survived < total, "the kill must land mid-sweep for this test to mean anything"
     done = subprocess.run([*argv, "--workers", "2", "--out", str(killed), "--json"], check=True, env=env,
                           capture_output=True, text=True)

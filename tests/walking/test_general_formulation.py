@@ -197,3 +197,32 @@ def test_full_stride_gait_equals_two_symmetric_steps():
     assert f.success
     assert f.objective == pytest.approx(s.objective, rel=1e-6)
     assert f.step_length == pytest.approx(2 * s.step_length, rel=1e-5)
+
+
+def test_clearance_rows_are_the_free_points_heights():
+    """The swing clearance rows (one Function of the kinematics called per interior knot) are
+    the heights of every contact point the phase does not hold, knot by knot, as the engine's
+    numeric forward kinematics gives them (the independent route)."""
+    import types
+
+    import casadi as ca
+
+    from gaitforge.walking.formulation_general import GeneralFormulation
+    from gaitforge.walking.from_model import problem_from_description
+
+    pr = problem_from_description(resolve_multibody_model("src/gaitforge/examples/seven_link.toml"), {}, speed=20.0)
+    form = GeneralFormulation(pr)
+    m, nq = pr.model, pr.model.nq
+    knots = [ca.SX.sym(f"x{k}", 2 * nq) for k in range(6)]
+    for i, phase in enumerate(form.seq.phases):
+        free = [k for k, c in enumerate(m.contact_names) if c not in phase.contacts]
+        rows = form._clearance(i, types.SimpleNamespace(x=knots))
+        if not free:
+            assert rows == []
+            continue
+        (bnd,) = rows
+        assert bnd.expr.numel() == len(bnd.lb) == 4 * len(free)
+        values = np.random.default_rng(i).uniform(-0.6, 0.6, (6, 2 * nq))
+        got = np.asarray(ca.Function("rows", knots, [bnd.expr])(*values)).ravel()
+        want = [mb.contact_points(m, x[:nq])[k, 1] for x in values[1:-1] for k in free]
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-13)

@@ -559,9 +559,12 @@ class GeneralFormulation:
     def _clearance(self, i, traj):
         held = set(self.seq.phases[i].contacts)
         free = [k for k, c in enumerate(self.model.contact_names) if c not in held]
-        rows = [mb.contact_points(self.model, x[: self.nq])[k, 1] for x in traj.x[1:-1] for k in free]
-        if not rows:
+        if not free or len(traj.x) < 3:
             return []
+        # traced once as a Function and called per knot: tracing the kinematics in Python at
+        # every knot took most of a feet model's boundary build (docs/walking.md, "Performance")
+        points = mb.casadi_function(self.model, "contact_points")
+        rows = [points(x[: self.nq])[k, 1] for x in traj.x[1:-1] for k in free]
         lower = np.repeat(clearance_profile(self.problem.swing_clearance_min, len(traj.x) - 2), len(free))
         return [
             Boundary(

@@ -167,10 +167,8 @@ class GeneralNLP:
         self.problem = problem
         self.form = GeneralFormulation(problem, memo)
         self.nodes = self.form.nodes
-        self.dynamics = tuple(
-            contact_dynamics(problem.model, tuple(ph.contacts), problem.foot_torque, problem.slope, memo=memo)
-            for ph in self.form.seq.phases
-        )
+        self._memo = memo
+        self._dynamics: tuple | None = None
         lo, hi, sc = self.form.param_bounds()
         w2 = problem.impulse_weight if problem.objective == "energy" else 0.0
         weight = problem.model.total_mass * problem.model.gravity
@@ -206,6 +204,24 @@ class GeneralNLP:
             mapped=mapped,
         )
         self._report = _report_functions(self.form)
+
+    @property
+    def dynamics(self) -> tuple:
+        """Each phase's explicit contact dynamics (:func:`.formulation_general.contact_dynamics`),
+        for packing guesses and for the re-simulation: built on first use, since a solve from a
+        stored start needs neither (docs/walking.md, "Performance")."""
+        if self._dynamics is None:
+            pr = self.problem
+            self._dynamics = tuple(
+                contact_dynamics(pr.model, tuple(ph.contacts), pr.foot_torque, pr.slope, memo=self._memo)
+                for ph in self.form.seq.phases
+            )
+        return self._dynamics
+
+    def prepare_verification(self) -> None:
+        """Build now what packing a guess and verifying a solution need (:attr:`dynamics`), e.g.
+        while this NLP waits for the gait it starts from."""
+        _ = self.dynamics
 
     def bounds_for(self, problem: GeneralProblem):
         lbw, ubw = self.tr.lbw.copy(), self.tr.ubw.copy()

@@ -396,6 +396,7 @@ class FineMeshWorker:
 
 def _fine_build(problem: GeneralProblem, nodes: tuple[int, ...], data: bytes | None):
     nlp = nlp_for(problem, nodes, search_memo(None))
+    nlp.prepare_verification()   # while the parent solves its own mesh, not after it
     return nlp, shipped_starts(problem, nodes, data)
 
 
