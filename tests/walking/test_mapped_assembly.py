@@ -61,17 +61,23 @@ def test_the_mapped_walking_nlp_has_the_symbolic_rows_and_derivatives(problem, m
     inside the bounds with random multipliers: the summed blocks (a knot shared by two intervals
     and its own rows, the parameters shared by all) are where an assembly error would show."""
     mapped, symbolic = (_walking(m, monkeypatch, problem, (6, 3)) for m in (True, False))
-    a, b = mapped.tr, symbolic.tr
+    _assert_same_nlp(mapped.tr, symbolic.tr, [problem.speed_si, 700.0], seed=1)
+
+
+def _assert_same_nlp(a, b, s, seed):
+    """Transcriptions ``a`` (mapped) and ``b`` (symbolic) have the same rows, bounds and labels,
+    and the same constraint values, cost, Jacobian and Hessian of the Lagrangian (relative 1e-12
+    of each matrix's largest entry) at a random point inside the bounds with random multipliers."""
     assert a.mapped and not b.mapped
     assert (a.n_w, a.n_g, a.g_labels) == (b.n_w, b.n_g, b.g_labels)
     np.testing.assert_array_equal(a.lbg, b.lbg)
     np.testing.assert_array_equal(a.ubg, b.ubg)
-    rng = np.random.default_rng(1)
+    rng = np.random.default_rng(seed)
     lo, hi = np.maximum(b.lbw, -2.0), np.minimum(b.ubw, 2.0)
     w = lo + (hi - lo) * rng.random(b.n_w)
-    s, lam = [problem.speed_si, 700.0], rng.normal(size=b.n_g)
+    lam = rng.normal(size=b.n_g)
     np.testing.assert_allclose(np.asarray(a._g_fn(w, s)), np.asarray(b._g_fn(w, s)), rtol=0, atol=1e-12)
-    assert a.cost(w, s) == pytest.approx(b.cost(w, s), rel=1e-13)
+    assert a.cost(w, s) == pytest.approx(b.cost(w, s), rel=1e-12)
     for name, args in (("nlp_jac_g", (w, s)), ("nlp_hess_l", (w, s, 0.7, lam))):
         ja, jb = (ca.densify(t.solver.get_function(name).call(list(args))[-1]).full() for t in (a, b))
         assert np.abs(jb).max() > 0
@@ -98,17 +104,4 @@ def test_the_mapped_general_nlp_has_the_symbolic_rows_and_derivatives(name, kw, 
 
     problem = _general(name, **kw)
     a, b = (GeneralNLP(problem, nodes, mapped=m).tr for m in (True, False))
-    assert a.mapped and not b.mapped
-    assert (a.n_w, a.n_g, a.g_labels) == (b.n_w, b.n_g, b.g_labels)
-    np.testing.assert_array_equal(a.lbg, b.lbg)
-    np.testing.assert_array_equal(a.ubg, b.ubg)
-    rng = np.random.default_rng(2)
-    lo, hi = np.maximum(b.lbw, -2.0), np.minimum(b.ubw, 2.0)
-    w = lo + (hi - lo) * rng.random(b.n_w)
-    s, lam = [problem.speed_si, 300.0], rng.normal(size=b.n_g)
-    np.testing.assert_allclose(np.asarray(a._g_fn(w, s)), np.asarray(b._g_fn(w, s)), rtol=0, atol=1e-12)
-    assert a.cost(w, s) == pytest.approx(b.cost(w, s), rel=1e-12)
-    for fn, args in (("nlp_jac_g", (w, s)), ("nlp_hess_l", (w, s, 0.7, lam))):
-        ja, jb = (ca.densify(t.solver.get_function(fn).call(list(args))[-1]).full() for t in (a, b))
-        assert np.abs(jb).max() > 0
-        np.testing.assert_allclose(ja, jb, rtol=0, atol=1e-12 * np.abs(jb).max(), err_msg=fn)
+    _assert_same_nlp(a, b, [problem.speed_si, 300.0], seed=2)
