@@ -28,6 +28,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 from _harness import print_table
 
@@ -107,7 +108,7 @@ def _user_model(repeats: int = 3) -> list[dict]:
             for label, speed in USER_RUNS:
                 mem = os.path.join(folder, "peak.txt") if measured else None
                 t, cpu, doc = _walk(SRC, folder, speed, "--model", USER_MODEL, env=env, memory=mem)
-                peak = float(open(mem).read().split()[-1]) / 1024 if mem else float("nan")
+                peak = float(Path(mem).read_text().split()[-1]) / 1024 if mem else float("nan")
                 runs.setdefault(label, []).append((t, cpu, peak, doc))
     rows = []
     for label, rs in runs.items():

@@ -58,4 +58,4 @@ def test_a_failed_general_worker_is_replaced_by_the_in_process_solve(monkeypatch
     assert sol.success and sol.nodes == (15, 6) and np.isfinite(sol.resim_error)
     with general_starts.FineMeshWorker(pr, (15, 6)) as w:
         pass  # closed while still building: stopped, no result
-    assert not w._forked._proc.is_alive()
+    assert not w._proc.is_alive()

@@ -103,6 +103,27 @@ def test_sigint_stops_a_two_worker_sweep_with_130_no_file_no_orphans(tmp_path, g
 
 
 @pytest.mark.alone
+def test_ctrl_c_stops_a_general_walk_and_its_mesh_check_worker(tmp_path):
+    """The general path (a model file with feet) forks the mesh check's builder on an idle
+    core: Ctrl-C to the process group while both build ends the walk with 130, one line, no
+    file and no process left behind."""
+    save = tmp_path / "gait.json"
+    model = str(Path(SRC) / "gaitforge" / "examples" / "seven_link.toml")
+    argv = ["walk", "--model", model, "--speed", "14", "--no-cache", "--json", "--save", str(save)]
+    code, elapsed, out, err = _interrupt(argv, 2.0, tmp_path, group=True)
+    assert code == 130, err
+    assert elapsed < INTERRUPT_BOUND_S
+    # the last line ours; CasADi may log its own line first when the signal lands inside IPOPT
+    assert out == "" and err.strip().splitlines()[-1] == "gaitforge walk: interrupted" and "Traceback" not in err, err
+    assert not save.exists() and not list(tmp_path.glob(".tmp-*"))
+    time.sleep(0.5)
+    orphans = [p for p in _spawned_children(1)
+               if "multiprocessing" in Path(f"/proc/{p}/cmdline").read_bytes().decode(errors="replace")
+               and str(tmp_path) in os.readlink(f"/proc/{p}/cwd")]
+    assert orphans == []
+
+
+@pytest.mark.alone
 def test_interrupt_guard_reraises_what_casadi_swallows():
     # In-process check of the mechanism on a real IPOPT solve: a SIGINT during the solve
     # must surface as KeyboardInterrupt, not as the failed status CasADi returns.

@@ -42,8 +42,9 @@ import numpy as np
 from ..cache import key_fields
 from ..memo import Memo
 from .formulation_general import GeneralProblem
-from .general_gait import GeneralGait, GeneralNLP, nlp_for, search_memo
+from .general_gait import BuiltElsewhere, GeneralGait, GeneralNLP, nlp_for, search_memo
 from .library import StartTable
+from .mesh_worker import ForkedSolve
 from .sweep import DEFAULT_SPEEDS
 
 SHIPPED_STARTS = "general_starts.npz"
@@ -354,7 +355,7 @@ def solve_with_stored_starts(problem: GeneralProblem, mesh_tol: float | None = 0
         return refine(problem, sol, mesh_tol, max_levels, memo, fine_duals(problem, sol, fine), worker), "stored start"
 
 
-class FineMeshWorker:
+class FineMeshWorker(ForkedSolve):
     """The first finer mesh of :func:`solve_with_stored_starts` in a forked process
     (:class:`~.mesh_worker.ForkedSolve`): it builds that mesh's :class:`GeneralNLP` now and,
     given the gait of the problem's own mesh, solves on it from that gait resampled (dual
@@ -363,35 +364,22 @@ class FineMeshWorker:
     context manager."""
 
     def __init__(self, problem: GeneralProblem, nodes, data: bytes | None = None):
-        from .mesh_worker import ForkedSolve
-
         self.problem, self.nodes = problem, tuple(int(n) for n in nodes)
-        self._forked = ForkedSolve(lambda: _fine_build(problem, self.nodes, data),
-                                   lambda built, message: _fine_solve(problem, built, *message))
+        super().__init__(lambda: _fine_build(problem, self.nodes, data),
+                         lambda built, message: _fine_solve(problem, built, *message))
 
     def solve(self, gait: GeneralGait, memo: Memo | None = None, stored: bool = False) -> GeneralGait | None:
         """The verified gait on the worker's mesh from ``gait`` (dual from the stored fine
         multipliers of :func:`fine_duals` when ``stored``: ``gait`` came from a stored start),
         or None if the worker failed (the caller then solves in-process). The worker's build
         seconds are recorded in ``memo`` (:class:`~.general_gait.BuiltElsewhere`)."""
-        from .general_gait import BuiltElsewhere
-
-        reply = self._forked.ask((gait, stored))
+        reply = self.ask((gait, stored))
         if reply is None:
             return None
         sol, seconds = reply
         if memo is not None:
             memo.get(("built in a worker", self.nodes), lambda: BuiltElsewhere(seconds))
         return sol
-
-    def close(self) -> None:
-        self._forked.close()
-
-    def __enter__(self) -> FineMeshWorker:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
 
 
 def _fine_build(problem: GeneralProblem, nodes: tuple[int, ...], data: bytes | None):
