@@ -21,7 +21,6 @@ from gaitforge.walking.from_model import problem_from_description
 from gaitforge.walking.general_gait import nlp_for, solve_general_gait, speed_sweep
 from gaitforge.walking.general_starts import (
     SHIPPED_STRUCTURES,
-    StoredStarts,
     _examples,
     is_current,
     shipped_data,
@@ -31,6 +30,7 @@ from gaitforge.walking.general_starts import (
     structure_digest,
     sweep_with_stored_starts,
     table_meta,
+    without_speed,
 )
 from gaitforge.walking.library import StartTable
 
@@ -41,13 +41,17 @@ def _problem(spec=FIVE, **kw):
     return problem_from_description(resolve_multibody_model(spec), {}, **kw)
 
 
-def _without(starts: StoredStarts, speed: float) -> StoredStarts:
-    """The stored starts without the gait at ``speed`` (a start from its neighbours only)."""
-    t = starts.table
-    keep = ~np.isclose(t.speeds, speed)
-    duals = [None if a is None else a[keep] for a in (t.lam_g, t.lam_x, t.scale)]
-    return StoredStarts(StartTable(t.speeds[keep], t.costs[keep], t.w[keep], *duals), starts.objective[keep],
-                        starts.violation[keep], starts.n_g)
+def test_without_speed_drops_exactly_that_speeds_row():
+    pr = _problem()
+    starts = shipped_starts(pr, pr.phase_nodes)
+    v = float(starts.table.speeds[3])
+    left = without_speed(starts, v)
+    assert len(left.table.speeds) == len(starts.table.speeds) - 1
+    assert not np.any(np.isclose(left.table.speeds, v))
+    j = 4   # the row after it, moved up by one
+    assert left.table.speeds[3] == starts.table.speeds[j]
+    assert np.array_equal(left.table.w[3], starts.table.w[j]) and left.objective[3] == starts.objective[j]
+    assert np.array_equal(left.table.duals(3)[0], starts.table.duals(j)[0])
 
 
 def test_the_digest_is_the_structure_without_the_speed():
@@ -152,7 +156,7 @@ def _leave_one_out(spec, liftoff, torque, speeds=None):
         if speeds is not None and not np.any(np.isclose(speeds, v)):
             continue
         at = pr.with_(speed=float(v))
-        sol = stored_gait(at, _without(starts, float(v)), memo)
+        sol = stored_gait(at, without_speed(starts, float(v)), memo)
         if sol is None:   # the walk then searches (no start near, or the guard refused it)
             rows.append((float(v), None, float(ref), solve_general_gait(at, None, memo=memo).objective))
             continue
@@ -175,6 +179,36 @@ def test_a_neighbours_start_is_never_dearer_than_the_search(name, liftoff, torqu
     rows = _leave_one_out(str(_examples() / name), liftoff, torque)
     worse = [r for r in rows if r[1] is not None and r[3] is not None and r[1] > r[3] * (1 + 1e-3)]
     assert not worse, worse
+
+
+@pytest.mark.parametrize("liftoff, torque, speed", [(True, True, 6.0), (False, True, 21.43)])
+def test_primal_dual_neighbour_starts_are_no_dearer_than_primal_ones(liftoff, torque, speed):
+    """The walk's stored starts primal-dual from their own multipliers (the default) against
+    primal ones, each stored speed's own gait left out: the cheaper of the neighbours' solves
+    is no dearer (beyond 1e-4: 2.4e-5 at 21.43 m/min without liftoff is the largest excess of
+    the leave-one-out over all 68 stored speeds) and reached in fewer iterations in all. At
+    6 m/min with liftoff and ankle torques the primal starts both fall on a branch twice as
+    dear (970.4 against the stored optimum 494.4)."""
+    import gaitforge.walking.general_starts as gs
+
+    pr = _problem(liftoff=liftoff, foot_torque=torque).with_(speed=speed)
+    starts = without_speed(shipped_starts(pr, pr.phase_nodes), speed)
+    counted = {}
+    solve = gs.GeneralNLP.solve
+
+    def counting(self, *a, **kw):
+        sol = solve(self, *a, **kw)
+        counted[mode] = counted.get(mode, 0) + sol.iterations
+        return sol
+
+    out = {}
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(gs.GeneralNLP, "solve", counting)
+        for mode in (True, False):
+            out[mode], _ = gs.stored_candidate(pr, starts, Memo(64), dual=mode)
+    assert out[True] is not None and out[False] is not None
+    assert out[True].objective <= out[False].objective * (1 + 1e-4)
+    assert counted[True] < counted[False]
 
 
 def test_the_seven_link_walk_at_50_is_the_cheapest_branch_known():

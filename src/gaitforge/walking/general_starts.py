@@ -119,6 +119,16 @@ def with_stored_gait(starts: StoredStarts, g: GeneralGait, nlp: GeneralNLP) -> S
                         np.array([violation[v] for v in table.speeds]), nlp.tr.n_g)
 
 
+def without_speed(starts: StoredStarts, speed: float) -> StoredStarts:
+    """``starts`` without its rows within :data:`SAME_SPEED` of ``speed`` (a walk there then
+    starts from the neighbours only: the leave-one-out of the tests and benchmarks)."""
+    keep = np.abs(starts.table.speeds - speed) > SAME_SPEED
+    t = starts.table
+    duals = [None if a is None else a[keep] for a in (t.lam_g, t.lam_x, t.scale)]
+    return StoredStarts(StartTable(t.speeds[keep], t.costs[keep], t.w[keep], *duals), starts.objective[keep],
+                        starts.violation[keep], starts.n_g)
+
+
 def with_row_of(starts: StoredStarts, other: StoredStarts, j: int) -> StoredStarts:
     """``starts`` with row ``j`` of ``other`` (the same layout) in place of its rows within
     :data:`SAME_SPEED` of that row's speed."""
@@ -221,41 +231,45 @@ def is_current(starts: StoredStarts, i: int, nlp: GeneralNLP, problem: GeneralPr
 
 # ---------------------------------------------------------------------------- using them
 def stored_gait(problem: GeneralProblem, starts: StoredStarts | None, memo: Memo | None = None,
-                nodes=None, same_speed_dual: bool = False, verify: bool = True) -> GeneralGait | None:
-    """The better solve from the nearest current stored starts below and above the speed
-    (primal: free to change branch), or None (none within :data:`RADIUS`, none current, every
-    solve failed, or the gait dearer than the stored optima by more than :data:`SEARCH_GUARD`);
-    verified unless ``verify`` is False (a walk verifies the refined gait).
-    Both starts are solved: near a minimum of the cost over speed either neighbour's start may
-    fall onto a dearer branch (leave-one-out, the five-link with ankle torques: at 9.86 m/min
-    without liftoff the start from 13.71 gave 409.63, the one from 6 the stored optimum
-    407.17; at 17.57 m/min with liftoff, 465.62 from 13.71 and 464.76 from 21.43), and the
-    stored optima interpolated to the speed overestimate the cost there. With
-    ``same_speed_dual`` a stored gait of this very speed starts primal-dual from its multipliers
-    (a confirmation), and nothing else when it converges."""
-    best, accepted = stored_candidate(problem, starts, memo, nodes, same_speed_dual)
+                nodes=None, dual: bool = True, verify: bool = True) -> GeneralGait | None:
+    """The better solve from the nearest current stored starts below and above the speed, or
+    None (none within :data:`RADIUS`, none current, every solve failed, or the gait dearer than
+    the stored optima by more than :data:`SEARCH_GUARD`); verified unless ``verify`` is False
+    (a walk verifies the refined gait).
+
+    With ``dual`` (default) each start is primal-dual from its own stored multipliers (primal
+    where none are stored), and a stored gait of this very speed that converges ends the
+    search (a confirmation of that speed's optimum); without, every start is primal.
+    Both neighbours are solved: near a minimum of the cost over speed either neighbour's start
+    may fall onto a dearer branch (leave-one-out, the five-link with ankle torques: at
+    9.86 m/min without liftoff the primal start from 13.71 gave 409.63, the one from 6 the
+    stored optimum 407.17), and the stored optima interpolated to the speed overestimate the
+    cost there. Primal-dual starts take about half the iterations of primal ones, and in the
+    leave-one-out over the 68 stored speeds of the shipped structures the cheaper of the two
+    neighbours' primal-dual solves was never dearer than the cheaper of their primal solves
+    by more than 2.4e-5 (relative) and cheaper at two speeds (docs/walking.md, "Performance";
+    ``tests/walking/test_general_starts.py`` checks it at two speeds)."""
+    best, accepted = stored_candidate(problem, starts, memo, nodes, dual)
     if best is None or not accepted:
         return None
     return _verified(problem, best, memo, nodes) if verify else best
 
 
 def stored_candidate(problem: GeneralProblem, starts: StoredStarts | None, memo: Memo | None = None,
-                     nodes=None, same_speed_dual: bool = False) -> tuple[GeneralGait | None, bool]:
-    """The better converged solve from the nearest stored starts (unverified), or None, and
-    whether it passes :data:`SEARCH_GUARD` (:func:`stored_gait`). A gait the guard turns down
-    still competes with the search it sends the speed to (:func:`cheaper_of`)."""
+                     nodes=None, dual: bool = True) -> tuple[GeneralGait | None, bool]:
+    """The better converged solve from the nearest stored starts (unverified, ``dual`` as in
+    :func:`stored_gait`), or None, and whether it passes :data:`SEARCH_GUARD`. A gait the guard
+    turns down still competes with the search it sends the speed to (:func:`cheaper_of`)."""
     if starts is None:
         return None, False
     nlp = nlp_for(problem, nodes, search_memo(memo))
     rows = [i for i in starts.rows_near(problem.speed) if is_current(starts, i, nlp, problem)]
     best: GeneralGait | None = None
     for i in rows:
-        same = abs(float(starts.table.speeds[i]) - problem.speed) <= SAME_SPEED
-        duals = starts.table.duals(i) if same and same_speed_dual else None
-        sol = nlp.solve(problem, starts.table.w[i], verify=False, duals=duals)
+        sol = nlp.solve(problem, starts.table.w[i], verify=False, duals=starts.table.duals(i) if dual else None)
         if sol.success and (best is None or sol.objective < best.objective):
             best = sol
-        if same and same_speed_dual and sol.success:
+        if dual and sol.success and abs(float(starts.table.speeds[i]) - problem.speed) <= SAME_SPEED:
             break
     if best is None:
         return None, False
@@ -320,8 +334,9 @@ def solve_with_stored_starts(problem: GeneralProblem, mesh_tol: float | None = 0
                              concurrent: bool = True) -> tuple[GeneralGait, str]:
     """:func:`~.general_gait.solve_general_gait`, started from the shipped stored starts of
     the problem's structure when it has some near its speed (the search where none converges);
-    ``data`` a table file's bytes instead of the shipped one. The first finer mesh starts from
-    the stored multipliers of that mesh (:func:`fine_duals`). With ``concurrent`` (where
+    ``data`` a table file's bytes instead of the shipped one; each stored start primal-dual
+    from its own multipliers (:func:`stored_gait`). The first finer mesh starts from the stored multipliers of that mesh
+    (:func:`fine_duals`). With ``concurrent`` (where
     :func:`.mesh_worker.available` and a core is idle now, :func:`.mesh_worker.idle_core`) the
     first finer mesh's transcription is built, and its gait solved and verified, in a forked
     process while this one builds and solves the problem's own mesh (:class:`FineMeshWorker`):
@@ -398,7 +413,7 @@ def _fine_solve(problem: GeneralProblem, built, gait: GeneralGait, stored: bool)
 def sweep_with_stored_starts(problem: GeneralProblem, speeds, mesh_tol: float | None = None, progress=None,
                              memo: Memo | None = None, data: bytes | None = None) -> list[GeneralGait]:
     """:func:`~.general_gait.speed_sweep` from stored starts: every point primal-dual from its
-    own stored optimum, or primal from the nearest stored ones (:func:`stored_gait`); the points
+    own stored optimum, or from the nearest stored ones (:func:`stored_gait`); the points
     where none converges by the sweep's own search; then, with ``mesh_tol``, every point refined."""
     from .general_gait import refine, speed_sweep
 
@@ -409,7 +424,7 @@ def sweep_with_stored_starts(problem: GeneralProblem, speeds, mesh_tol: float | 
     done = 0
     for k, v in enumerate(speeds):
         pr = problem.with_(speed=float(v))
-        cand, accepted = (stored_candidate(pr, starts, memo, same_speed_dual=True) if problem.step_length is None
+        cand, accepted = (stored_candidate(pr, starts, memo) if problem.step_length is None
                           else (None, False))
         if accepted and cand is not None:
             out[k] = _verified(pr, cand, memo)
