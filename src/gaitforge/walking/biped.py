@@ -111,13 +111,11 @@ def _feet_reach_ground(model, groups, limits, samples: int = 300) -> None:
     ranges = limits.ranges if limits is not None else {}
     lo = np.array([ranges.get(n, (-np.pi / 2, np.pi / 2))[0] for n in model.joint_names])
     hi = np.array([ranges.get(n, (-np.pi / 2, np.pi / 2))[1] for n in model.joint_names])
-    lowest = {c: np.inf for g in groups for c in g}
-    for u in rng.uniform(0, 1, (samples, model.nq)):
-        q = lo + u * (hi - lo)
-        q[list(model.q_index[0])] = 0.0
-        for c, p in zip(model.contact_names, np.asarray(mb.contact_points(model, q))):
-            lowest[c] = min(lowest[c], p[1])
-    lowest = {c: min(lowest[c], pts0[model.contact_names.index(c), 1]) for c in lowest}
+    qs = lo + rng.uniform(0, 1, (samples, model.nq)) * (hi - lo)
+    qs[:, list(model.q_index[0])] = 0.0
+    # one mapped call of the traced kinematics: point by point in Python took 20 ms per model
+    heights = np.asarray(mb.casadi_function(model, "contact_points").map(samples)(qs.T))[:, 1::2]
+    lowest = {c: min(float(heights[k].min()), pts0[k, 1]) for k, c in enumerate(model.contact_names)}
     for g in groups:
         if min(lowest[c] for c in g) > ground + 0.05 * height:
             raise InputError(f"model {model.name!r} cannot walk: foot {', '.join(g)} cannot reach the ground "

@@ -35,7 +35,7 @@ from .formulation_general import (
 )
 from .guess_ik import ik_guess
 from .mesh import finer
-from .verify import resimulate
+from .verify import integrate_intervals, interval_integrator, report
 
 COST_SCALE_FLOOR = 1e-3
 
@@ -169,6 +169,7 @@ class GeneralNLP:
         self.nodes = self.form.nodes
         self._memo = memo
         self._dynamics: tuple | None = None
+        self._integrators: tuple | None = None
         lo, hi, sc = self.form.param_bounds()
         w2 = problem.impulse_weight if problem.objective == "energy" else 0.0
         weight = problem.model.total_mass * problem.model.gravity
@@ -219,9 +220,19 @@ class GeneralNLP:
         return self._dynamics
 
     def prepare_verification(self) -> None:
-        """Build now what packing a guess and verifying a solution need (:attr:`dynamics`), e.g.
-        while this NLP waits for the gait it starts from."""
-        _ = self.dynamics
+        """Build now what packing a guess and verifying a solution need (:attr:`dynamics` and
+        the interval integrators of :meth:`verify`), e.g. while this NLP waits for the gait it
+        starts from."""
+        self._interval_integrators()
+
+    def _interval_integrators(self) -> tuple:
+        """Per phase the interval integrator (:func:`.verify.interval_integrator`) of
+        :func:`rhs_functions`, the ground anchors its parameters: built once per NLP, since
+        building one took as long as the re-integration itself (docs/walking.md, "Performance")."""
+        if self._integrators is None:
+            fns = rhs_functions(self.form, self.dynamics)
+            self._integrators = tuple(interval_integrator(F, F.size1_in(2)) for F in fns)
+        return self._integrators
 
     def bounds_for(self, problem: GeneralProblem):
         lbw, ubw = self.tr.lbw.copy(), self.tr.ubw.copy()
@@ -265,14 +276,15 @@ class GeneralNLP:
 
     def verify(self, sol: GeneralGait) -> GeneralGait:
         """``sol`` (a solution of this transcription) with its interval-by-interval
-        re-simulation error (:func:`gaitforge.walking.verify.resimulate`), if not yet known."""
+        re-simulation error (:func:`gaitforge.walking.verify.integrate_intervals` with this NLP's
+        kept integrators, the largest over the phases), if not yet known."""
         if not sol.success or not math.isnan(sol.resim_error):
             return sol
         p = sol.w[: self.tr.n_params] * self.tr.p_scale
-        times = [ph.t - ph.t[0] for ph in sol.phases]
-        xs = [np.hstack([ph.q, ph.v]) for ph in sol.phases]
-        err = resimulate(numeric_rhs(self.form, p, self.dynamics), times, xs, [ph.u for ph in sol.phases]).max_error
-        return dataclasses.replace(sol, resim_error=err)
+        errors = [integrate_intervals(integ, ph.t - ph.t[0], np.hstack([ph.q, ph.v]), ph.u,
+                                      ground_anchors(self.form, i, p))
+                  for i, (integ, ph) in enumerate(zip(self._interval_integrators(), sol.phases))]
+        return dataclasses.replace(sol, resim_error=report(errors).max_error)
 
     def guess(self, problem: GeneralProblem, step_length: float, clearance=None, impulse=0.0,
               shares=None) -> np.ndarray:
@@ -453,9 +465,29 @@ def _midpoint_guess(form, dynamics, p, xs, us, zs, speed_si: float):
     return xms, zms
 
 
+def ground_anchors(form, i: int, p) -> np.ndarray:
+    """The ground points ``(2 k,)`` of phase ``i``'s held contacts under parameters ``p``."""
+    return np.asarray(ca.evalf(form.cref(i, ca.DM(p)))).ravel()
+
+
+def rhs_functions(form, dynamics) -> list:
+    """Per phase ``casadi.Function (x, u, cref) -> x'`` of the explicit contact dynamics
+    ``dynamics`` (:func:`.formulation_general.contact_dynamics`), the ground anchors ``cref``
+    (:func:`ground_anchors`) an input, so that one integrator serves every solution."""
+    out = []
+    for i, ph in enumerate(form.seq.phases):
+        x, u = ca.SX.sym("x", 2 * form.nq), ca.SX.sym("u", form.nu[i])
+        cref = ca.SX.sym("cref", 2 * len(ph.contacts))
+        qdd = dynamics[i](x[: form.nq], x[form.nq :], u, cref)[0]
+        out.append(ca.Function("f", [x, u, cref], [ca.vertcat(x[form.nq :], qdd)]))
+    return out
+
+
 def numeric_rhs(form, p, dynamics=None):
-    """Per phase ``f(x, u)`` of the explicit contact dynamics (for re-integration); ``dynamics``
-    the phases' :func:`.formulation_general.contact_dynamics` (built here when not given)."""
+    """Per phase ``f(x, u)`` of the explicit contact dynamics with the ground anchors of ``p``
+    built in (for :func:`.verify.resimulate`: the route :meth:`GeneralNLP.verify` is tested
+    against); ``dynamics`` the phases' :func:`.formulation_general.contact_dynamics` (built
+    here when not given)."""
     out = []
     for i, ph in enumerate(form.seq.phases):
         F = (dynamics[i] if dynamics is not None else
