@@ -58,7 +58,7 @@ from . import __version__
 SCHEMA_VERSION = 1
 """Part of every key: raise it when the meaning of a payload changes within one gaitforge version."""
 
-KNOWN_KINDS: tuple[str, ...] = ("gait", "start", "report")
+KNOWN_KINDS: tuple[str, ...] = ("gait", "start", "report", "transcription")
 """The kinds gaitforge itself writes (``gaitforge cache info`` lists them even when empty)."""
 
 ENV_VAR = "GAITFORGE_CACHE_DIR"

@@ -35,32 +35,37 @@ class Memo:
     ----------
     maxsize : int
         Objects kept; the least recently used goes first when a new one would exceed it.
+    store : object, optional
+        What the builders this Memo is handed may keep beyond the process, carried for them
+        (the general walking path's :class:`~gaitforge.walking.general_gait.TranscriptionStore`);
+        None: nothing is kept on disk.
     """
 
-    def __init__(self, maxsize: int = 64):
+    def __init__(self, maxsize: int = 64, store: object | None = None):
         if int(maxsize) < 1:
             raise ValueError("a Memo keeps at least one object")
-        self._store: LRUCache = LRUCache(maxsize=int(maxsize))
+        self.store = store
+        self._objects: LRUCache = LRUCache(maxsize=int(maxsize))
         self.hits = 0
         self.builds = 0
 
     @property
     def maxsize(self) -> int:
-        return int(self._store.maxsize)
+        return int(self._objects.maxsize)
 
     def __len__(self) -> int:
-        return len(self._store)
+        return len(self._objects)
 
     def __contains__(self, key: Hashable) -> bool:
-        return key in self._store
+        return key in self._objects
 
     def get(self, key: Hashable, build: Callable[[], T]) -> T:
         """The object stored under ``key``, built by ``build()`` (and stored) when absent."""
         try:
-            value = self._store[key]
+            value = self._objects[key]
         except KeyError:
             value = build()
-            self._store[key] = value
+            self._objects[key] = value
             self.builds += 1
             return value
         self.hits += 1
@@ -68,7 +73,7 @@ class Memo:
 
     def values(self) -> list:
         """The stored objects, least recently used first."""
-        return list(self._store.values())
+        return list(self._objects.values())
 
 
 def built(memo: Memo | None, key: Hashable, build: Callable[[], T]) -> T:

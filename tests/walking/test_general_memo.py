@@ -135,6 +135,7 @@ def test_walk_command_reports_what_its_memo_built():
     """`gaitforge walk --general` reports the build time of the transcriptions its own memo
     built (positive: the search built one transcription)."""
     from gaitforge.cli.walking_general import _solve_timed
+    from gaitforge.memo import Memo
 
-    sol, build_s, _ = _solve_timed(five_link(nodes=NODES, liftoff=False, speed=12.0), None)
+    sol, build_s, _ = _solve_timed(five_link(nodes=NODES, liftoff=False, speed=12.0), None, Memo(gg.MEMO_SIZE))
     assert sol.success and build_s > 0

@@ -32,10 +32,11 @@ def _payload(info: CacheInfo) -> dict:
 
 
 def _render_info(p: dict) -> str:
+    width = max(12, *(len(k) + 2 for k in p["kinds"]))
     lines = [f"cache root: {p['root']}" + ("" if p["enabled"] else "  (not used: --no-cache)"),
-             f"{'kind':<12}{'entries':>8}  size"]
+             f"{'kind':<{width}}{'entries':>8}  size"]
     for kind, u in [*p["kinds"].items(), ("total", p["total"])]:
-        lines.append(f"{kind:<12}{u['entries']:>8}  {_size(u['bytes'])}")
+        lines.append(f"{kind:<{width}}{u['entries']:>8}  {_size(u['bytes'])}")
     return "\n".join(lines)
 
 

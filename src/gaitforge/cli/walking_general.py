@@ -100,12 +100,13 @@ def cmd_walk_general(args) -> int:
     problem = general_problem(args, args.objective)
     mesh_tol = None if args.no_mesh_refine else args.mesh_tol
     store = cache_from_args(args)
-    parts = {"problem": problem, "mesh_tol": mesh_tol, "code": code_fingerprint()}
+    fingerprint = code_fingerprint()
+    parts = {"problem": problem, "mesh_tol": mesh_tol, "code": fingerprint}
     # a remembered report answers at once, unless the command needs the solution object itself
     doc = recall_report(store, parts) if getattr(args, "execute", None) is None else None
     if doc is not None:
         return _report_remembered(args, doc)
-    sol, build_s, start = _solve_timed(problem, mesh_tol)
+    sol, build_s, start = _solve_timed(problem, mesh_tol, transcription_memo(store, fingerprint))
     # the saved gait's "phases" are the summary's phase entries with their knots: the layout
     # of the five-link path's saved gait, which `gaitforge stability` and `execute` read
     extra = {"build_time_s": build_s, "start": start}
@@ -117,17 +118,25 @@ def cmd_walk_general(args) -> int:
     return run_after_walk(sol, args, {**sol.summary(), **extra})
 
 
-def _solve_timed(problem, mesh_tol):
-    """The general path's solve (from the shipped stored starts where they fit,
-    :mod:`gaitforge.walking.general_starts`), the seconds it spent building transcriptions,
-    and where it started (``"stored start"`` or ``"search"``)."""
+def transcription_memo(store, code: str):
+    """The Memo of a general-path command: its transcriptions kept in the user's cache
+    ``store`` (:class:`~gaitforge.walking.general_gait.TranscriptionStore`) unless that is
+    disabled (``--no-cache``)."""
     from ..memo import Memo
+    from ..walking.general_gait import MEMO_SIZE, TranscriptionStore
+
+    return Memo(MEMO_SIZE, store=TranscriptionStore(store, code) if store.enabled else None)
+
+
+def _solve_timed(problem, mesh_tol, memo):
+    """The general path's solve (from the shipped stored starts where they fit,
+    :mod:`gaitforge.walking.general_starts`), the seconds it spent building (or loading)
+    transcriptions, and where it started (``"stored start"`` or ``"search"``)."""
     from ..walking.collocate import single_threaded_blas
-    from ..walking.general_gait import MEMO_SIZE, build_seconds
+    from ..walking.general_gait import build_seconds
     from ..walking.general_starts import solve_with_stored_starts
 
     single_threaded_blas()    # as the five-link path's walk, before CasADi loads IPOPT
-    memo = Memo(MEMO_SIZE)
     sol, start = solve_with_stored_starts(problem, mesh_tol=mesh_tol, memo=memo)
     return sol, build_seconds(memo), start
 
@@ -176,6 +185,7 @@ def cmd_sweep_general(args, speeds) -> int:
     from ..walking.collocate import single_threaded_blas
     from ..walking.general_gait import speed_sweep
     from ..walking.general_starts import sweep_with_stored_starts
+    from ..walking.library import code_fingerprint
 
     _refuse_formulation(args)
     if args.save:
@@ -193,10 +203,11 @@ def cmd_sweep_general(args, speeds) -> int:
 
     single_threaded_blas()
     t = time.perf_counter()
+    memo = transcription_memo(cache_from_args(args), code_fingerprint())
     if getattr(args, "search", False):
-        gaits = speed_sweep(problem, speeds, progress=progress)
+        gaits = speed_sweep(problem, speeds, progress=progress, memo=memo)
     else:
-        gaits = sweep_with_stored_starts(problem, speeds, progress=progress)
+        gaits = sweep_with_stored_starts(problem, speeds, progress=progress, memo=memo)
     payload = {"model": problem.model.name, "objective": problem.objective, "rows": [g.summary() for g in gaits],
                "total_time_s": time.perf_counter() - t}
     if args.save:

@@ -72,9 +72,11 @@ the time when the per-point derivatives are small (docs/walking.md, "Performance
 
 from __future__ import annotations
 
+import io
 import signal
 import threading
 import time
+import zlib
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
@@ -633,6 +635,10 @@ class Transcription:
         Same rows and derivatives; the build is cheaper where one point's derivatives are small
         (the implicit full-coordinate dynamics), dearer where they are large (an explicit
         contact solve), since each block's common subexpressions are merged.
+    built : bytes, optional
+        A mapped NLP of the same phases saved by :meth:`dump_built` (the per-user cache of the
+        general walking path): loaded instead of built (``boundary`` and the cost callables are
+        then not called). A payload that does not fit ``phases`` raises ``ValueError``.
     prebuild : {"cold", "warm"}
         Which IPOPT instance is built with the NLP: the default one (:attr:`solver`) or the
         primal-dual warm-start one (:meth:`warm_solver`), for a transcription whose first solve
@@ -648,7 +654,7 @@ class Transcription:
 
     def __init__(self, phases, n_params, p_lb, p_ub, p_scale, n_static, boundary,
                  terminal_cost=None, cost_transform=None, objective_scale=1.0,
-                 solver="ipopt", options=None, separated=True, prebuild="cold", mapped=False):
+                 solver="ipopt", options=None, separated=True, prebuild="cold", mapped=False, built=None):
         self.phases = tuple(phases)
         self.separated = bool(separated)
         self.mapped = bool(mapped)
@@ -668,7 +674,10 @@ class Transcription:
         # a Ctrl-C inside CasADi's symbolic work surfaces as a RuntimeError: re-raised as the interrupt
         with interrupt_guard() as interrupted:
             try:
-                self._build(boundary, terminal_cost, cost_transform, objective_scale, options or {})
+                if built is None:
+                    self._build(boundary, terminal_cost, cost_transform, objective_scale, options or {})
+                else:
+                    self._load_built(built, options or {})
                 if prebuild == "warm":
                     self.warm_solver()
                 else:
@@ -781,6 +790,41 @@ class Transcription:
             "hess_lag": ca.Function("nlp_hess_l", [w, s, mp.lam_f, mp.lam_g], [mp.hessian(self.n_w)],
                                     ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])}
         self._opts = opts
+        self._solver = self._warm_solver = None
+
+    def dump_built(self) -> bytes:
+        """The built mapped NLP as bytes for ``Transcription(..., built=...)``: an ``.npz`` of
+        the layout (phase slices), bounds and row labels, and the CasADi Functions IPOPT is
+        given (``f, g``, the raw cost, ``jac_g``, ``hess_lag``; CasADi's serialisation,
+        deflated at level 1: the impact maps' Hessians repeat themselves, a seventh the size)."""
+        if not self.mapped:
+            raise ValueError("only the mapped assembly is saved (its derivative functions are explicit)")
+        ss = ca.StringSerializer()
+        for f in (self._nlp_fn, self._cost_fn, self._derivatives["jac_g"], self._derivatives["hess_lag"]):
+            ss.pack(f)
+        out = io.BytesIO()
+        np.savez(out, functions=np.frombuffer(zlib.compress(ss.encode().encode(), 1), np.uint8),
+                 slices=np.array(self._slices, np.int64).reshape(-1, 6), lbw=self.lbw, ubw=self.ubw,
+                 lbg=self.lbg, ubg=self.ubg, g_labels=np.array(self.g_labels, dtype=str))
+        return out.getvalue()
+
+    def _load_built(self, data: bytes, options) -> None:
+        """The attributes :meth:`_finish_mapped` sets, from :meth:`dump_built`'s bytes."""
+        with np.load(io.BytesIO(data), allow_pickle=False) as z:
+            slices = [tuple(int(v) for v in row) for row in z["slices"]]
+            dims = [(ph.nx, ph.nu, ph.n_intervals, ph.nz) for ph in self.phases]
+            if not self.mapped or [(r[2], r[3], r[4], r[5]) for r in slices] != dims:
+                raise ValueError("the saved NLP does not fit these phases")
+            self._slices = slices
+            self.lbw, self.ubw, self.lbg, self.ubg = (np.array(z[k], float) for k in ("lbw", "ubw", "lbg", "ubg"))
+            self.g_labels = [str(v) for v in z["g_labels"]]
+            ds = ca.StringDeserializer(zlib.decompress(z["functions"].tobytes()).decode())
+        self._nlp_fn, self._cost_fn, jac_g, hess_lag = (ds.unpack() for _ in range(4))
+        self.n_w, self.n_g = self._nlp_fn.size1_in(0), self._nlp_fn.size1_out(1)
+        w, s = ca.MX.sym("w", self.n_w), ca.MX.sym("s", self.n_static)
+        self._g_fn = ca.Function("g", [w, s], [self._nlp_fn(w, s)[1]])
+        self._derivatives = {"jac_g": jac_g, "hess_lag": hess_lag}
+        self._opts = {**IPOPT_OPTIONS, **options}
         self._solver = self._warm_solver = None
 
     def _finish_build(self, parts, p, s, cost, objective_scale, options):

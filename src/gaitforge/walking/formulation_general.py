@@ -31,6 +31,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import InitVar, dataclass, field
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -481,9 +482,18 @@ class GeneralFormulation:
         pr = self.problem
         xl, xu = self._state_bounds()
         specs = []
+        # each phase's residual Function built on the transcription's first call, once: a
+        # transcription loaded from the cache never calls it (docs/walking.md, "Performance")
+        residuals: dict[int, Any] = {}
+
+        def residual(i):
+            if i not in residuals:
+                residuals[i] = contact_residual(self.model, tuple(self.seq.phases[i].contacts), pr.foot_torque,
+                                                pr.slope, memo=self.memo)
+            return residuals[i]
+
         for i, ph in enumerate(self.seq.phases):
             contacts = tuple(ph.contacts)
-            R = contact_residual(self.model, contacts, pr.foot_torque, pr.slope, memo=self.memo)
             nzc = len(held_rows(self.model, contacts))
             ul, uu = self._control_bounds(i)
             path, plo, phi = self._path(i)
@@ -509,7 +519,7 @@ class GeneralFormulation:
                     z_lb=[-ACC_BOUND] * self.nq + [-FORCE_BOUND] * nzc,
                     z_ub=[ACC_BOUND] * self.nq + [FORCE_BOUND] * nzc,
                     z_scale=[10.0] * self.nq + [F_SCALE] * nzc,
-                    residual=lambda x, u, z, p, s, R=R, i=i: R(
+                    residual=lambda x, u, z, p, s, i=i: residual(i)(
                         x[: self.nq], x[self.nq :], u, z[: self.nq], z[self.nq :], self.cref(i, p)
                     ),
                 )

@@ -23,6 +23,7 @@ import casadi as ca
 import numpy as np
 
 from .. import multibody as mb
+from ..cache import Cache, key_fields
 from ..errors import SolverError
 from ..memo import Memo, built
 from .collocate import Transcription
@@ -159,10 +160,14 @@ class GeneralNLP:
         derivatives; the general path's dynamics are implicit in full coordinates, whose
         per-point derivatives are small, so the mapped build is the cheaper in time and memory
         (docs/walking.md, "Performance").
+    store : TranscriptionStore, optional
+        Where the built transcription (mapped only) is loaded from and saved to between
+        processes (:func:`transcription_parts` its key); ``tr.build_time_s`` is then the
+        loading time on a hit. The same NLP either way (``tests/walking/test_transcription_store.py``).
     """
 
     def __init__(self, problem: GeneralProblem, nodes=None, options=None, memo: Memo | None = None,
-                 separated: bool = True, mapped: bool = True):
+                 separated: bool = True, mapped: bool = True, store: TranscriptionStore | None = None):
         problem = problem.with_(nodes=tuple(nodes)) if nodes else problem
         self.problem = problem
         self.form = GeneralFormulation(problem, memo)
@@ -189,21 +194,19 @@ class GeneralNLP:
                 raise RuntimeError("the transcription asked for the terminal cost before the boundary")
             return w2 * p[1] ** 2 + rate.get("J", 0.0)
 
-        self.tr = Transcription(
-            self.form.phase_specs(),
-            self.form.layout.n,
-            lo,
-            hi,
-            sc,
-            2,
-            boundary,
-            terminal_cost=terminal,
-            cost_transform=scale,
-            objective_scale=lambda p, s: s[1],
-            options=options,
-            separated=separated,
-            mapped=mapped,
-        )
+        specs = self.form.phase_specs()
+
+        def transcription(built: bytes | None = None) -> Transcription:
+            return Transcription(specs, self.form.layout.n, lo, hi, sc, 2, boundary, terminal_cost=terminal,
+                                 cost_transform=scale, objective_scale=lambda p, s: s[1], options=options,
+                                 separated=separated, mapped=mapped, built=built)
+
+        if store is None or not mapped:
+            self.tr = transcription()
+        else:
+            parts = transcription_parts(problem, self.nodes, separated, store.code)
+            self.tr, _ = store.cache.get_or_build(TRANSCRIPTION_KIND, parts, transcription, Transcription.dump_built,
+                                                  transcription)
         self._report = _report_functions(self.form)
 
     @property
@@ -557,20 +560,49 @@ MEMO_SIZE = 64
 keeps (least recently used go first)."""
 
 
-def search_memo(memo: Memo | None) -> Memo:
-    """``memo``, or a new one for a search that was given none (it builds each structure once)."""
-    return Memo(MEMO_SIZE) if memo is None else memo
+def search_memo(memo: Memo | None, store: TranscriptionStore | None = None) -> Memo:
+    """``memo``, or a new one (carrying ``store``) for a search that was given none (it builds
+    each structure once)."""
+    return Memo(MEMO_SIZE, store=store) if memo is None else memo
+
+
+def structure_of(problem: GeneralProblem) -> GeneralProblem:
+    """The problem as its transcription sees it: the speed (unless the step length is fixed),
+    the step length and the liftoff choice are set per solve (the static parameters and the
+    bounds of :meth:`GeneralNLP.solve`), so they are normalised away."""
+    return problem.with_(speed=12.0 if problem.step_length is None else problem.speed, step_length=None,
+                         liftoff=True)
+
+
+TRANSCRIPTION_KIND = "transcription"
+"""Cache kind of the general path's saved transcriptions (:class:`TranscriptionStore`)."""
+
+
+@dataclass(frozen=True)
+class TranscriptionStore:
+    """Where :class:`GeneralNLP` keeps its built transcriptions between processes: a per-user
+    :class:`~gaitforge.cache.Cache` (kind :data:`TRANSCRIPTION_KIND`) and the fingerprint of the
+    code that builds them (:func:`~.library.code_fingerprint`, computed once by the caller), so
+    that a changed formulation never loads an old NLP."""
+
+    cache: Cache
+    code: str
+
+
+def transcription_parts(problem: GeneralProblem, nodes, separated: bool, code: str) -> dict:
+    """Everything a transcription depends on: the normalised problem (:func:`structure_of`,
+    the model by its content), the mesh, the Hermite-Simpson form, the code fingerprint."""
+    return {"problem": key_fields(structure_of(problem), exclude=("nodes",)), "nodes": [int(n) for n in nodes],
+            "separated": bool(separated), "assembly": "mapped", "code": code}
 
 
 def nlp_for(problem: GeneralProblem, nodes=None, memo: Memo | None = None) -> GeneralNLP:
     """The :class:`GeneralNLP` for the problem's structure (speed and step are per solve):
-    built once per ``memo``, or afresh without one."""
-    key = (
-        "general_nlp",
-        problem.with_(speed=12.0 if problem.step_length is None else problem.speed, step_length=None, liftoff=True),
-        tuple(nodes or problem.phase_nodes),
-    )
-    return built(memo, key, lambda: GeneralNLP(problem, nodes, memo=memo))
+    built once per ``memo`` (loaded from ``memo.store``, a :class:`TranscriptionStore`, where
+    it holds one), or afresh without one."""
+    key = ("general_nlp", structure_of(problem), tuple(nodes or problem.phase_nodes))
+    store = memo.store if memo is not None and isinstance(memo.store, TranscriptionStore) else None
+    return built(memo, key, lambda: GeneralNLP(problem, nodes, memo=memo, store=store))
 
 
 def build_seconds(memo: Memo) -> float:

@@ -353,7 +353,7 @@ def solve_with_stored_starts(problem: GeneralProblem, mesh_tol: float | None = 0
         worker = None
         if concurrent and mesh_tol is not None and max_levels > 1 and mesh_worker.available() \
                 and mesh_worker.idle_core():
-            worker = stack.enter_context(FineMeshWorker(problem, finer(problem.phase_nodes, 1.5), data))
+            worker = stack.enter_context(FineMeshWorker(problem, finer(problem.phase_nodes, 1.5), data, memo.store))
         sol, accepted = None, False
         if problem.step_length is None:
             sol, accepted = stored_candidate(problem, shipped_starts(problem, problem.phase_nodes, data), memo)
@@ -375,12 +375,13 @@ class FineMeshWorker(ForkedSolve):
     (:class:`~.mesh_worker.ForkedSolve`): it builds that mesh's :class:`GeneralNLP` now and,
     given the gait of the problem's own mesh, solves on it from that gait resampled (dual
     from the stored multipliers of :func:`fine_duals` when the gait came from a stored start)
-    and verifies the result, as :func:`~.general_gait.refine` does in-process. Use as a
-    context manager."""
+    and verifies the result, as :func:`~.general_gait.refine` does in-process; ``store`` (the
+    parent memo's :class:`~.general_gait.TranscriptionStore`, or None) is where it loads and
+    saves that mesh's transcription. Use as a context manager."""
 
-    def __init__(self, problem: GeneralProblem, nodes, data: bytes | None = None):
+    def __init__(self, problem: GeneralProblem, nodes, data: bytes | None = None, store=None):
         self.problem, self.nodes = problem, tuple(int(n) for n in nodes)
-        super().__init__(lambda: _fine_build(problem, self.nodes, data),
+        super().__init__(lambda: _fine_build(problem, self.nodes, data, store),
                          lambda built, message: _fine_solve(problem, built, *message))
 
     def solve(self, gait: GeneralGait, memo: Memo | None = None, stored: bool = False) -> GeneralGait | None:
@@ -397,8 +398,8 @@ class FineMeshWorker(ForkedSolve):
         return sol
 
 
-def _fine_build(problem: GeneralProblem, nodes: tuple[int, ...], data: bytes | None):
-    nlp = nlp_for(problem, nodes, search_memo(None))
+def _fine_build(problem: GeneralProblem, nodes: tuple[int, ...], data: bytes | None, store):
+    nlp = nlp_for(problem, nodes, search_memo(None, store))
     nlp.prepare_verification()   # while the parent solves its own mesh, not after it
     return nlp, shipped_starts(problem, nodes, data)
 
