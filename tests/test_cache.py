@@ -396,7 +396,7 @@ def test_info_counts_and_sizes_and_clear(cache):
     assert info.root == cache.root and set(info.kinds) == {*KNOWN_KINDS, "mykind"}
     assert {k: (u.entries, u.size_bytes) for k, u in info.kinds.items()} == {
         "start": (3, on_disk["start"]), "gait": (1, on_disk["gait"]), "mykind": (1, on_disk["mykind"]),
-        "report": (0, 0)}
+        "report": (0, 0), "transcription": (0, 0)}
     assert on_disk["start"] == 2010 + 3 * cache_module._HEADER.size
     assert (info.total.entries, info.total.size_bytes) == (5, sum(on_disk.values()))
 

@@ -47,13 +47,14 @@ def test_info_json_and_clear_in_a_subprocess(tmp_path):
     info = json.loads(run.stdout)
     assert info["root"] == str(cache.root) and info["enabled"] is True
     assert info["kinds"] == {"start": {"entries": 2, "bytes": size["start"]},
-                             "gait": {"entries": 1, "bytes": size["gait"]}, "report": {"entries": 0, "bytes": 0}}
+                             "gait": {"entries": 1, "bytes": size["gait"]}, "report": {"entries": 0, "bytes": 0},
+                             "transcription": {"entries": 0, "bytes": 0}}
     assert info["total"] == {"entries": 3, "bytes": size["start"] + size["gait"]}
 
     text = gaitforge("cache", "info", cache_dir=cache.root)
     assert text.returncode == 0 and str(cache.root) in text.stdout
     rows = [line.split()[:2] for line in text.stdout.splitlines()[2:]]
-    assert rows == [["gait", "1"], ["report", "0"], ["start", "2"], ["total", "3"]]
+    assert rows == [["gait", "1"], ["report", "0"], ["start", "2"], ["transcription", "0"], ["total", "3"]]
 
     run = gaitforge("cache", "clear", "--kind", "start", cache_dir=cache.root)
     assert run.returncode == 0 and run.stdout == f"removed 2 start entries from {cache.root}\n"

@@ -358,10 +358,10 @@ def _margin_worker(walkers, settings, todo, done, parent: int) -> None:
     """One worker process of :func:`parallel_margins`: jobs from ``todo`` until a None."""
     import signal
 
-    from ..study.execute import _watch_parent
+    from ..worker_lifetime import watch_parent
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    _watch_parent(parent)
+    watch_parent(parent)
     built: dict[str, Walker] = {}
     while (job := todo.get()) is not None:
         label, key = job

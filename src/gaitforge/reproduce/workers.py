@@ -26,7 +26,7 @@ def beside(here: Callable[[], T], there: Callable[[], U]) -> tuple[T, U]:
     import multiprocessing as mp
 
     from ..control.robustness import one_blas_thread
-    from ..study.execute import _terminate_workers
+    from ..worker_lifetime import terminate_workers
 
     executor = cf.ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"), initializer=_worker_start,
                                       initargs=(os.getpid(),))
@@ -41,7 +41,7 @@ def beside(here: Callable[[], T], there: Callable[[], U]) -> tuple[T, U]:
             except cf.TimeoutError:
                 continue
     except BaseException:
-        _terminate_workers(executor)
+        terminate_workers(executor)
         raise
     executor.shutdown(wait=True)
     return mine, theirs
@@ -50,7 +50,7 @@ def beside(here: Callable[[], T], there: Callable[[], U]) -> tuple[T, U]:
 def _worker_start(parent: int) -> None:
     import signal
 
-    from ..study.execute import _watch_parent
+    from ..worker_lifetime import watch_parent
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    _watch_parent(parent)
+    watch_parent(parent)

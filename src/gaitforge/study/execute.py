@@ -13,13 +13,12 @@ import concurrent.futures as cf
 import multiprocessing
 import os
 import pickle
-import threading
-import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterator, Mapping, Sequence
 
 from ..errors import InputError
+from ..worker_lifetime import terminate_workers, watch_parent
 from .grid import Grid, Point
 from .store import PointResult, SweepStore, canonical_json, function_name, lock_folder, read_manifest
 
@@ -180,21 +179,6 @@ def collect(out_dir: str | os.PathLike) -> tuple[PointResult, ...]:
     return tuple(SweepStore(Path(out_dir), Grid.from_json(manifest["axes"])).records())
 
 
-def _watch_parent(parent_pid: int) -> None:
-    """Worker initialiser: exit when the sweep process dies.
-
-    A SIGKILLed parent cannot shut its pool down, and ``ProcessPoolExecutor`` workers would then
-    wait for work forever; polling the parent id lets them go within half a second.
-    """
-
-    def watch() -> None:
-        while os.getppid() == parent_pid:
-            time.sleep(0.5)
-        os._exit(3)
-
-    threading.Thread(target=watch, name="gaitforge-parent-watch", daemon=True).start()
-
-
 def _on_processes(fn, pending: Sequence[Point], n_workers: int) -> Iterator[tuple[Point, Outcome]]:
     try:
         pickle.dumps(fn)
@@ -204,7 +188,7 @@ def _on_processes(fn, pending: Sequence[Point], n_workers: int) -> Iterator[tupl
     # "spawn": fork would copy the parent's threads and locks (CasADi, Dask, logging) mid-state,
     # and is what macOS and Windows cannot do anyway; one start method everywhere.
     executor = cf.ProcessPoolExecutor(n_workers, mp_context=multiprocessing.get_context("spawn"),
-                                      initializer=_watch_parent, initargs=(os.getpid(),))
+                                      initializer=watch_parent, initargs=(os.getpid(),))
     queue = iter(pending)
     inflight: dict[cf.Future, Point] = {}
 
@@ -226,20 +210,9 @@ def _on_processes(fn, pending: Sequence[Point], n_workers: int) -> Iterator[tupl
         # Ctrl-C (or the consumer stopping): the points in progress may run for minutes, so
         # the workers are terminated rather than waited for; their points stay unstored and a
         # rerun computes them. concurrent.futures has no public way to stop a running task.
-        _terminate_workers(executor)
+        terminate_workers(executor)
         raise
     executor.shutdown(wait=True, cancel_futures=True)
-
-
-def _terminate_workers(executor: cf.ProcessPoolExecutor) -> None:
-    """Terminate and join a process pool's workers, then release the pool."""
-    procs = list((getattr(executor, "_processes", None) or {}).values())
-    for proc in procs:
-        if proc.is_alive():
-            proc.terminate()
-    executor.shutdown(wait=False, cancel_futures=True)
-    for proc in procs:
-        proc.join(timeout=5.0)
 
 
 def _on_dask(fn, pending: Sequence[Point], address: str, timeout: float) -> Iterator[tuple[Point, Outcome]]:
