@@ -271,23 +271,39 @@ def _derivatives_reloaded(tr) -> str:
     return f"{size:.0f} MB, load {t1 - t0:.2f} s + instance {t2 - t1:.2f} s, against a build {t3 - t2:.2f} s"
 
 
-def _warm_started_gait() -> dict:
+def _warm_started_gait(compiled: bool = False) -> dict:
     """A primal-dual warm-started solve (0.2 m/min from a solved neighbour, transcription built),
-    with its verification: the library call a continuation makes."""
+    with its verification: the library call a continuation makes. ``compiled``: on a
+    ``SolverCache(compiled=True)`` (IPOPT's derivative functions and the re-simulation's
+    right-hand sides in C), compiled afresh in a scratch folder, whose seconds are reported
+    with the solves after which they pay."""
     from _harness import median_seconds
 
     from gaitforge.walking.continuation import multistart
     from gaitforge.walking.gait import SolverCache, nlp_for
     from gaitforge.walking.problem import GaitProblem
 
-    cache = SolverCache()
-    base = multistart(GaitProblem(speed=12.0), cache=cache)
-    nlp = nlp_for(GaitProblem(speed=12.2), cache=cache)
-    sol = nlp.solve(GaitProblem(speed=12.2), warm=base)
-    t = median_seconds(lambda: nlp.solve(GaitProblem(speed=12.2), warm=base), repeat=7)
-    return {"case": "warm-started gait (12 -> 12.2 m/min, verified)", "median_s": f"{t:.3f}",
-            "iterations": sol.iterations, "ratio to 30 ms target": f"{t / 0.030:.2f}",
-            "load": f"{os.getloadavg()[0]:.1f}"}
+    with tempfile.TemporaryDirectory() as folder:
+        old = os.environ.get("GAITFORGE_CODEGEN_DIR")
+        os.environ["GAITFORGE_CODEGEN_DIR"] = folder
+        try:
+            cache = SolverCache(compiled=compiled)
+            t0 = time.perf_counter()
+            nlp = nlp_for(GaitProblem(speed=12.2), cache=cache)
+            nlp.prepare_verification()
+            setup = time.perf_counter() - t0
+            base = multistart(GaitProblem(speed=12.0), cache=cache)
+            sol = nlp.solve(GaitProblem(speed=12.2), warm=base)
+            t = median_seconds(lambda: nlp.solve(GaitProblem(speed=12.2), warm=base), repeat=7)
+        finally:
+            if old is None:
+                os.environ.pop("GAITFORGE_CODEGEN_DIR")
+            else:
+                os.environ["GAITFORGE_CODEGEN_DIR"] = old
+    return {"case": "warm-started gait (12 -> 12.2 m/min, verified)" + (", compiled" if compiled else ""),
+            "median_s": f"{t:.3f}", "iterations": sol.iterations, "ratio to 30 ms target": f"{t / 0.030:.2f}",
+            "NLP set-up s": f"{setup:.1f}", "cost_per_m": f"{sol.cost_per_m:.6f}",
+            "compiled": nlp.tr.compile_message if compiled else "-", "load": f"{os.getloadavg()[0]:.1f}"}
 
 
 def _timeline(speed: float = 30.0, *extra: str) -> list[str]:
@@ -315,7 +331,12 @@ def main() -> None:
     print_table(_user_model(), ["run", "median_s", "runs", "cpu_s", "peak_MB", "build_time_s", "cost_per_m",
                                 "mesh_converged", "start", "load"])
     print("\n-- in the library --")
-    print_table([_warm_started_gait()], ["case", "median_s", "iterations", "ratio to 30 ms target", "load"])
+    vm, compiled = _warm_started_gait(), _warm_started_gait(compiled=True)
+    print_table([vm, compiled], ["case", "median_s", "iterations", "ratio to 30 ms target", "NLP set-up s", "cost_per_m",
+                                 "compiled", "load"])
+    saved = float(vm["median_s"]) - float(compiled["median_s"])
+    extra = float(compiled["NLP set-up s"]) - float(vm["NLP set-up s"])
+    print(f"   compiling pays after {extra / saved:.0f} warm solves" if saved > 0 else "   compiling does not pay")
     print("\n-- timeline of one new-speed walk, 30 m/min ([pid] seconds event; a worker only on an idle core) --")
     print("\n".join(_timeline()))
     print("\n-- the same with the worker whatever the load (its critical path; inflated by a busy machine) --")

@@ -110,3 +110,27 @@ def test_an_extension_whose_initialisation_was_interrupted_ends_as_an_interrupt(
     monkeypatch.setattr(cli, "_run", broken)
     with pytest.raises(ImportError, match="genuine"):
         cli.main(["natural", "four-link"])
+
+
+def test_a_resent_interrupt_while_the_watcher_stops_still_prints_the_line(monkeypatch, capsys):
+    """The watcher of re-delivered interrupts sends SIGINT again every 0.25 s until its context
+    closes; one landing while it closes (seen on a loaded machine: exit 130 with nothing on
+    stderr) must still end the run with the one line."""
+    import contextlib
+    import threading
+
+    from gaitforge import cli
+    from gaitforge.cli import _interrupts
+
+    @contextlib.contextmanager
+    def resent_on_exit(period=0.25):
+        yield threading.Event()
+        raise KeyboardInterrupt   # the second SIGINT, while the context closes
+
+    def interrupted(parser, argv):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(_interrupts, "redelivered_interrupts", resent_on_exit)
+    monkeypatch.setattr(cli, "_run", interrupted)
+    assert cli.main(["walk"]) == 130
+    assert capsys.readouterr().err == "gaitforge walk: interrupted\n"

@@ -121,19 +121,29 @@ def main(argv: list[str] | None = None) -> int:
     """
     from ._interrupts import redelivered_interrupts, seen_within
 
-    with _sigterm_as_interrupt(), redelivered_interrupts() as signalled:
-        try:
-            return _run(build_parser(), argv)
-        except KeyboardInterrupt:
-            pass
-        except Exception as exc:
-            # an extension may swallow the KeyboardInterrupt and raise its own error instead,
-            # with no trace of the interrupt left in the chain: the signal itself was seen
-            if not (_caused_by_interrupt(exc) or seen_within(signalled)):
-                raise
-    words = [a for a in (sys.argv[1:] if argv is None else argv) if not a.startswith("-")]
-    print(" ".join(["gaitforge", *words[:1]]) + ": interrupted", file=sys.stderr)
+    try:
+        with _sigterm_as_interrupt(), redelivered_interrupts() as signalled:
+            try:
+                return _run(build_parser(), argv)
+            except KeyboardInterrupt:
+                pass
+            except Exception as exc:
+                # an extension may swallow the KeyboardInterrupt and raise its own error instead,
+                # with no trace of the interrupt left in the chain: the signal itself was seen
+                if not (_caused_by_interrupt(exc) or seen_within(signalled)):
+                    raise
+    except KeyboardInterrupt:
+        # the watcher's re-sent SIGINT can land while its context closes, after the first one
+        # was handled: the run is interrupted all the same, and says so below
+        pass
+    print(_interrupted_line(argv), file=sys.stderr)
     return 130
+
+
+def _interrupted_line(argv: list[str] | None) -> str:
+    """``gaitforge COMMAND: interrupted``, the one line an interrupted run prints."""
+    words = [a for a in (sys.argv[1:] if argv is None else argv) if not a.startswith("-")]
+    return " ".join(["gaitforge", *words[:1]]) + ": interrupted"
 
 
 def _caused_by_interrupt(exc: BaseException) -> bool:
@@ -181,12 +191,16 @@ def entry_point() -> None:
     module ran Python code during its import (``PyRun_String``) and, although :func:`main`
     handled it, would otherwise end the process by re-sending itself SIGINT (status -2).
     """
-    code = 130
+    code = None
     sys.unraisablehook = _quiet_swallowed_interrupt
     try:
         code = main()
     except KeyboardInterrupt:  # arrived after main() had returned: its code stands
         pass
+    if code is None:   # (or escaped main() before its line: the line, then 130)
+        with contextlib.suppress(KeyboardInterrupt, OSError, ValueError):
+            print(_interrupted_line(None), file=sys.stderr)
+        code = 130
     # the run is over (its result written or its error printed): a signal arriving now, while
     # the interpreter shuts down, has nothing left to stop and must not turn the exit status
     # into "killed by SIGINT"

@@ -49,18 +49,21 @@ def default_directory() -> Path:
 
 
 def compile_function(f: ca.Function, directory: str | os.PathLike | None = None,
-                     flags: tuple[str, ...] = ("-O2",)) -> CompiledFunction:
+                     flags: tuple[str, ...] = ("-O2",), with_jacobian: bool = False) -> CompiledFunction:
     """Generate C for ``f``, compile it to a shared library and load it (cached by content).
 
     The library's file name carries a hash of the function's serialised graph and the flags, so
-    a changed model never reuses a stale library. Returns the VM function when compilation is
-    not possible (``compiled=False`` and the reason in ``message``).
+    a changed model never reuses a stale library. With ``with_jacobian`` the library also holds
+    ``f``'s Jacobian (``f.jacobian()``, which ``casadi.external`` finds by its name), for callers
+    that ask for first derivatives (a CVODES integrator does, at its construction). Returns the
+    VM function when compilation is not possible (``compiled=False`` and the reason in
+    ``message``).
     """
     cc = _compiler()
     if cc is None:
         return CompiledFunction(f, False, None, "no C compiler found (set $CC); using the CasADi VM")
     directory = Path(directory) if directory is not None else default_directory()
-    key = hashlib.sha1((f.serialize() + " ".join(flags)).encode()).hexdigest()[:16]
+    key = hashlib.sha1((f.serialize() + " ".join(flags) + (" jac" if with_jacobian else "")).encode()).hexdigest()[:16]
     name = f"{f.name()}_{key}"
     lib = directory / f"{name}.so"
     try:
@@ -69,6 +72,8 @@ def compile_function(f: ca.Function, directory: str | os.PathLike | None = None,
             with tempfile.TemporaryDirectory(dir=directory) as tmp:
                 cg = ca.CodeGenerator(f"{name}.c", {"with_header": False})
                 cg.add(f)
+                if with_jacobian:
+                    cg.add(f.jacobian())
                 src = Path(cg.generate(tmp + os.sep))
                 tmp_lib = Path(tmp) / lib.name
                 res = subprocess.run([cc, *flags, "-shared", "-fPIC", str(src), "-o", str(tmp_lib), "-lm"],

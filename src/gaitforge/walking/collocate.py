@@ -639,6 +639,12 @@ class Transcription:
         A mapped NLP of the same phases saved by :meth:`dump_built` (the per-user cache of the
         general walking path): loaded instead of built (``boundary`` and the cost callables are
         then not called). A payload that does not fit ``phases`` raises ``ValueError``.
+    compiled : bool
+        Mapped assembly only: IPOPT evaluates the gradient of ``f``, the Jacobian of ``g`` and
+        the Hessian of the Lagrangian through C code, generated and
+        compiled once per content (:func:`gaitforge.multibody.codegen.compile_function`, seconds
+        to a minute); where no C compiler works the CasADi VM stays and
+        :attr:`compile_message` says why. The same functions, so the same solves to rounding.
     prebuild : {"cold", "warm"}
         Which IPOPT instance is built with the NLP: the default one (:attr:`solver`) or the
         primal-dual warm-start one (:meth:`warm_solver`), for a transcription whose first solve
@@ -649,12 +655,15 @@ class Transcription:
     Attributes
     ----------
     build_time_s : float
-        Seconds spent building the NLP and its ``prebuild`` solver.
+        Seconds spent building the NLP and its ``prebuild`` solver (and compiling, if asked).
+    compile_message : str
+        How ``compiled`` went ("compiled with cc -O1", why the VM stays, or "not asked").
     """
 
     def __init__(self, phases, n_params, p_lb, p_ub, p_scale, n_static, boundary,
                  terminal_cost=None, cost_transform=None, objective_scale=1.0,
-                 solver="ipopt", options=None, separated=True, prebuild="cold", mapped=False, built=None):
+                 solver="ipopt", options=None, separated=True, prebuild="cold", mapped=False, built=None,
+                 compiled=False):
         self.phases = tuple(phases)
         self.separated = bool(separated)
         self.mapped = bool(mapped)
@@ -678,6 +687,7 @@ class Transcription:
                     self._build(boundary, terminal_cost, cost_transform, objective_scale, options or {})
                 else:
                     self._load_built(built, options or {})
+                self.compile_message = self._compile() if compiled else "not asked"
                 if prebuild == "warm":
                     self.warm_solver()
                 else:
@@ -826,6 +836,23 @@ class Transcription:
         self._derivatives = {"jac_g": jac_g, "hess_lag": hess_lag}
         self._opts = {**IPOPT_OPTIONS, **options}
         self._solver = self._warm_solver = None
+
+    def _compile(self) -> str:
+        """Replace the functions IPOPT is given by compiled ones (``compiled=True``); the message."""
+        from ..multibody.codegen import compile_function
+
+        if not self.mapped:
+            raise InputError("compiled=True needs the mapped assembly (mapped=True)")
+        # f and g stay in the VM: IPOPT's interface differentiates them once more (the
+        # multipliers of the parameters), which a compiled function cannot offer
+        grad_f = self._nlp_fn.factory("nlp_grad_f", ["x", "p"], ["f", "grad:f:x"])
+        parts = {"grad_f": grad_f, **self._derivatives}
+        done = {k: compile_function(f, flags=("-O1",)) for k, f in parts.items()}
+        failed = [c.message for c in done.values() if not c.compiled]
+        if failed:
+            return failed[0]
+        self._derivatives = {k: c.function for k, c in done.items()}
+        return next(iter(done.values())).message
 
     def _finish_build(self, parts, p, s, cost, objective_scale, options):
         """Concatenate the pieces, build the cost/constraint functions and the IPOPT solver."""

@@ -118,7 +118,7 @@ class WalkingNLP:
     """A transcription of the step for one (formulation, ankle, mesh, bounds), re-usable."""
 
     def __init__(self, problem: GaitProblem, nodes=None, solver="ipopt", options=None, memo=None,
-                 prebuild: str = "cold"):
+                 prebuild: str = "cold", compiled: bool = False):
         self.problem = problem
         # (SolverCache, this NLP's key in it): the cache whose memo stores this NLP's solves
         self._memo: SolverCache | None = memo[0] if memo is not None else None
@@ -136,7 +136,9 @@ class WalkingNLP:
             terminal_cost=lambda p, s: problem.impulse_weight * p[1] ** 2,
             cost_transform=lambda J, p, s: J / p[0],
             objective_scale=lambda p, s: s[1], solver=solver, options=options, prebuild=prebuild,
-            mapped=problem.formulation == "full")  # only its per-point derivatives are small (docs/walking.md)
+            mapped=problem.formulation == "full",  # only its per-point derivatives are small (docs/walking.md)
+            compiled=compiled and problem.formulation == "full")
+        self.compiled = compiled and self.tr.compile_message.startswith("compiled")
 
     def bounds_for(self, problem: GaitProblem):
         """Variable bounds with the per-solve parameter boxes (step length, impulse, step time)."""
@@ -243,7 +245,12 @@ class WalkingNLP:
     def _interval_integrators(self) -> tuple:
         """The interval integrators of both phases (built once per NLP)."""
         if self._integrators is None:
-            self._integrators = tuple(interval_integrator(F, 4) for F in self.form.rhs_functions())
+            fns = self.form.rhs_functions()
+            if self.compiled:   # the right-hand sides in C too, with the Jacobian CVODES asks for
+                from ..multibody.codegen import compile_function
+
+                fns = [compile_function(F, flags=("-O1",), with_jacobian=True).function for F in fns]
+            self._integrators = tuple(interval_integrator(F, 4) for F in fns)
         return self._integrators
 
     def _contact_points(self):
@@ -322,6 +329,11 @@ class SolverCache:
         same start (a sweep's cross-seeding often repeats one) returns the stored result.
     max_memo : int
         Solve results kept when ``memo``.
+    compiled : bool
+        The full formulation's NLPs built here evaluate through compiled C code
+        (``WalkingNLP(compiled=True)``: IPOPT's functions and the re-simulation's right-hand
+        sides, compiled once per content, about a minute the first time): a warm solve takes
+        about half the time (docs/walking.md, "Performance").
 
     Attributes
     ----------
@@ -330,8 +342,9 @@ class SolverCache:
         (:func:`~.formulation_full.contact_dynamics`); the solve results (None without ``memo``).
     """
 
-    def __init__(self, max_nlps: int = 16, memo: bool = False, max_memo: int = 2048):
+    def __init__(self, max_nlps: int = 16, memo: bool = False, max_memo: int = 2048, compiled: bool = False):
         self.max_nlps, self.max_memo = int(max_nlps), int(max_memo)
+        self.compiled = bool(compiled)
         self.nlps = Memo(self.max_nlps)
         self.functions = Memo(64)
         self.memo: Memo | None = Memo(self.max_memo) if memo else None
@@ -347,7 +360,8 @@ class SolverCache:
         nodes = tuple(nodes or problem.nodes)
         key = (problem.formulation, problem.ankle, nodes, problem.bounds, problem.impulse_weight,
                problem.model, solver)
-        return built(self.nlps, key, lambda: WalkingNLP(problem, nodes, solver, memo=(self, key), prebuild=prebuild))
+        return built(self.nlps, key, lambda: WalkingNLP(problem, nodes, solver, memo=(self, key), prebuild=prebuild,
+                                                        compiled=self.compiled))
 
     def recall(self, key):
         """A stored solve (or None)."""

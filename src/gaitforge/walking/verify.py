@@ -58,8 +58,10 @@ def interval_integrator(F, n_theta: int = 0, rtol: float = 1e-10, atol: float = 
     import casadi as ca
 
     nx, nu = F.size1_in(0), F.size1_in(1)
-    x, tau = ca.SX.sym("x", nx), ca.SX.sym("tau")
-    P = ca.SX.sym("P", 2 * nu + 1 + n_theta)
+    # a compiled (external) F cannot be inlined into SX: it is called from an MX graph
+    sym: Any = ca.SX.sym if F.is_a("SXFunction") else ca.MX.sym
+    x, tau = sym("x", nx), sym("tau")
+    P = sym("P", 2 * nu + 1 + n_theta)
     u = (1 - tau) * P[:nu] + tau * P[nu:2 * nu]
     args = [x, u] + ([P[2 * nu + 1:]] if n_theta else [])
     ode = P[2 * nu] * F(*args)
