@@ -332,8 +332,8 @@ def main() -> None:
                                 "mesh_converged", "start", "load"])
     print("\n-- in the library --")
     vm, compiled = _warm_started_gait(), _warm_started_gait(compiled=True)
-    print_table([vm, compiled], ["case", "median_s", "iterations", "ratio to 30 ms target", "NLP set-up s", "cost_per_m",
-                                 "compiled", "load"])
+    print_table([vm, compiled], ["case", "median_s", "iterations", "ratio to 30 ms target", "NLP set-up s",
+                                 "cost_per_m", "compiled", "load"])
     saved = float(vm["median_s"]) - float(compiled["median_s"])
     extra = float(compiled["NLP set-up s"]) - float(vm["NLP set-up s"])
     print(f"   compiling pays after {extra / saved:.0f} warm solves" if saved > 0 else "   compiling does not pay")
