@@ -137,5 +137,7 @@ def test_walk_command_reports_what_its_memo_built():
     from gaitforge.cli.walking_general import _solve_timed
     from gaitforge.memo import Memo
 
-    sol, build_s, _ = _solve_timed(five_link(nodes=NODES, liftoff=False, speed=12.0), None, Memo(gg.MEMO_SIZE))
+    sol, builds, _ = _solve_timed(five_link(nodes=NODES, liftoff=False, speed=12.0), None, Memo(gg.MEMO_SIZE))
+    build_s = builds["build_time_s"]
+    assert builds["transcriptions_built"] >= 1 and builds["transcriptions_loaded"] == 0
     assert sol.success and build_s > 0

@@ -132,5 +132,7 @@ def test_the_command_line_walk_loads_the_saved_transcriptions(tmp_path):
     loaded = _walk(14.0, cache_dir)              # another speed: loads them
     assert [p.stat().st_mtime_ns for p in entries] == stamps
     fresh = _walk(14.0, cache_dir, "--no-cache")
-    timing = ("build_time_s", "solve_time_s", "total_solve_time_s")
-    assert {k: v for k, v in loaded.items() if k not in timing} == {k: v for k, v in fresh.items() if k not in timing}
+    assert (loaded["transcriptions_built"], loaded["transcriptions_loaded"]) == (0, 2)
+    assert (fresh["transcriptions_built"], fresh["transcriptions_loaded"]) == (2, 0)
+    how = ("build_time_s", "solve_time_s", "total_solve_time_s", "transcriptions_built", "transcriptions_loaded")
+    assert {k: v for k, v in loaded.items() if k not in how} == {k: v for k, v in fresh.items() if k not in how}

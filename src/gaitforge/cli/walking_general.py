@@ -106,10 +106,10 @@ def cmd_walk_general(args) -> int:
     doc = recall_report(store, parts) if getattr(args, "execute", None) is None else None
     if doc is not None:
         return _report_remembered(args, doc)
-    sol, build_s, start = _solve_timed(problem, mesh_tol, transcription_memo(store, fingerprint))
+    sol, builds, start = _solve_timed(problem, mesh_tol, transcription_memo(store, fingerprint))
     # the saved gait's "phases" are the summary's phase entries with their knots: the layout
     # of the five-link path's saved gait, which `gaitforge stability` and `execute` read
-    extra = {"build_time_s": build_s, "start": start}
+    extra = {**builds, "start": start}
     code = report_gait(args, sol, render, "phases", extra=extra, remember=(store, parts))
     if code or getattr(args, "execute", None) is None:
         return code
@@ -130,15 +130,18 @@ def transcription_memo(store, code: str):
 
 def _solve_timed(problem, mesh_tol, memo):
     """The general path's solve (from the shipped stored starts where they fit,
-    :mod:`gaitforge.walking.general_starts`), the seconds it spent building (or loading)
-    transcriptions, and where it started (``"stored start"`` or ``"search"``)."""
+    :mod:`gaitforge.walking.general_starts`), the report's entries on its transcriptions
+    (``build_time_s``, the seconds spent building or loading them; how many were built and how
+    many loaded from the cache), and where it started (``"stored start"`` or ``"search"``)."""
     from ..walking.collocate import single_threaded_blas
-    from ..walking.general_gait import build_seconds
+    from ..walking.general_gait import build_seconds, transcription_counts
     from ..walking.general_starts import solve_with_stored_starts
 
     single_threaded_blas()    # as the five-link path's walk, before CasADi loads IPOPT
     sol, start = solve_with_stored_starts(problem, mesh_tol=mesh_tol, memo=memo)
-    return sol, build_seconds(memo), start
+    counts = transcription_counts(memo)
+    return sol, {"build_time_s": build_seconds(memo), "transcriptions_built": counts["built"],
+                 "transcriptions_loaded": counts["loaded"]}, start
 
 
 def _report_remembered(args, doc: dict) -> int:

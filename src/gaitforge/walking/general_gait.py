@@ -201,12 +201,13 @@ class GeneralNLP:
                                  cost_transform=scale, objective_scale=lambda p, s: s[1], options=options,
                                  separated=separated, mapped=mapped, built=built)
 
+        self.loaded = False   # whether the transcription came from ``store``
         if store is None or not mapped:
             self.tr = transcription()
         else:
             parts = transcription_parts(problem, self.nodes, separated, store.code)
-            self.tr, _ = store.cache.get_or_build(TRANSCRIPTION_KIND, parts, transcription, Transcription.dump_built,
-                                                  transcription)
+            self.tr, self.loaded = store.cache.get_or_build(TRANSCRIPTION_KIND, parts, transcription,
+                                                            Transcription.dump_built, transcription)
         self._report = _report_functions(self.form)
 
     @property
@@ -606,9 +607,17 @@ def nlp_for(problem: GeneralProblem, nodes=None, memo: Memo | None = None) -> Ge
 
 
 def build_seconds(memo: Memo) -> float:
-    """Seconds spent building the transcriptions ``memo`` holds (what a command reports)."""
+    """Seconds spent building (or loading) the transcriptions ``memo`` holds (what a command
+    reports)."""
     return float(sum(v.tr.build_time_s for v in memo.values() if isinstance(v, GeneralNLP))
                  + sum(v.build_time_s for v in memo.values() if isinstance(v, BuiltElsewhere)))
+
+
+def transcription_counts(memo: Memo) -> dict[str, int]:
+    """``{"built": n, "loaded": m}``: how the transcriptions ``memo`` holds were obtained
+    (loaded: from its :class:`TranscriptionStore`), a worker's included."""
+    loaded = [v.loaded for v in memo.values() if isinstance(v, (GeneralNLP, BuiltElsewhere))]
+    return {"built": loaded.count(False), "loaded": loaded.count(True)}
 
 
 EASY_SPEED = 12.0
@@ -852,10 +861,12 @@ def refine(problem, sol, mesh_tol, max_levels, memo: Memo | None = None, first_d
 
 @dataclass(frozen=True)
 class BuiltElsewhere:
-    """A transcription built in a worker process for this memo's computation
-    (:class:`~.general_starts.FineMeshWorker`): its build seconds, for :func:`build_seconds`."""
+    """A transcription built (or loaded) in a worker process for this memo's computation
+    (:class:`~.general_starts.FineMeshWorker`): its seconds, for :func:`build_seconds`, and
+    whether it was loaded, for :func:`transcription_counts`."""
 
     build_time_s: float
+    loaded: bool = False
 
 
 def require_success(sol: GeneralGait) -> GeneralGait:

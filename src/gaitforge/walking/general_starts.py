@@ -392,9 +392,9 @@ class FineMeshWorker(ForkedSolve):
         reply = self.ask((gait, stored))
         if reply is None:
             return None
-        sol, seconds = reply
+        sol, seconds, loaded = reply
         if memo is not None:
-            memo.get(("built in a worker", self.nodes), lambda: BuiltElsewhere(seconds))
+            memo.get(("built in a worker", self.nodes), lambda: BuiltElsewhere(seconds, loaded))
         return sol
 
 
@@ -408,7 +408,7 @@ def _fine_solve(problem: GeneralProblem, built, gait: GeneralGait, stored: bool)
     nlp, fine = built
     duals = fine_duals(problem, gait, fine)(nlp) if stored else None
     sol = nlp.solve(problem, nlp.remesh(gait), verify=False, duals=duals)
-    return (nlp.verify(sol) if sol.success else sol), nlp.tr.build_time_s
+    return (nlp.verify(sol) if sol.success else sol), nlp.tr.build_time_s, nlp.loaded
 
 
 def sweep_with_stored_starts(problem: GeneralProblem, speeds, mesh_tol: float | None = None, progress=None,
