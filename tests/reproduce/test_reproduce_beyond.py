@@ -149,3 +149,29 @@ def test_feet_answer_is_computed_and_an_end_of_grid_minimum_is_said():
     assert "4.3 times it" in text and "may lie beyond" not in text
     edge = feet._text(LeastCostSpeed(60.0, 0.5, 60.0, 600.0, False), five, ((40.0, 60.0), (8.0, 10.0, 12.0)))
     assert "the seven-link's cheapest point is the end of its grid (60 m/min)" in edge
+
+
+def test_the_report_and_the_commands_integrate_the_stride_map_alike(monkeypatch):
+    """The report's closed-loop multipliers use the settings of `gaitforge execute` and
+    `stability --controller` (measures.CLOSED_LOOP_MULTIPLIER_OPTIONS, three settling steps):
+    at its former rtol 1e-8 the 12 m/min optimum's largest |λ| came out 0.08 or 0.16 by turns."""
+    import numpy as np
+
+    from gaitforge.control import measures, trial
+    from gaitforge.reproduce import beyond
+
+    seen = []
+
+    def recorded(loop, q0, v0, settle=6, delta=1e-5, options=None):
+        seen.append((settle, options))
+        return np.array([0.5]), np.zeros(1), 0.0
+
+    monkeypatch.setattr(measures, "multipliers", recorded)
+    monkeypatch.setattr(trial, "multipliers", recorded)
+    monkeypatch.setattr(beyond, "_loop", lambda sol, memo=None: (None, (None, None), None))
+    monkeypatch.setattr(trial, "ClosedLoop", lambda *a, **kw: None)
+    shared = beyond.SharedOptima()
+    monkeypatch.setattr(shared, "optimum", lambda speed: None)
+    shared.closed_loop_multipliers(12.0)
+    trial.closed_loop_multipliers(trial.Loaded(None, None, None, None, None))
+    assert seen == [(3, measures.CLOSED_LOOP_MULTIPLIER_OPTIONS)] * 2

@@ -102,6 +102,16 @@ def stride_map(loop: ClosedLoop, chart: SectionChart, x, options: ExecutionOptio
     return chart.coordinates(qn, vn)
 
 
+CLOSED_LOOP_MULTIPLIER_OPTIONS = ExecutionOptions(rtol=1e-10, atol=1e-11, method="DOP853")
+"""Integration of the closed-loop stride map for its multipliers (three settling steps, central
+differences of 1e-5): the differences need the integrator well below their step. At rtol 1e-8
+the 50 m/min optimum's largest |λ| came out 1.75 (0.18 with a step of 1e-6, 2.4 with 1e-4)
+while it walks 20 steps unperturbed, and the 12 m/min one's 0.30 with DOP853 (0.08 or 0.16 with
+the default method, changing from run to run with the optimum's last digits); at rtol 1e-10 they
+are 0.090 and 0.080, and six settling steps instead of three move them by less than 2e-4
+(docs/closed_loop.md, "Stride map")."""
+
+
 def multipliers(
     loop: ClosedLoop,
     q0,

@@ -16,7 +16,7 @@ from . import export, reference
 from .design import ControllerDesign, design_controller
 from .execution import ExecutionOptions, ExecutionResult, Push, execute, reference_start
 from .loop import ClosedLoop, scaled_masses
-from .measures import Measures, measure, multipliers
+from .measures import CLOSED_LOOP_MULTIPLIER_OPTIONS, Measures, measure, multipliers
 
 
 def model_named(name: str):
@@ -137,19 +137,15 @@ def run(
 
 def closed_loop_multipliers(loaded: Loaded, plant=None, memo: Memo | None = None):
     """The closed-loop stride map's multipliers under ``loaded``'s controller (three settling
-    steps, rtol 1e-10): ``(lambdas by decreasing modulus, fixed point, residual)`` or None if it
-    fell (:func:`.measures.multipliers`).
-
-    The tolerance is the finite differences' (step 1e-5): at rtol 1e-8 the 50 m/min optimum's
-    largest |λ| came out 1.75 (0.18 with a step of 1e-6, 2.4 with 1e-4) while it walks 20 steps
-    unperturbed; at rtol 1e-10 it is 0.09, inside the unit circle as at rtol 1e-9 with six
-    settling steps (0.32) and as the generated closed-loop page's lines."""
+    steps, :data:`.measures.CLOSED_LOOP_MULTIPLIER_OPTIONS`, whose notes say why rtol 1e-10):
+    ``(lambdas by decreasing modulus, fixed point, residual)`` or None if it fell
+    (:func:`.measures.multipliers`)."""
     return multipliers(
         ClosedLoop(loaded.design, loaded.model, plant, memo=memo),
         loaded.q0,
         loaded.v0,
         settle=3,
-        options=ExecutionOptions(rtol=1e-10, atol=1e-11, method="DOP853"),
+        options=CLOSED_LOOP_MULTIPLIER_OPTIONS,
     )
 
 

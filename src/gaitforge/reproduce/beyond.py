@@ -284,11 +284,12 @@ class SharedOptima:
     def closed_loop_multipliers(self, speed: float):
         """Multipliers of the closed-loop stride map (sorted by modulus), fixed-point residual."""
         if speed not in self._multipliers:
-            from ..control.execution import ExecutionOptions
-            from ..control.measures import multipliers
+            from ..control.measures import CLOSED_LOOP_MULTIPLIER_OPTIONS, multipliers
 
+            # the settings of `gaitforge execute` and `stability --controller`: at a looser
+            # tolerance the differences gave 0.08 or 0.16 for the 12 m/min optimum by turns
             loop, (q0, v0), _ = _loop(self.optimum(speed), self.memo)
-            out = multipliers(loop, q0, v0, settle=3, options=ExecutionOptions(rtol=1e-8, atol=1e-9))
+            out = multipliers(loop, q0, v0, settle=3, options=CLOSED_LOOP_MULTIPLIER_OPTIONS)
             if out is None:
                 raise RuntimeError(f"the {speed:g} m/min closed loop fell while its multipliers were computed")
             self._multipliers[speed] = (out[0], out[2])
