@@ -118,14 +118,14 @@ def cmd_walk_general(args) -> int:
     return run_after_walk(sol, args, {**sol.summary(), **extra})
 
 
-def transcription_memo(store, code: str):
-    """The Memo of a general-path command: its transcriptions kept in the user's cache
-    ``store`` (:class:`~gaitforge.walking.general_gait.TranscriptionStore`) unless that is
+def transcription_memo(cache, code: str):
+    """The Memo of a general-path command: its transcriptions kept in the user's ``cache``
+    (through a :class:`~gaitforge.walking.general_gait.TranscriptionStore`) unless that is
     disabled (``--no-cache``)."""
     from ..memo import Memo
     from ..walking.general_gait import MEMO_SIZE, TranscriptionStore
 
-    return Memo(MEMO_SIZE, store=TranscriptionStore(store, code) if store.enabled else None)
+    return Memo(MEMO_SIZE, store=TranscriptionStore(cache, code) if cache.enabled else None)
 
 
 def _solve_timed(problem, mesh_tol, memo):

@@ -48,6 +48,11 @@ def default_directory() -> Path:
     return Path(env) if env else Path(tempfile.gettempdir()) / f"gaitforge-codegen-{os.getuid()}"
 
 
+QUICK_FLAGS: tuple[str, ...] = ("-O1",)
+"""Compiler flags for large generated functions (an NLP's Hessian, a contact right-hand side):
+-O2 takes several times longer to compile them for little gain (docs/walking.md, "Performance")."""
+
+
 def compile_function(f: ca.Function, directory: str | os.PathLike | None = None,
                      flags: tuple[str, ...] = ("-O2",), with_jacobian: bool = False) -> CompiledFunction:
     """Generate C for ``f``, compile it to a shared library and load it (cached by content).

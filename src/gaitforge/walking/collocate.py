@@ -658,6 +658,8 @@ class Transcription:
         Seconds spent building the NLP and its ``prebuild`` solver (and compiling, if asked).
     compile_message : str
         How ``compiled`` went ("compiled with cc -O1", why the VM stays, or "not asked").
+    compiled : bool
+        Whether IPOPT's derivative functions are the compiled ones.
     """
 
     def __init__(self, phases, n_params, p_lb, p_ub, p_scale, n_static, boundary,
@@ -687,7 +689,7 @@ class Transcription:
                     self._build(boundary, terminal_cost, cost_transform, objective_scale, options or {})
                 else:
                     self._load_built(built, options or {})
-                self.compile_message = self._compile() if compiled else "not asked"
+                self.compiled, self.compile_message = self._compile() if compiled else (False, "not asked")
                 if prebuild == "warm":
                     self.warm_solver()
                 else:
@@ -837,9 +839,10 @@ class Transcription:
         self._opts = {**IPOPT_OPTIONS, **options}
         self._solver = self._warm_solver = None
 
-    def _compile(self) -> str:
-        """Replace the functions IPOPT is given by compiled ones (``compiled=True``); the message."""
-        from ..multibody.codegen import compile_function
+    def _compile(self) -> tuple[bool, str]:
+        """Replace the functions IPOPT is given by compiled ones (``compiled=True``): whether
+        they were, and how it went."""
+        from ..multibody.codegen import QUICK_FLAGS, compile_function
 
         if not self.mapped:
             raise InputError("compiled=True needs the mapped assembly (mapped=True)")
@@ -847,12 +850,12 @@ class Transcription:
         # multipliers of the parameters), which a compiled function cannot offer
         grad_f = self._nlp_fn.factory("nlp_grad_f", ["x", "p"], ["f", "grad:f:x"])
         parts = {"grad_f": grad_f, **self._derivatives}
-        done = {k: compile_function(f, flags=("-O1",)) for k, f in parts.items()}
+        done = {k: compile_function(f, flags=QUICK_FLAGS) for k, f in parts.items()}
         failed = [c.message for c in done.values() if not c.compiled]
         if failed:
-            return failed[0]
+            return False, failed[0]
         self._derivatives = {k: c.function for k, c in done.items()}
-        return next(iter(done.values())).message
+        return True, next(iter(done.values())).message
 
     def _finish_build(self, parts, p, s, cost, objective_scale, options):
         """Concatenate the pieces, build the cost/constraint functions and the IPOPT solver."""

@@ -138,7 +138,7 @@ class WalkingNLP:
             objective_scale=lambda p, s: s[1], solver=solver, options=options, prebuild=prebuild,
             mapped=problem.formulation == "full",  # only its per-point derivatives are small (docs/walking.md)
             compiled=compiled and problem.formulation == "full")
-        self.compiled = compiled and self.tr.compile_message.startswith("compiled")
+        self.compiled = self.tr.compiled
 
     def bounds_for(self, problem: GaitProblem):
         """Variable bounds with the per-solve parameter boxes (step length, impulse, step time)."""
@@ -247,9 +247,9 @@ class WalkingNLP:
         if self._integrators is None:
             fns = self.form.rhs_functions()
             if self.compiled:   # the right-hand sides in C too, with the Jacobian CVODES asks for
-                from ..multibody.codegen import compile_function
+                from ..multibody.codegen import QUICK_FLAGS, compile_function
 
-                fns = [compile_function(F, flags=("-O1",), with_jacobian=True).function for F in fns]
+                fns = [compile_function(F, flags=QUICK_FLAGS, with_jacobian=True).function for F in fns]
             self._integrators = tuple(interval_integrator(F, 4) for F in fns)
         return self._integrators
 

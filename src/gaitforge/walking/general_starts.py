@@ -335,8 +335,8 @@ def solve_with_stored_starts(problem: GeneralProblem, mesh_tol: float | None = 0
     """:func:`~.general_gait.solve_general_gait`, started from the shipped stored starts of
     the problem's structure when it has some near its speed (the search where none converges);
     ``data`` a table file's bytes instead of the shipped one; each stored start primal-dual
-    from its own multipliers (:func:`stored_gait`). The first finer mesh starts from the stored multipliers of that mesh
-    (:func:`fine_duals`). With ``concurrent`` (where
+    from its own multipliers (:func:`stored_gait`). The first finer mesh starts from the
+    stored multipliers of that mesh (:func:`fine_duals`). With ``concurrent`` (where
     :func:`.mesh_worker.available` and a core is idle now, :func:`.mesh_worker.idle_core`) the
     first finer mesh's transcription is built, and its gait solved and verified, in a forked
     process while this one builds and solves the problem's own mesh (:class:`FineMeshWorker`):
