@@ -112,3 +112,29 @@ def test_the_idle_core_reading_is_instantaneous_and_falls_back_on_the_load_avera
     # a minute of earlier walks (load 1.9) does not refuse a core free now; another runnable thread does
     assert mesh_worker.free_core(2, 1, 1.9) and not mesh_worker.free_core(2, 2, 0.0)
     assert not mesh_worker.free_core(2, None, 1.9) and mesh_worker.free_core(2, None, 0.9)
+
+
+def test_the_worker_ends_on_sigterm_without_the_commands_interrupt_handler():
+    """The command line turns SIGTERM into KeyboardInterrupt; a forked worker must not inherit
+    that: the parent stops an unneeded worker with SIGTERM, and one landing while the worker
+    cleaned up after Ctrl-C printed a traceback (seen on a seven-link walk interrupted at 3 s).
+    The worker also ends promptly when stopped in the middle of its build."""
+    import signal
+    import time
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        with mesh_worker.ForkedSolve(lambda: signal.getsignal(signal.SIGTERM) == signal.SIG_DFL,
+                                     lambda built, message: built) as worker:
+            assert worker.ask("handler?") is True
+        slow = mesh_worker.ForkedSolve(lambda: time.sleep(30), lambda built, message: None)
+        time.sleep(0.3)
+        t0 = time.perf_counter()
+        slow.close()
+        assert time.perf_counter() - t0 < 2.0 and not slow._proc.is_alive()
+        assert slow._proc.exitcode == -signal.SIGTERM
+    finally:
+        signal.signal(signal.SIGTERM, previous)

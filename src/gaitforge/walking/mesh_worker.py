@@ -20,6 +20,7 @@ solves in-process as before.
 from __future__ import annotations
 
 import os
+import signal
 import sys
 from typing import NoReturn, Self
 
@@ -83,6 +84,10 @@ def idle_core() -> bool:
 def _serve(build, serve, conn) -> None:
     """The worker: ``build()``, wait for one message (None: not needed), send back
     ``serve(built, message)`` and end at once (:func:`_leave`)."""
+    # the parent stops a worker it no longer needs with SIGTERM, which must end it silently:
+    # the handler inherited from the command line raises KeyboardInterrupt, and one landing
+    # while the worker cleans up after Ctrl-C printed a traceback
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     try:
         built = build()
         message = conn.recv()
@@ -91,7 +96,7 @@ def _serve(build, serve, conn) -> None:
         conn.send(("ok", serve(built, message)))
         _leave(conn)
     except KeyboardInterrupt:   # Ctrl-C reaches the whole process group: the parent reports it
-        pass
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
     except Exception as exc:    # the parent then solves in-process (and meets the error itself)
         conn.send(("error", f"{type(exc).__name__}: {exc}"))
     finally:
